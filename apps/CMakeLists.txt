@@ -1,0 +1,9 @@
+add_executable(alper
+  alper.cpp
+  cmd_check.cpp
+  cmd_generate.cpp
+  util.cpp
+)
+target_include_directories(alper PRIVATE ${CMAKE_SOURCE_DIR})
+target_compile_definitions(alper PRIVATE ALPER_SOURCE_DIR="${ALPER_SOURCE_DIR}")
+target_link_libraries(alper PRIVATE alper_core CLI11::CLI11)

@@ -1,0 +1,28 @@
+// The `alper` command-line program: parses arguments and calls the libraries.
+#include <cstdio>
+
+#include <CLI/CLI.hpp>
+
+#include "apps/commands.h"
+#include "core/error.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"ALPER: vision-based absolute localisation of planetary rovers"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "alper 0.1.0");
+  alper::apps::AddGeneratorCommands(app);
+  alper::apps::AddCheckCommand(app);
+  alper::apps::AddBenchCommands(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const alper::Error& e) {
+    std::fprintf(stderr, "alper: error: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "alper: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,47 @@
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "apps/commands.h"
+#include "core/error.h"
+
+#ifndef ALPER_SOURCE_DIR
+#error "ALPER_SOURCE_DIR must be defined by the build"
+#endif
+
+namespace alper::apps {
+
+std::string SourceDir() {
+  const char* env = std::getenv("ALPER_SOURCE_DIR");
+  return env && *env ? env : ALPER_SOURCE_DIR;
+}
+
+int RunProgram(const std::vector<std::string>& args) {
+  std::vector<char*> argv;
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid < 0) throw Error(std::string("fork failed: ") + std::strerror(errno));
+  if (pid == 0) {
+    ::execvp(argv[0], argv.data());
+    std::fprintf(stderr, "alper: error: cannot run %s: %s\n", argv[0], std::strerror(errno));
+    std::_Exit(127);
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) throw Error(std::string("waitpid failed: ") + std::strerror(errno));
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  return 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+}
+
+CLI::App* BenchSubcommand(CLI::App& app, const std::string& name, const std::string& description) {
+  CLI::App* bench = app.get_subcommand("bench");
+  return bench->add_subcommand(name, description);
+}
+
+}  // namespace alper::apps

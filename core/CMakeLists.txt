@@ -1,0 +1,18 @@
+add_library(alper_core STATIC
+  csv.cpp
+  dataset.cpp
+  exr_io.cpp
+  file_util.cpp
+  image_io.cpp
+  json_io.cpp
+  pose.cpp
+  progress.cpp
+  raster.cpp
+  rng.cpp
+  sha256.cpp
+)
+target_include_directories(alper_core PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(alper_core PUBLIC
+  Eigen3::Eigen ${OpenCV_LIBS} OpenEXR::OpenEXR nlohmann_json::nlohmann_json
+  PRIVATE OpenSSL::Crypto Threads::Threads)
+target_include_directories(alper_core SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

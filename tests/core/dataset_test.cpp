@@ -1,0 +1,165 @@
+#include "core/dataset.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "core/file_util.h"
+#include "core/json_io.h"
+#include "tests/core/test_dataset.h"
+
+namespace fs = std::filesystem;
+
+namespace alper {
+namespace {
+
+using alper::testing::FreshDir;
+using alper::testing::TinyDatasetContent;
+
+std::string WriteTiny(const std::string& name = "ds") {
+  const std::string dir = FreshDir(name);
+  WriteDataset(dir, TinyDatasetContent());
+  return dir;
+}
+
+// Problems of a dataset as "file: reason" lines.
+std::string Problems(const std::string& dir) {
+  std::string s;
+  for (const auto& p : CheckDataset(dir)) s += p.file + ": " + p.reason + "\n";
+  return s;
+}
+
+// Rewrites a file of the dataset (and leaves the manifest stale, as a
+// corruption would).
+void Replace(const std::string& dir, const std::string& rel, const std::string& from,
+             const std::string& to) {
+  std::string text = ReadTextFile(dir + "/" + rel);
+  const auto pos = text.find(from);
+  ASSERT_NE(pos, std::string::npos) << from;
+  text.replace(pos, from.size(), to);
+  std::ofstream(dir + "/" + rel, std::ios::binary | std::ios::trunc) << text;
+}
+
+TEST(Dataset, WriterReaderRoundTrip) {
+  const DatasetContent c = TinyDatasetContent();
+  const std::string dir = WriteTiny();
+  EXPECT_EQ(Problems(dir), "");
+  const Dataset d = Dataset::Open(dir);
+  EXPECT_EQ(d.name(), "tiny");
+  ASSERT_EQ(d.frame_count(), 3);
+  for (int f = 0; f < 3; ++f) {
+    const auto& a = d.poses()[f].world_from_rover;
+    const auto& b = c.poses[f].world_from_rover;
+    EXPECT_LT((a.translation - b.translation).norm(), 1e-15);
+    EXPECT_LT(a.rotation.angularDistance(b.rotation), 1e-15);
+    EXPECT_EQ(cv::norm(d.LoadLeft(f), c.frames[f].left, cv::NORM_INF), 0.0);
+    const cv::Mat1f depth = d.LoadDepth(f);
+    EXPECT_TRUE(std::isnan(depth(0, 0)));
+    EXPECT_FLOAT_EQ(depth(20, 20), 5.0f);
+  }
+  EXPECT_NEAR(d.odometry()[2].world_from_rover.translation.x(), 0.612, 1e-12);
+  ASSERT_EQ(d.rocks().size(), 2u);
+  EXPECT_DOUBLE_EQ(d.rocks()[1].diameter_m, 0.8);
+  EXPECT_TRUE(d.ortho_info().georef == c.ortho_info.georef);
+  EXPECT_DOUBLE_EQ(d.ortho_info().sun.azimuth_deg, 135.0);
+  EXPECT_EQ(cv::norm(d.LoadOrtho(), c.ortho, cv::NORM_INF), 0.0);
+  const Raster dtm = d.LoadDtm();
+  EXPECT_FLOAT_EQ(dtm.SampleNearest(-7.5, 7.5), 0.0f);
+  // The left camera of frame 0 sits 1 m above the rover origin and looks along x.
+  const Pose3 world_from_camera = d.WorldFromCamera(0, d.poses()[0].world_from_rover);
+  EXPECT_NEAR((world_from_camera * Eigen::Vector3d(0, 0, 2) - Eigen::Vector3d(2, 0, 1)).norm(), 0,
+              1e-12);
+}
+
+TEST(Dataset, SunDirectionFollowsCompassAzimuth) {
+  const SunAngles east_low{0.0, 90.0};
+  EXPECT_NEAR((east_low.DirectionToSun() - Eigen::Vector3d(1, 0, 0)).norm(), 0, 1e-12);
+  const SunAngles zenith{90.0, 0.0};
+  EXPECT_NEAR((zenith.DirectionToSun() - Eigen::Vector3d(0, 0, 1)).norm(), 0, 1e-12);
+}
+
+TEST(Dataset, IncompleteManifestIsRefused) {
+  const std::string dir = WriteTiny();
+  Replace(dir, "manifest.json", "\"complete\": true", "\"complete\": false");
+  EXPECT_NE(Problems(dir).find("manifest.json: the dataset is not complete"), std::string::npos);
+  EXPECT_THROW(Dataset::Open(dir), Error);
+  fs::remove(dir + "/manifest.json");
+  EXPECT_NE(Problems(dir).find("manifest.json: file not found"), std::string::npos);
+}
+
+TEST(Dataset, CheckNamesEveryCorruptedFile) {
+  const std::string dir = WriteTiny();
+  Replace(dir, "rover/poses.csv", "0,0,0,0,0,1,0,0,0,0,0", "0,0,0,zero,0,1,0,0,0,0,0");
+  fs::resize_file(dir + "/rover/frames/000001/depth.exr", 100);
+  fs::remove(dir + "/rover/frames/000002/right.png");
+  Replace(dir, "orbital/ortho.json", "\"width\": 64", "\"width\": 65");
+  const std::string p = Problems(dir);
+  EXPECT_NE(p.find("rover/poses.csv: 178 bytes, manifest says 175"), std::string::npos) << p;
+  EXPECT_NE(p.find("rover/poses.csv: line 2: column 'y': 'zero' is not a number"),
+            std::string::npos) << p;
+  EXPECT_NE(p.find("rover/frames/000001/depth.exr: 100 bytes, manifest says"), std::string::npos) << p;
+  EXPECT_NE(p.find("rover/frames/000001/depth.exr: not a readable EXR file"), std::string::npos) << p;
+  EXPECT_NE(p.find("rover/frames/000002/right.png: listed in manifest.json but missing"),
+            std::string::npos) << p;
+  EXPECT_NE(p.find("orbital/ortho.png: 64x64 px, ortho.json says 65x64"), std::string::npos) << p;
+}
+
+TEST(Dataset, CheckFindsContractViolationsInValidFiles) {
+  // Each case rewrites one file validly formatted but against the contract,
+  // then refreshes the manifest so only the violation is reported.
+  struct Case {
+    std::string file, from, to, expected;
+  };
+  const std::vector<Case> cases = {
+      {"rover/poses.csv", "2,2,0.6", "3,2,0.6", "rover/poses.csv: line 4: frame 3, expected 2"},
+      {"rover/calib.json", "\"baseline_m\": 0.2", "\"baseline_m\": \"20cm\"",
+       "rover/calib.json: key 'baseline_m' must be a number, got string"},
+      {"orbital/rocks.csv", "2,-3", "1,-3", "orbital/rocks.csv: line 3: duplicate rock id 1"},
+      {"rover/odometry.csv", "id,", "id,", ""},  // placeholder replaced below
+  };
+  for (size_t i = 0; i + 1 < cases.size(); ++i) {
+    const auto& c = cases[i];
+    const std::string dir = WriteTiny("case" + std::to_string(i));
+    Replace(dir, c.file, c.from, c.to);
+    nlohmann::json m = LoadJsonFile(dir + "/manifest.json");
+    WriteManifest(dir, m, m["frame_count"].get<int>());
+    const std::string p = Problems(dir);
+    EXPECT_NE(p.find(c.expected), std::string::npos) << "case " << i << ":\n" << p;
+    EXPECT_THROW(Dataset::Open(dir), Error);
+  }
+  // A depth map with a negative value.
+  const std::string dir = WriteTiny("negdepth");
+  DatasetContent c = TinyDatasetContent();
+  c.frames[1].depth(30, 7) = -1.f;
+  WriteDataset(dir, c);
+  EXPECT_NE(Problems(dir).find("rover/frames/000001/depth.exr: pixel (7, 30) has depth -1"),
+            std::string::npos);
+  // A DTM with a hole.
+  c = TinyDatasetContent();
+  c.dtm.data(3, 3) = NAN;
+  WriteDataset(dir, c);
+  EXPECT_NE(Problems(dir).find("orbital/dtm.exr: contains NaN"), std::string::npos);
+}
+
+TEST(Dataset, AlperCheckExitStatusAndListing) {
+  const std::string dir = WriteTiny();
+  const std::string alper = std::string(ALPER_BINARY_DIR) + "/apps/alper";
+  const std::string out = dir + "/../check.txt";
+  EXPECT_EQ(std::system((alper + " check " + dir + " > " + out + " 2>&1").c_str()), 0);
+  EXPECT_NE(ReadTextFile(out).find("valid dataset"), std::string::npos);
+  fs::remove(dir + "/rover/frames/000000/left.png");
+  const int status = std::system((alper + " check " + dir + " > " + out + " 2>&1").c_str());
+  EXPECT_EQ(WEXITSTATUS(status), 1);
+  const std::string text = ReadTextFile(out);
+  EXPECT_NE(text.find("rover/frames/000000/left.png: listed in manifest.json but missing"),
+            std::string::npos) << text;
+  EXPECT_NE(text.find("2 problem(s)"), std::string::npos) << text;
+}
+
+}  // namespace
+}  // namespace alper

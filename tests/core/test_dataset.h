@@ -1,0 +1,16 @@
+#pragma once
+
+#include <string>
+
+#include "core/dataset.h"
+
+namespace alper::testing {
+
+// A fresh empty folder under /tmp, unique per test.
+std::string FreshDir(const std::string& name);
+
+// A small, self-consistent dataset built in C++ (3 frames, 64x48 images, a
+// 16 m x 16 m site): contract tests need no Blender.
+DatasetContent TinyDatasetContent();
+
+}  // namespace alper::testing
