@@ -10,9 +10,10 @@ int main(int argc, char** argv) {
   CLI::App app{"ALPER: vision-based absolute localisation of planetary rovers"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "alper 0.1.0");
+  // `alper bench <name>` is filled by the modules' Add*Commands below.
+  app.add_subcommand("bench", "Standard benchmarks with a time breakdown")->require_subcommand(1);
   alper::apps::AddGeneratorCommands(app);
   alper::apps::AddCheckCommand(app);
-  alper::apps::AddBenchCommands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

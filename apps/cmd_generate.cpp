@@ -37,11 +37,6 @@ void AddGeneratorCommands(CLI::App& app) {
                      "build", "Generate a set of scenes, skipping complete datasets: "
                               "[--set NAME] [--jobs N] [--root DIR]"),
                  {"datasets", "build"});
-}
-
-void AddBenchCommands(CLI::App& app) {
-  auto* bench = app.add_subcommand("bench", "Standard benchmarks with a time breakdown");
-  bench->require_subcommand(1);
   AddPassThrough(BenchSubcommand(app, "generate", "Scene build time and seconds per stereo pair"),
                  {"bench"});
 }

@@ -8,11 +8,10 @@ namespace alper::apps {
 // callbacks. Callbacks report errors by throwing alper::Error; main() prints
 // them as one line and exits 1.
 void AddCheckCommand(CLI::App& app);
-void AddGeneratorCommands(CLI::App& app);  // generate, datasets build
+void AddGeneratorCommands(CLI::App& app);  // generate, datasets build, bench generate
 
 // Registers a benchmark under `alper bench <name>`.
 CLI::App* BenchSubcommand(CLI::App& app, const std::string& name, const std::string& description);
-void AddBenchCommands(CLI::App& app);
 
 // The repository root (source tree), for the Python generator: the
 // ALPER_SOURCE_DIR environment variable or the path compiled in.
