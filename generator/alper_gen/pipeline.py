@@ -1,0 +1,235 @@
+"""Plan (numpy only) and generate (inside Blender) one dataset."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+
+from . import __version__, camera, drift, exr, images, mesh, rocks, trajectory, writer
+from .rng import stream
+from .terrain import Terrain
+
+GRAVEL_PROTOTYPES = 10
+
+
+def log(msg: str) -> None:
+    print("ALPER: " + msg, flush=True)
+
+
+class Plan:
+    """Everything about a dataset that does not need Blender."""
+
+    def __init__(self, spec: Dict[str, Any]):
+        t0 = time.time()
+        self.spec = spec
+        self.terrain = Terrain(spec)
+        self.path = trajectory.plan_path(spec)
+        trajectory.check_inside(spec, self.path)
+        self.acqs = trajectory.acquisitions(spec, self.terrain, self.path)
+        self.odom = drift.odometry(spec, self.acqs)
+        self.calib = camera.calib_json(spec)
+        self.K = camera.intrinsics(spec["camera"])
+        self.time_s = time.time() - t0
+
+    def rocks(self):
+        t0 = time.time()
+        self.pop = rocks.populations(self.spec, self.terrain, self.path)
+        lvl = 3
+        self.rock_protos = rocks.prototypes(self.spec, self.spec["rocks"]["prototypes"], lvl, "rock-prototypes")
+        self.gravel_protos = rocks.prototypes(self.spec, GRAVEL_PROTOTYPES, 1, "gravel-prototypes")
+        self.rocks_time_s = time.time() - t0
+
+    def world_from_camera(self, acq: Dict[str, Any]) -> np.ndarray:
+        return trajectory.world_from_rover(acq) @ camera.rover_from_camera(self.spec["camera"], acq["pan"], acq["tilt"])
+
+
+def write_ground_truth(plan: Plan, root: str) -> List[str]:
+    """Orbital DTM + rock catalogue + calibration + poses; returns the relative paths written."""
+    spec = plan.spec
+    o = spec["orbital"]
+    T = plan.terrain
+    os.makedirs(os.path.join(root, "orbital"), exist_ok=True)
+    os.makedirs(os.path.join(root, "rover", "frames"), exist_ok=True)
+    dtm = T.raster(o["dtm_resolution_m"]).astype(np.float32)
+    exr.write_exr(os.path.join(root, "orbital", "dtm.exr"), {"Y": dtm})
+    writer.write_json(os.path.join(root, "orbital", "dtm.json"),
+                      writer.georef(T.half_x, T.half_y, o["dtm_resolution_m"], dtm.shape[1], dtm.shape[0]))
+    writer.write_rocks(os.path.join(root, "orbital", "rocks.csv"), plan.pop)
+    writer.write_json(os.path.join(root, "rover", "calib.json"), plan.calib)
+    writer.write_poses(os.path.join(root, "rover", "poses.csv"), plan.acqs)
+    writer.write_poses(os.path.join(root, "rover", "odometry.csv"), plan.odom)
+    return ["orbital/dtm.exr", "orbital/dtm.json", "orbital/rocks.csv", "rover/calib.json",
+            "rover/poses.csv", "rover/odometry.csv"]
+
+
+def ortho_json(spec: Dict[str, Any], w: int, h: int) -> Dict[str, Any]:
+    t, o = spec["terrain"], spec["orbital"]
+    g = writer.georef(t["size_x_m"] / 2, t["size_y_m"] / 2, o["ortho_resolution_m"], w, h)
+    g["sun"] = {"elevation_deg": spec["sun"]["orbital"]["elevation_deg"], "azimuth_deg": spec["sun"]["orbital"]["azimuth_deg"]}
+    g["gsd_blur_px"] = o["blur_sigma_px"]
+    g["noise_sigma_dn"] = o["noise_sigma_dn"]
+    return g
+
+
+def _same_scene(prev: Dict[str, Any], spec: Dict[str, Any]) -> Optional[str]:
+    ps = dict(prev.get("scene", {}))
+    cur = dict(spec)
+    if ps != cur:
+        keys = [k for k in set(ps) | set(cur) if ps.get(k) != cur.get(k)]
+        return "scene differs in %s" % ", ".join(sorted(keys))
+    if prev.get("generator", {}).get("version") != __version__:
+        return "generator version %s != %s" % (prev.get("generator", {}).get("version"), __version__)
+    return None
+
+
+def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
+    """Generate (or resume) the dataset at root. Runs inside Blender."""
+    import bpy
+    from . import render, scene_build
+
+    t_start = time.time()
+    os.makedirs(root, exist_ok=True)
+    prev = writer.Manifest.load_previous(root)
+    if prev is not None:
+        why = _same_scene(prev, spec)
+        if why:
+            raise RuntimeError("%s holds another dataset (%s): remove it or choose another --out" % (root, why))
+        if prev.get("complete") is True:
+            log("%s: already complete (%d frames), nothing to do" % (spec["name"], prev.get("frame_count", 0)))
+            return prev
+    man = writer.Manifest(root, spec, bpy.app.version_string)
+    timings = man.data["timings"]
+
+    # -- plan and ground truth ---------------------------------------------
+    t0 = time.time()
+    plan = Plan(spec)
+    plan.rocks()
+    gt = write_ground_truth(plan, root)
+    prev_files = (prev or {}).get("files", {})
+    stale = any(rel in prev_files and prev_files[rel]["sha256"] != writer.sha256(os.path.join(root, rel)) for rel in gt)
+    if stale:
+        log("ground truth changed since the interrupted run: rendering everything again")
+        prev = None
+    man.add(gt)
+    man.data["frame_count"] = len(plan.acqs)
+    man.data["stats"] = {"rocks": {k: v for k, v in plan.pop["stats"].items()},
+                         "catalogued_rocks": int(np.sum(plan.pop["diameter"] >= 0.2)),
+                         "craters": int(len(plan.terrain.craters)),
+                         "path_length_m": trajectory.path_length(plan.path)}
+    timings["plan_s"] = round(time.time() - t0, 3)
+    man.save()
+    log("%s: planned %d frames, %d rocks >= 0.2 m, %d gravel, %d craters (%.1f s)" % (
+        spec["name"], len(plan.acqs), man.data["stats"]["catalogued_rocks"], plan.pop["stats"]["gravel"],
+        len(plan.terrain.craters), time.time() - t0))
+
+    # -- Blender scene ---------------------------------------------------------
+    t0 = time.time()
+    V, Q, mstats = mesh.build(spec, plan.terrain, plan.path)
+    t_mesh = time.time() - t0
+    scene_build.reset_scene()
+    render.configure(spec)
+    soil = scene_build.soil_material(spec)
+    me = scene_build.mesh_from_arrays("terrain", V, Q, smooth=True)
+    me.materials.append(soil)
+    terrain_obj = scene_build._link(bpy.data.objects.new("terrain", me))
+    rock_mat = scene_build.rock_material(spec)
+    pop = plan.pop
+    burial = spec["rocks"]["burial_fraction"]
+    for kind_name, kinds, protos, smooth in (("rocks", (1, 2), plan.rock_protos, False),
+                                             ("gravel", (0,), plan.gravel_protos, False)):
+        sel = np.isin(pop["kind"], kinds)
+        if not sel.any():
+            continue
+        sub = {k: v[sel] for k, v in pop.items() if isinstance(v, np.ndarray)}
+        scl, z0 = rocks.instance_transforms(sub, protos, burial)
+        pos = np.stack([sub["x"], sub["y"], z0], 1)
+        rot = np.stack([np.zeros(len(z0)), np.zeros(len(z0)), sub["yaw"]], 1)
+        scene_build.add_rock_population(kind_name, pos, rot, scl, sub["proto"], sub["tint"], protos, rock_mat, smooth)
+    sun = scene_build.add_sun(spec)
+    scene_build.add_sky(spec)
+    cam = scene_build.add_rover_camera(spec)
+    zmax = float(V[:, 2].max()) + 50.0
+    ortho_cam = scene_build.add_ortho_camera(spec, zmax)
+    timings["scene_build_s"] = round(time.time() - t0, 3)
+    timings["mesh_numpy_s"] = round(t_mesh, 3)
+    man.data["stats"]["mesh"] = mstats
+    log("%s: scene built in %.1f s (terrain %d vertices, %d quads)" % (spec["name"], time.time() - t0,
+                                                                     mstats["vertices"], mstats["quads"]))
+
+    tmp_base = os.path.join(root, ".render_tmp")
+    sc = bpy.context.scene
+    # -- orbital orthoimage ------------------------------------------------------
+    o = spec["orbital"]
+    t = spec["terrain"]
+    w_out = int(round(t["size_x_m"] / o["ortho_resolution_m"]))
+    h_out = int(round(t["size_y_m"] / o["ortho_resolution_m"]))
+    ortho_files = ["orbital/ortho.png", "orbital/ortho.json"]
+    if man.verified(prev, ortho_files):
+        log("%s: orthoimage already done" % spec["name"])
+    else:
+        t0 = time.time()
+        scene_build.point_sun(sun, spec["sun"]["orbital"]["elevation_deg"], spec["sun"]["orbital"]["azimuth_deg"])
+        sc.render.resolution_x = w_out * o["oversample"]
+        sc.render.resolution_y = h_out * o["oversample"]
+        sc.cycles.samples = o["samples"]
+        rgb = render.render_mono(ortho_cam, tmp_base)
+        dn = render.ortho_to_dn(spec, rgb)
+        images.write_png(os.path.join(root, "orbital", "ortho.png"), dn)
+        writer.write_json(os.path.join(root, "orbital", "ortho.json"), ortho_json(spec, w_out, h_out))
+        man.add(ortho_files)
+        man.save()
+        timings["ortho_render_s"] = round(time.time() - t0, 3)
+        log("%s: orthoimage %dx%d rendered in %.1f s" % (spec["name"], w_out, h_out, time.time() - t0))
+
+    # -- rover frames --------------------------------------------------------------
+    scene_build.point_sun(sun, spec["sun"]["rover"]["elevation_deg"], spec["sun"]["rover"]["azimuth_deg"])
+    sc.render.resolution_x = spec["camera"]["width"]
+    sc.render.resolution_y = spec["camera"]["height"]
+    sc.cycles.samples = spec["render"]["samples"]
+    gain = render.rover_exposure(spec)
+    sigma = spec["camera"]["noise_sigma_dn"]
+    n = len(plan.acqs)
+    done_times: List[float] = []
+    t_frames = time.time()
+    for acq in plan.acqs:
+        k = acq["frame"]
+        rel = "rover/frames/%06d" % k
+        files = [rel + "/left.png", rel + "/right.png", rel + "/depth.exr"]
+        if man.verified(prev, files):
+            continue
+        t0 = time.time()
+        os.makedirs(os.path.join(root, rel), exist_ok=True)
+        scene_build.set_matrix(cam, camera.blender_from_opencv(plan.world_from_camera(acq)))
+        left, right, depth = render.render_stereo(cam, tmp_base)
+        rng = stream(spec["seed"], "camera-noise", k)
+        images.write_png(os.path.join(root, files[0]), render.to_grey8(left, gain, sigma, rng))
+        images.write_png(os.path.join(root, files[1]), render.to_grey8(right, gain, sigma, rng))
+        exr.write_exr(os.path.join(root, files[2]), {"Y": depth})
+        man.add(files)
+        man.save()
+        dt = time.time() - t0
+        done_times.append(dt)
+        left_n = sum(1 for a in plan.acqs[k + 1:])
+        mean = float(np.mean(done_times[-10:]))
+        log("%s: frame %d/%d  %.2f s/frame  ETA %s" % (spec["name"], k + 1, n, dt, _hms(mean * left_n)))
+    if done_times:
+        timings["frames_render_s"] = round(time.time() - t_frames, 3)
+        timings["frame_first_s"] = round(done_times[0], 3)
+        timings["frame_mean_s"] = round(float(np.mean(done_times[1:] if len(done_times) > 1 else done_times)), 3)
+    if prev:
+        for k, v in prev.get("timings", {}).items():
+            timings.setdefault("previous_" + k, v)
+    timings["total_s"] = round(time.time() - t_start, 3)
+    man.save(complete=True)
+    log("%s: complete, %d frames in %s" % (spec["name"], n, _hms(time.time() - t_start)))
+    return man.data
+
+
+def _hms(s: float) -> str:
+    s = int(round(s))
+    return "%dm%02ds" % (s // 60, s % 60) if s >= 60 else "%ds" % s

@@ -1,0 +1,259 @@
+#!/usr/bin/python3
+"""ALPER dataset generator command line (pure Python; starts Blender for rendering).
+
+    cli.py generate --scene S.json --out DIR [--seed N] [--frames A:B] [--samples N]
+    cli.py datasets build [--set NAME] [--jobs N] [--root DIR]
+    cli.py datasets list
+    cli.py bench [--repeat N]
+    cli.py spec-doc            (prints the key table of docs/scene-spec.md)
+
+Exit status 0 on success; otherwise one line "alper generate: error: ..." on stderr.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections import deque
+from typing import List, Optional
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+
+from alper_gen import spec as spec_mod  # noqa: E402
+
+MIN_BLENDER = (3, 4)
+INSTALL_HINT = "install it with `apt-get install blender` (Blender >= 3.4 is needed), or set ALPER_BLENDER to its path"
+
+
+class CliError(Exception):
+    pass
+
+
+def find_blender() -> str:
+    exe = os.environ.get("ALPER_BLENDER") or shutil.which("blender")
+    if not exe or not os.path.exists(exe):
+        raise CliError("Blender not found: " + INSTALL_HINT)
+    try:
+        out = subprocess.run([exe, "-b", "--factory-startup", "--version"], capture_output=True, text=True, timeout=60).stdout
+    except (OSError, subprocess.SubprocessError) as e:
+        raise CliError("Blender at %s does not run (%s): %s" % (exe, e, INSTALL_HINT))
+    m = re.search(r"Blender (\d+)\.(\d+)", out)
+    if not m:
+        raise CliError("cannot read the version of Blender at %s: %s" % (exe, INSTALL_HINT))
+    ver = (int(m.group(1)), int(m.group(2)))
+    if ver < MIN_BLENDER:
+        raise CliError("Blender %d.%d at %s is too old: %s" % (ver[0], ver[1], exe, INSTALL_HINT))
+    return exe
+
+
+def parse_frames(text: Optional[str]):
+    if text is None:
+        return None
+    m = re.fullmatch(r"\s*(\d+)\s*:\s*(\d+)\s*", text)
+    if not m or int(m.group(1)) >= int(m.group(2)):
+        raise CliError("--frames: expected A:B with integers 0 <= A < B, got %r" % text)
+    return int(m.group(1)), int(m.group(2))
+
+
+def resolve(scene: str, seed=None, frames=None, samples=None):
+    spec = spec_mod.load(scene, seed=seed, frames=frames)
+    if samples is not None:
+        spec["render"]["samples"] = spec_mod._check_leaf("render.samples (--samples)", spec_mod.SCHEMA["render"]["samples"], samples)
+    # pre-flight of everything that does not need Blender: trajectory inside the terrain, frames range
+    from alper_gen import pipeline
+    pipeline.Plan(spec)
+    return spec
+
+
+def run_blender(args: List[str], prefix: str = "", threads: int = 0) -> None:
+    exe = find_blender()
+    cmd = [exe, "-b", "--factory-startup", "--python-exit-code", "1", "-P", os.path.join(HERE, "blender_main.py"), "--"] + args
+    env = dict(os.environ)
+    tail: deque = deque(maxlen=40)
+    errors: List[str] = []
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1, env=env)
+    assert p.stdout is not None
+    for line in p.stdout:
+        line = line.rstrip("\n")
+        if line.startswith("ALPER: "):
+            print(prefix + line[7:], flush=True)
+            continue
+        tail.append(line)
+        if re.match(r"^\s*(\w*Error|ERROR)\b:?", line):
+            errors.append(line.strip())
+    rc = p.wait()
+    if rc != 0:
+        if os.environ.get("ALPER_VERBOSE"):
+            sys.stderr.write("\n".join(tail) + "\n")
+        errors = [e for e in errors if "script failed, file:" not in e]
+        msg = errors[-1] if errors else (tail[-1] if tail else "no output")
+        raise CliError("Blender failed (exit %d): %s" % (rc, msg))
+
+
+def cmd_generate(a) -> None:
+    frames = parse_frames(a.frames)
+    spec = resolve(a.scene, a.seed, frames, a.samples)
+    os.makedirs(a.out, exist_ok=True)
+    args = ["--scene", os.path.abspath(a.scene), "--out", os.path.abspath(a.out)]
+    if a.seed is not None:
+        args += ["--seed", str(a.seed)]
+    if frames:
+        args += ["--frames", "%d:%d" % frames]
+    if a.samples is not None:
+        args += ["--samples", str(a.samples)]
+    t0 = time.time()
+    run_blender(args, prefix=a.prefix if hasattr(a, "prefix") else "")
+    print("%s: dataset %s written in %.1f s" % (spec["name"], a.out, time.time() - t0), flush=True)
+
+
+# -- sets ---------------------------------------------------------------------
+
+SETS_DIR = os.path.join(REPO, "scenes", "sets")
+
+
+def load_set(name: str) -> List[str]:
+    p = os.path.join(SETS_DIR, name + ".json")
+    if not os.path.isfile(p):
+        avail = sorted(f[:-5] for f in os.listdir(SETS_DIR) if f.endswith(".json")) if os.path.isdir(SETS_DIR) else []
+        raise CliError("--set: unknown set %r (available: %s)" % (name, ", ".join(avail)))
+    with open(p) as f:
+        data = json.load(f)
+    return [os.path.normpath(os.path.join(REPO, "scenes", s)) for s in data["scenes"]]
+
+
+def is_complete(out: str, spec) -> bool:
+    p = os.path.join(out, "manifest.json")
+    try:
+        with open(p) as f:
+            m = json.load(f)
+    except (OSError, json.JSONDecodeError):
+        return False
+    return m.get("complete") is True and m.get("scene") == spec
+
+
+def cmd_datasets(a) -> None:
+    if a.action == "list":
+        for f in sorted(os.listdir(SETS_DIR)):
+            if f.endswith(".json"):
+                print("%-10s %d scenes" % (f[:-5], len(load_set(f[:-5]))))
+        return
+    scenes = load_set(a.set)
+    root = os.path.abspath(a.root or os.path.join(REPO, "datasets"))
+    os.makedirs(root, exist_ok=True)
+    todo = []
+    for s in scenes:
+        spec = resolve(s)
+        out = os.path.join(root, spec["name"])
+        if is_complete(out, spec):
+            print("%s: complete, skipped" % spec["name"], flush=True)
+        else:
+            todo.append((s, out, spec["name"]))
+    print("set %s: %d scenes, %d to generate into %s (jobs %d)" % (a.set, len(scenes), len(todo), root, a.jobs), flush=True)
+    failures = []
+    running: List = []
+    queue = list(todo)
+    cores = os.cpu_count() or 1
+    threads = max(1, cores // max(1, a.jobs))
+    while queue or running:
+        while queue and len(running) < a.jobs:
+            s, out, name = queue.pop(0)
+            cmd = [sys.executable, os.path.abspath(__file__), "generate", "--scene", s, "--out", out]
+            env = dict(os.environ)
+            if a.jobs > 1:
+                env["ALPER_THREADS"] = str(threads)
+            running.append((subprocess.Popen(cmd, env=env), name))
+        time.sleep(0.5)
+        for item in list(running):
+            p, name = item
+            if p.poll() is not None:
+                running.remove(item)
+                if p.returncode != 0:
+                    failures.append(name)
+    if failures:
+        raise CliError("%d of %d datasets failed: %s" % (len(failures), len(todo), ", ".join(failures)))
+    print("set %s: all %d datasets complete" % (a.set, len(scenes)), flush=True)
+
+
+# -- bench ---------------------------------------------------------------------
+
+def cmd_bench(a) -> None:
+    scene = os.path.join(REPO, "scenes", "bench.json")
+    spec = resolve(scene)
+    results = []
+    for r in range(a.repeat):
+        out = tempfile.mkdtemp(prefix="alper_bench_")
+        try:
+            t0 = time.time()
+            run_blender(["--scene", scene, "--out", out], prefix="  ")
+            wall = time.time() - t0
+            with open(os.path.join(out, "manifest.json")) as f:
+                m = json.load(f)
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+        tm = m["timings"]
+        results.append((tm, wall, m))
+    n = results[0][2]["frame_count"]
+    print("bench: scene %s, %dx%d stereo, %d samples, %d frames, %d terrain vertices" % (
+        spec["name"], spec["camera"]["width"], spec["camera"]["height"], spec["render"]["samples"], n,
+        results[0][2]["stats"]["mesh"]["vertices"]))
+    keys = ["plan_s", "scene_build_s", "ortho_render_s", "frame_first_s", "frame_mean_s", "total_s"]
+    for k in keys:
+        vals = [tm.get(k, float("nan")) for tm, _, _ in results]
+        print("  %-16s %s" % (k, "  ".join("%.2f" % v for v in vals)))
+    best = min(results, key=lambda r: r[0]["frame_mean_s"])[0]
+    build = best["plan_s"] + best["scene_build_s"]
+    print("scene build (plan + numpy mesh + bpy): %.1f s  (target <= 15 s)" % build)
+    print("seconds per %dx%d stereo pair (both views + GT depth, steady state): %.2f s  (target <= 2 s)" % (
+        spec["camera"]["width"], spec["camera"]["height"], best["frame_mean_s"]))
+    est = build + best.get("ortho_render_s", 0) + best["frame_first_s"] + 132 * best["frame_mean_s"]
+    print("40 m continuous traverse (133 pairs) estimated: %.0f s  (target <= 300 s)" % est)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="alper", description="ALPER Blender dataset generator")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    g = sub.add_parser("generate", help="render one dataset")
+    g.add_argument("--scene", required=True)
+    g.add_argument("--out", required=True)
+    g.add_argument("--seed", type=int)
+    g.add_argument("--frames")
+    g.add_argument("--samples", type=int)
+    d = sub.add_parser("datasets", help="generate a study set")
+    d.add_argument("action", choices=["build", "list"])
+    d.add_argument("--set", default="default")
+    d.add_argument("--jobs", type=int, default=1)
+    d.add_argument("--root")
+    b = sub.add_parser("bench", help="time scene build and stereo pairs")
+    b.add_argument("--repeat", type=int, default=1)
+    sub.add_parser("spec-doc", help="print the scene-spec key table (markdown)")
+    a = ap.parse_args(argv)
+    try:
+        if a.cmd == "generate":
+            cmd_generate(a)
+        elif a.cmd == "datasets":
+            if a.jobs < 1:
+                raise CliError("--jobs: expected an integer >= 1, got %d" % a.jobs)
+            cmd_datasets(a)
+        elif a.cmd == "bench":
+            cmd_bench(a)
+        elif a.cmd == "spec-doc":
+            sys.stdout.write(spec_mod.markdown_table())
+    except (CliError, spec_mod.SpecError) as e:
+        sys.stderr.write("alper %s: error: %s\n" % (a.cmd, e))
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("alper %s: interrupted\n" % a.cmd)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
