@@ -8,6 +8,7 @@ namespace alper::apps {
 // callbacks. Callbacks report errors by throwing alper::Error; main() prints
 // them as one line and exits 1.
 void AddCheckCommand(CLI::App& app);
+void AddCampaignCommands(CLI::App& app);  // campaign, campaign merge, report
 void AddGeneratorCommands(CLI::App& app);  // generate, datasets build, bench generate
 
 // Registers a benchmark under `alper bench <name>`.

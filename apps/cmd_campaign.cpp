@@ -1,0 +1,132 @@
+// `alper campaign`, `alper campaign merge`, `alper report`.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "apps/commands.h"
+#include "campaign/config.h"
+#include "campaign/runner.h"
+#include "core/error.h"
+#include "core/json_io.h"
+
+namespace alper::apps {
+namespace {
+
+struct CampaignArgs {
+  std::string config_path, out;
+  std::string shard;  // "K/N"
+  bool resume = false;
+  int threads = 0;
+  std::vector<std::string> datasets, methods;
+  int runs = 0;
+  long long seed = -1;
+  std::vector<double> offsets, headings, steps;
+  std::vector<std::string> merge_dirs;
+  std::string merge_out;
+};
+
+// Noise configurations: the product of the values given on the command line;
+// a knob not given keeps the config's value (or 0).
+std::vector<campaign::NoiseConfig> NoiseProduct(const CampaignArgs& a,
+                                                const std::vector<campaign::NoiseConfig>& base) {
+  auto values = [](const std::vector<double>& v) { return v.empty() ? std::vector<double>{NAN} : v; };
+  std::vector<campaign::NoiseConfig> out;
+  for (const auto& b : base)
+    for (double o : values(a.offsets))
+      for (double h : values(a.headings))
+        for (double s : values(a.steps)) {
+          campaign::NoiseConfig n = b;
+          if (!std::isnan(o)) n.initial_offset_m = o;
+          if (!std::isnan(h)) n.initial_heading_deg = h;
+          if (!std::isnan(s)) n.step_error_m = s;
+          out.push_back(n);
+        }
+  return out;
+}
+
+campaign::CampaignConfig ResolveConfig(const CampaignArgs& a) {
+  nlohmann::json j = nlohmann::json::object();
+  std::string source = "command line";
+  if (!a.config_path.empty()) {
+    j = LoadJsonFile(a.config_path);
+    source = a.config_path;
+  }
+  if (!a.datasets.empty()) j["datasets"] = a.datasets;
+  if (!a.methods.empty()) j["methods"] = a.methods;
+  if (a.runs > 0) j["runs_per_config"] = a.runs;
+  if (a.seed >= 0) j["seed"] = a.seed;
+  if (!j.contains("datasets") || !j.contains("methods"))
+    throw Error(source + ": a campaign needs datasets and methods (--config C, or --datasets "
+                "and --methods)");
+  campaign::CampaignConfig c = campaign::CampaignConfig::FromJson(j, source);
+  if (!a.offsets.empty() || !a.headings.empty() || !a.steps.empty())
+    c.noise = NoiseProduct(a, c.noise);
+  return c;
+}
+
+void ParseShard(const std::string& s, int* k, int* n) {
+  const auto slash = s.find('/');
+  try {
+    if (slash == std::string::npos) throw std::invalid_argument(s);
+    *k = std::stoi(s.substr(0, slash));
+    *n = std::stoi(s.substr(slash + 1));
+  } catch (const std::exception&) {
+    throw Error("--shard '" + s + "': expected K/N, e.g. 0/4");
+  }
+  if (*n < 1 || *k < 0 || *k >= *n) throw Error("--shard '" + s + "': expected 0 <= K < N");
+}
+
+}  // namespace
+
+void AddCampaignCommands(CLI::App& app) {
+  auto a = std::make_shared<CampaignArgs>();
+  auto* cmd = app.add_subcommand("campaign", "Run a Monte-Carlo campaign (docs/campaigns.md)");
+  cmd->add_option("--config", a->config_path, "campaign config JSON")->check(CLI::ExistingFile);
+  cmd->add_option("--out", a->out, "output folder (runs.csv, summary.json)");
+  cmd->add_option("--shard", a->shard, "run every N-th run id starting at K: K/N");
+  cmd->add_flag("--resume", a->resume, "skip run ids already in OUT/runs.csv");
+  cmd->add_option("--threads", a->threads, "worker threads (default: all cores)");
+  cmd->add_option("--datasets", a->datasets, "dataset folders (override)")->delimiter(',');
+  cmd->add_option("--methods", a->methods, "localisers: dr, cm, dicor, tpt (override)")->delimiter(',');
+  cmd->add_option("--runs", a->runs, "runs per configuration (override)");
+  cmd->add_option("--seed", a->seed, "master seed (override)");
+  cmd->add_option("--initial-offset-m", a->offsets, "initial position offsets, m")->delimiter(',');
+  cmd->add_option("--initial-heading-deg", a->headings, "initial heading errors, deg")->delimiter(',');
+  cmd->add_option("--step-error-m", a->steps, "relative errors per acquisition step, m")->delimiter(',');
+  auto* merge = cmd->add_subcommand("merge", "Combine shard folders into one campaign result");
+  merge->add_option("--out", a->merge_out, "merged output folder")->required();
+  merge->add_option("SHARDS", a->merge_dirs, "shard output folders")->required();
+  cmd->require_subcommand(0, 1);
+  merge->callback([a] {
+    campaign::MergeCampaigns(a->merge_dirs, a->merge_out);
+    std::printf("merged %zu shard(s) into %s\n", a->merge_dirs.size(), a->merge_out.c_str());
+  });
+  cmd->callback([a, merge] {
+    if (merge->parsed()) return;
+    if (a->out.empty()) throw Error("campaign: --out is required");
+    const campaign::CampaignConfig config = ResolveConfig(*a);
+    campaign::CampaignOptions opt;
+    opt.out_dir = a->out;
+    opt.resume = a->resume;
+    opt.threads = a->threads;
+    if (!a->shard.empty()) ParseShard(a->shard, &opt.shard_index, &opt.shard_count);
+    const auto r = campaign::RunCampaign(config, opt);
+    std::printf("campaign: %zu run(s) in this shard, %zu done now, %zu already done%s -> %s\n",
+                r.runs_total, r.runs_done, r.runs_skipped,
+                r.recovered_cut_line ? " (a cut last line of runs.csv was dropped and redone)" : "",
+                a->out.c_str());
+  });
+
+  auto report_dir = std::make_shared<std::string>();
+  auto* report = app.add_subcommand("report", "Tables (summary.md) and figures from a campaign");
+  report->add_option("DIR", *report_dir, "campaign output folder")->required();
+  report->callback([report_dir] {
+    const int status = RunProgram({"/usr/bin/python3", SourceDir() + "/scripts/report.py", *report_dir});
+    if (status != 0) throw CLI::RuntimeError(status);
+  });
+}
+
+}  // namespace alper::apps

@@ -1,0 +1,9 @@
+add_library(alper_campaign STATIC
+  config.cpp
+  methods.cpp
+  metrics.cpp
+  noise.cpp
+  runner.cpp
+)
+target_include_directories(alper_campaign PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(alper_campaign PUBLIC alper_core Threads::Threads)

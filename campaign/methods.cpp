@@ -1,0 +1,66 @@
+#include "campaign/methods.h"
+
+#include "core/error.h"
+
+namespace alper::campaign {
+namespace {
+
+// Dead reckoning: answers its input pose. The baseline every localiser is
+// compared with (its error is the input error), and the cheapest real
+// method to exercise the campaign machinery with.
+class DeadReckoning : public loc::Localizer {
+ public:
+  loc::LocalizerEstimate Process(const loc::LocalizerInput& in) override {
+    loc::LocalizerEstimate e;
+    e.frame = in.frame;
+    e.estimated = true;
+    e.world_from_rover = in.world_from_rover;
+    e.covariance = in.covariance;
+    return e;
+  }
+};
+
+class DeadReckoningFactory : public loc::LocalizerFactory {
+ public:
+  std::string method() const override { return "dr"; }
+  std::unique_ptr<loc::Localizer> NewRun(int, Rng&) const override {
+    return std::make_unique<DeadReckoning>();
+  }
+};
+
+void RequireNoOptions(const std::string& method, const nlohmann::json& options) {
+  if (!options.is_object()) throw Error("method '" + method + "': options must be an object");
+  for (const auto& [key, value] : options.items())
+    throw Error("method '" + method + "': unknown option '" + key + "' (it takes none)");
+}
+
+}  // namespace
+
+std::vector<MethodInfo> KnownMethods() {
+  return {
+      {"dr", "dead reckoning: the noisy input pose itself (baseline)", false},
+  };
+}
+
+const MethodInfo& FindMethod(const std::string& name) {
+  static const std::vector<MethodInfo> methods = KnownMethods();
+  for (const auto& m : methods)
+    if (m.name == name) return m;
+  std::string known;
+  for (const auto& m : methods) known += (known.empty() ? "" : ", ") + m.name;
+  throw Error("unknown localiser '" + name + "' (known: " + known + ")");
+}
+
+std::unique_ptr<loc::LocalizerFactory> MakeFactory(const std::string& method,
+                                                   const Dataset& dataset,
+                                                   const nlohmann::json& options) {
+  FindMethod(method);
+  (void)dataset;
+  if (method == "dr") {
+    RequireNoOptions(method, options);
+    return std::make_unique<DeadReckoningFactory>();
+  }
+  throw Error("localiser '" + method + "' has no factory");
+}
+
+}  // namespace alper::campaign

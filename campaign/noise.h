@@ -1,0 +1,45 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+
+#include "core/dataset.h"
+#include "core/rng.h"
+#include "localizers/common/localizer.h"
+
+namespace alper::campaign {
+
+// One noise configuration of a campaign (the paper's section 4.2 knobs).
+struct NoiseConfig {
+  double initial_offset_m = 0;     // magnitude of the initial position error, random direction
+  double initial_heading_deg = 0;  // magnitude of the initial heading error, random sign
+  double step_error_m = 0;         // RMS position error added to each acquisition step
+  double step_heading_deg = 0;     // σ of the heading error added to each step
+  double feature_noise_px = 0;     // operator click noise on rover images (TPT)
+  double orbital_noise_px = 0;     // operator click noise on the orbital image (TPT, CM)
+
+  std::string Label() const;       // "off=10m hdg=5deg step=0.15m"
+  nlohmann::json ToJson() const;
+  static NoiseConfig FromJson(const nlohmann::json& j, const std::string& where);
+};
+
+// The noisy input poses of a run along frames [first, last] of a dataset:
+// the ground truth with the initial error applied at `first`, then the true
+// increments, each with its own step error (a drift model, as dead reckoning
+// accumulates). `dead_reckoning[i]` is the input pose of frame first + i.
+struct NoisyTrajectory {
+  std::vector<loc::LocalizerInput> inputs;
+  std::vector<Pose2> truth;        // ground truth (x, y, yaw) per frame
+};
+
+NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& ground_truth, int first,
+                                    int last, const NoiseConfig& noise, Rng& rng);
+
+// Frames of a random sub-segment whose driven length is drawn in
+// [min_length_m, max_length_m]; the whole trajectory when it is shorter.
+std::pair<int, int> PickSubSegment(const std::vector<FramePose>& ground_truth, double min_length_m,
+                                   double max_length_m, Rng& rng);
+
+}  // namespace alper::campaign

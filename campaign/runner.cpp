@@ -1,0 +1,345 @@
+#include "campaign/runner.h"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include "campaign/metrics.h"
+#include "core/csv.h"
+#include "core/error.h"
+#include "core/file_util.h"
+#include "core/json_io.h"
+#include "core/progress.h"
+
+namespace fs = std::filesystem;
+
+namespace alper::campaign {
+namespace {
+
+std::string F(double v) { return CsvWriter::Format(v); }
+
+double ParseD(const std::string& s, const std::string& where, const std::string& col) {
+  try {
+    size_t used = 0;
+    const double v = std::stod(s, &used);
+    if (used != s.size()) throw std::invalid_argument(s);
+    return v;
+  } catch (const std::exception&) {
+    throw Error(where + ": column '" + col + "': '" + s + "' is not a number");
+  }
+}
+
+long long ParseI(const std::string& s, const std::string& where, const std::string& col) {
+  const double v = ParseD(s, where, col);
+  if (v != std::floor(v)) throw Error(where + ": column '" + col + "': '" + s + "' is not an integer");
+  return static_cast<long long>(v);
+}
+
+double YawErrorDeg(const Pose2& estimate, const Pose2& truth) {
+  return RadToDeg(WrapAngle(estimate.yaw - truth.yaw));
+}
+
+double XyError(const Pose2& a, const Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
+
+}  // namespace
+
+const std::vector<std::string>& RunColumns() {
+  static const std::vector<std::string> cols = {
+      "run_id", "dataset", "method", "noise_id", "initial_offset_m", "initial_heading_deg",
+      "step_error_m", "step_heading_deg", "feature_noise_px", "orbital_noise_px", "roll",
+      "first_frame", "last_frame", "segment_length_m", "estimated", "estimate_frame",
+      "estimates", "error_xy_m", "error_yaw_deg", "input_error_xy_m", "input_error_yaw_deg",
+      "dr_distance_m", "final_error_xy_m", "final_dr_error_xy_m", "runtime_ms", "inliers",
+      "score", "terrain", "reason"};
+  return cols;
+}
+
+std::vector<std::string> RunRecord::ToCells() const {
+  return {std::to_string(run_id), dataset, method, std::to_string(noise_id),
+          F(noise.initial_offset_m), F(noise.initial_heading_deg), F(noise.step_error_m),
+          F(noise.step_heading_deg), F(noise.feature_noise_px), F(noise.orbital_noise_px),
+          std::to_string(roll), std::to_string(first_frame), std::to_string(last_frame),
+          F(segment_length_m), estimated ? "1" : "0", std::to_string(estimate_frame),
+          std::to_string(estimates), F(error_xy_m), F(error_yaw_deg), F(input_error_xy_m),
+          F(input_error_yaw_deg), F(dr_distance_m), F(final_error_xy_m), F(final_dr_error_xy_m),
+          F(runtime_ms), std::to_string(inliers), F(score), terrain, reason};
+}
+
+RunRecord RunRecord::FromCells(const std::vector<std::string>& c, const std::string& where) {
+  const auto& n = RunColumns();
+  if (c.size() != n.size())
+    throw Error(where + ": " + std::to_string(c.size()) + " cells, expected " +
+                std::to_string(n.size()));
+  RunRecord r;
+  int i = 0;
+  auto d = [&] { const double v = ParseD(c[i], where, n[i]); ++i; return v; };
+  auto k = [&] { const long long v = ParseI(c[i], where, n[i]); ++i; return v; };
+  r.run_id = static_cast<size_t>(k());
+  r.dataset = c[i++];
+  r.method = c[i++];
+  r.noise_id = static_cast<size_t>(k());
+  r.noise.initial_offset_m = d();
+  r.noise.initial_heading_deg = d();
+  r.noise.step_error_m = d();
+  r.noise.step_heading_deg = d();
+  r.noise.feature_noise_px = d();
+  r.noise.orbital_noise_px = d();
+  r.roll = static_cast<int>(k());
+  r.first_frame = static_cast<int>(k());
+  r.last_frame = static_cast<int>(k());
+  r.segment_length_m = d();
+  r.estimated = k() != 0;
+  r.estimate_frame = static_cast<int>(k());
+  r.estimates = static_cast<int>(k());
+  r.error_xy_m = d();
+  r.error_yaw_deg = d();
+  r.input_error_xy_m = d();
+  r.input_error_yaw_deg = d();
+  r.dr_distance_m = d();
+  r.final_error_xy_m = d();
+  r.final_dr_error_xy_m = d();
+  r.runtime_ms = d();
+  r.inliers = static_cast<int>(k());
+  r.score = d();
+  r.terrain = c[i++];
+  r.reason = c[i++];
+  return r;
+}
+
+std::string TerrainLabel(const Dataset& dataset, const std::vector<std::string>& keys) {
+  std::string label;
+  for (const auto& key : keys) {
+    const nlohmann::json* v = JsonFind(dataset.manifest(), key);
+    std::string value = "?";
+    if (v) value = v->is_string() ? v->get<std::string>() : v->dump();
+    label += (label.empty() ? "" : "|") + key + "=" + value;
+  }
+  return label;
+}
+
+RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset& dataset,
+                 const loc::LocalizerFactory& factory, const std::string& terrain) {
+  const auto start = std::chrono::steady_clock::now();
+  const MethodInfo& info = FindMethod(config.methods[key.method].method);
+  RunRecord r;
+  r.run_id = key.run_id;
+  r.dataset = config.datasets[key.dataset];
+  r.method = info.name;
+  r.noise_id = key.noise;
+  r.noise = config.noise[key.noise];
+  r.roll = key.roll;
+  r.terrain = terrain;
+  // Two independent streams of the run: the noise roll (segment and input
+  // poses) and the method's own (ground-segment noise).
+  Rng roll_rng = Rng::ForStream(config.seed, 2 * key.run_id);
+  Rng method_rng = Rng::ForStream(config.seed, 2 * key.run_id + 1);
+  const auto [first, last] =
+      PickSubSegment(dataset.poses(), config.min_segment_m, config.max_segment_m, roll_rng);
+  r.first_frame = first;
+  r.last_frame = last;
+  const NoisyTrajectory traj = MakeNoisyTrajectory(dataset.poses(), first, last, r.noise, roll_rng);
+  r.segment_length_m = traj.inputs.back().distance_m;
+  std::unique_ptr<loc::Localizer> localizer = factory.NewRun(first, method_rng);
+  loc::LocalizerEstimate last_estimate;
+  for (size_t i = 0; i < traj.inputs.size(); ++i) {
+    const loc::LocalizerInput& in = traj.inputs[i];
+    const loc::LocalizerEstimate e = localizer->Process(in);
+    if (!e.estimated) {
+      r.reason = e.reason;
+      continue;
+    }
+    ++r.estimates;
+    last_estimate = e;
+    r.final_error_xy_m = XyError(e.world_from_rover, traj.truth[i]);
+    if (r.estimates == 1 || !info.stop_at_first_estimate) {
+      r.estimated = true;
+      r.estimate_frame = in.frame;
+      r.error_xy_m = XyError(e.world_from_rover, traj.truth[i]);
+      r.error_yaw_deg = e.has_yaw ? YawErrorDeg(e.world_from_rover, traj.truth[i]) : NAN;
+      r.input_error_xy_m = XyError(in.world_from_rover, traj.truth[i]);
+      r.input_error_yaw_deg = YawErrorDeg(in.world_from_rover, traj.truth[i]);
+      r.dr_distance_m = in.distance_m;
+      r.inliers = e.inliers;
+      r.score = e.score;
+      r.reason.clear();
+    }
+    if (info.stop_at_first_estimate) break;
+  }
+  r.final_dr_error_xy_m = XyError(traj.inputs.back().world_from_rover, traj.truth.back());
+  r.runtime_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+std::vector<RunRecord> ReadRuns(const std::string& path, bool* dropped_cut_line) {
+  const CsvTable t = CsvTable::Read(path, /*drop_incomplete_last_line=*/true);
+  t.RequireColumns(RunColumns());
+  std::vector<RunRecord> runs;
+  for (size_t row = 0; row < t.num_rows(); ++row) {
+    std::vector<std::string> cells;
+    for (size_t c = 0; c < RunColumns().size(); ++c) cells.push_back(t.Cell(row, static_cast<int>(c)));
+    runs.push_back(RunRecord::FromCells(cells, path + ":" + std::to_string(t.LineOf(row))));
+  }
+  if (dropped_cut_line) *dropped_cut_line = t.dropped_last_line();
+  return runs;
+}
+
+namespace {
+
+void WriteRunsSorted(const std::string& path, std::vector<RunRecord> runs) {
+  std::sort(runs.begin(), runs.end(),
+            [](const RunRecord& a, const RunRecord& b) { return a.run_id < b.run_id; });
+  std::string text;
+  for (size_t i = 0; i < RunColumns().size(); ++i) text += (i ? "," : "") + RunColumns()[i];
+  text += "\n";
+  for (const auto& r : runs) {
+    const auto cells = r.ToCells();
+    for (size_t i = 0; i < cells.size(); ++i) text += (i ? "," : "") + CsvWriter::Quote(cells[i]);
+    text += "\n";
+  }
+  WriteFileAtomic(path, text);
+}
+
+}  // namespace
+
+CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& opt) {
+  if (opt.shard_count < 1 || opt.shard_index < 0 || opt.shard_index >= opt.shard_count)
+    throw Error("--shard " + std::to_string(opt.shard_index) + "/" +
+                std::to_string(opt.shard_count) + ": expected K/N with 0 <= K < N");
+  for (const auto& m : config.methods) FindMethod(m.method);
+  // Open every dataset before writing anything: a missing one is an error
+  // that must not leave a half-started campaign behind.
+  std::vector<Dataset> datasets;
+  std::vector<std::string> terrains;
+  for (size_t i = 0; i < config.datasets.size(); ++i) {
+    datasets.push_back(Dataset::Open(config.DatasetPath(i)));
+    terrains.push_back(TerrainLabel(datasets.back(), config.characteristics));
+  }
+  fs::create_directories(opt.out_dir);
+  const std::string runs_path = (fs::path(opt.out_dir) / "runs.csv").string();
+  const std::string config_path = (fs::path(opt.out_dir) / "config.json").string();
+  nlohmann::json config_json = config.ToJson();
+  config_json["shard"] = {{"index", opt.shard_index}, {"count", opt.shard_count}};
+
+  CampaignResult result;
+  std::set<size_t> done;
+  std::vector<RunRecord> previous;
+  if (opt.resume && fs::exists(runs_path)) {
+    if (fs::exists(config_path) && LoadJsonFile(config_path) != config_json)
+      throw Error(config_path + ": the campaign in this folder differs from the one asked to "
+                  "resume (config or shard); use another --out");
+    previous = ReadRuns(runs_path, &result.recovered_cut_line);
+    for (const auto& r : previous) done.insert(r.run_id);
+    // Rewrite without the cut line, so appending continues on a clean file.
+    if (result.recovered_cut_line) WriteRunsSorted(runs_path, previous);
+  } else if (fs::exists(runs_path) && !opt.resume) {
+    fs::remove(runs_path);
+  }
+  SaveJsonFileAtomic(config_path, config_json);
+
+  std::vector<size_t> pending;
+  for (size_t id = opt.shard_index; id < config.TotalRuns(); id += opt.shard_count) {
+    ++result.runs_total;
+    if (done.count(id)) ++result.runs_skipped;
+    else pending.push_back(id);
+  }
+  // Factories for the (dataset, method) pairs this shard needs.
+  std::map<std::pair<size_t, size_t>, std::unique_ptr<loc::LocalizerFactory>> factories;
+  for (size_t id : pending) {
+    const RunKey k = DecodeRunId(config, id);
+    auto& f = factories[{k.dataset, k.method}];
+    if (!f) f = MakeFactory(config.methods[k.method].method, datasets[k.dataset], config.methods[k.method].options);
+  }
+
+  CsvWriter writer(runs_path, RunColumns(), /*append=*/true);
+  std::mutex write_mutex;
+  Progress progress("campaign", pending.size(), opt.progress);
+  std::atomic<size_t> next{0};
+  std::vector<RunRecord> fresh;
+  std::exception_ptr failure;
+  auto worker = [&] {
+    while (true) {
+      const size_t i = next.fetch_add(1);
+      if (i >= pending.size()) return;
+      try {
+        const RunKey k = DecodeRunId(config, pending[i]);
+        RunRecord r = RunOne(config, k, datasets[k.dataset], *factories.at({k.dataset, k.method}),
+                             terrains[k.dataset]);
+        std::lock_guard<std::mutex> lock(write_mutex);
+        writer.WriteRow(r.ToCells());
+        fresh.push_back(std::move(r));
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(write_mutex);
+        if (!failure) failure = std::current_exception();
+        next = pending.size();
+        return;
+      }
+      progress.Tick();
+    }
+  };
+  const int threads = opt.threads > 0 ? opt.threads
+                                      : std::max(1u, std::thread::hardware_concurrency());
+  std::vector<std::thread> pool;
+  for (int t = 0; t < std::min<int>(threads, std::max<size_t>(1, pending.size())); ++t)
+    pool.emplace_back(worker);
+  for (auto& t : pool) t.join();
+  progress.Finish();
+  if (failure) std::rethrow_exception(failure);
+  result.runs_done = fresh.size();
+
+  std::vector<RunRecord> all = previous;
+  all.insert(all.end(), fresh.begin(), fresh.end());
+  // Threads finish runs out of order; the finished file is in run-id order,
+  // the same whatever the thread count or shard split.
+  WriteRunsSorted(runs_path, all);
+  SaveJsonFileAtomic((fs::path(opt.out_dir) / "summary.json").string(),
+                     Summarize(all, config.success_threshold_m));
+  return result;
+}
+
+void MergeCampaigns(const std::vector<std::string>& shard_dirs, const std::string& out_dir) {
+  if (shard_dirs.empty()) throw Error("campaign merge: no shard folders given");
+  nlohmann::json reference;
+  std::vector<RunRecord> all;
+  std::set<size_t> ids;
+  std::set<int> shards;
+  int shard_count = 0;
+  for (const auto& dir : shard_dirs) {
+    const std::string cpath = (fs::path(dir) / "config.json").string();
+    nlohmann::json c = LoadJsonFile(cpath);
+    const int index = JsonGet<int>(c, "shard.index", cpath);
+    const int count = JsonGet<int>(c, "shard.count", cpath);
+    c.erase("shard");
+    if (reference.is_null()) {
+      reference = c;
+      shard_count = count;
+    } else if (c != reference || count != shard_count) {
+      throw Error(cpath + ": not a shard of the same campaign as " + shard_dirs.front());
+    }
+    if (!shards.insert(index).second) throw Error(cpath + ": shard " + std::to_string(index) + " given twice");
+    bool cut = false;
+    for (auto& r : ReadRuns((fs::path(dir) / "runs.csv").string(), &cut)) {
+      if (!ids.insert(r.run_id).second)
+        throw Error(dir + "/runs.csv: run " + std::to_string(r.run_id) + " appears twice");
+      all.push_back(std::move(r));
+    }
+    if (cut) throw Error(dir + "/runs.csv: last line is cut; resume that shard before merging");
+  }
+  const CampaignConfig config = CampaignConfig::FromJson(reference, shard_dirs.front() + "/config.json");
+  if (all.size() != config.TotalRuns())
+    throw Error("campaign merge: " + std::to_string(all.size()) + " runs of " +
+                std::to_string(config.TotalRuns()) + " (missing shards or unfinished runs)");
+  fs::create_directories(out_dir);
+  nlohmann::json merged = reference;
+  merged["shard"] = {{"index", 0}, {"count", 1}};
+  SaveJsonFileAtomic((fs::path(out_dir) / "config.json").string(), merged);
+  WriteRunsSorted((fs::path(out_dir) / "runs.csv").string(), all);
+  SaveJsonFileAtomic((fs::path(out_dir) / "summary.json").string(),
+                     Summarize(all, config.success_threshold_m));
+}
+
+}  // namespace alper::campaign

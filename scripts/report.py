@@ -1,0 +1,215 @@
+#!/usr/bin/python3
+"""Tables and figures of a campaign: `alper report DIR` (docs/campaigns.md).
+
+Reads DIR/runs.csv and DIR/summary.json, writes DIR/summary.md and PNG
+figures in the form of the ALPER paper (Figures 6, 8-11).
+"""
+import csv
+import json
+import math
+import os
+import sys
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def fail(msg):
+    print(f"alper report: error: {msg}", file=sys.stderr)
+    sys.exit(1)
+
+
+def read_runs(path):
+    if not os.path.isfile(path):
+        fail(f"{path}: file not found (is this a campaign output folder?)")
+    with open(path, newline="") as f:
+        text = f.read()
+    lines = text.split("\n")
+    if text and not text.endswith("\n"):
+        lines = lines[:-1]  # a cut last line: drop it, as the C++ reader does
+    rows = list(csv.DictReader([l for l in lines if l]))
+    for i, r in enumerate(rows):
+        try:
+            for k in ("error_xy_m", "error_yaw_deg", "input_error_xy_m", "initial_offset_m",
+                      "initial_heading_deg", "step_error_m", "feature_noise_px",
+                      "dr_distance_m", "final_error_xy_m", "final_dr_error_xy_m", "runtime_ms"):
+                r[k] = float(r[k])
+            r["estimated"] = r["estimated"] == "1"
+        except (KeyError, ValueError) as e:
+            fail(f"{path}:{i + 2}: bad or missing cell ({e})")
+    return rows
+
+
+def pct(x):
+    return f"{100 * x:.1f} %"
+
+
+def fmt(x, unit=""):
+    return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g}{unit}"
+
+
+def metrics_table(title, groups):
+    out = [f"### {title}", "",
+           "| group | runs | estimation rate | success rate | mean error (m) | std (m) | median (m) | mean yaw error (deg) | > 10 m |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for name, m in groups:
+        out.append(f"| {name} | {m['runs']} | {pct(m['estimation_rate'])} | {pct(m['success_rate'])} | "
+                   f"{fmt(m['mean_error_m'])} | {fmt(m['std_error_m'])} | {fmt(m['median_error_m'])} | "
+                   f"{fmt(m['mean_yaw_error_deg'])} | {pct(m['repartition']['above_10m'])} |")
+    return out + [""]
+
+
+def noise_label(n):
+    parts = [f"off {n['initial_offset_m']:g} m"]
+    if n["initial_heading_deg"]:
+        parts.append(f"hdg {n['initial_heading_deg']:g}°")
+    if n["step_error_m"]:
+        parts.append(f"step {n['step_error_m']:g} m")
+    if n["feature_noise_px"]:
+        parts.append(f"feat {n['feature_noise_px']:g} px")
+    return ", ".join(parts)
+
+
+def figure_error_vs_noise(summary, out_dir):
+    """Figures 8 and 10: mean error with std bars per noise configuration."""
+    files = []
+    for method, m in summary["methods"].items():
+        groups = m["per_noise"]
+        if not groups:
+            continue
+        fig, ax = plt.subplots(figsize=(max(5, 0.8 * len(groups) + 2), 4))
+        xs = range(len(groups))
+        means = [g["mean_error_m"] if g["mean_error_m"] is not None else float("nan") for g in groups]
+        stds = [g["std_error_m"] if g["std_error_m"] is not None else 0 for g in groups]
+        ax.bar(xs, means, yerr=stds, capsize=4, color="#c1440e", ecolor="black")
+        ax.axhline(summary["success_threshold_m"], color="grey", ls="--", label="success threshold")
+        ax.set_xticks(list(xs))
+        ax.set_xticklabels([noise_label(g["noise"]) for g in groups], rotation=30, ha="right", fontsize=8)
+        ax.set_ylabel("position error (m)")
+        ax.set_title(f"{method.upper()}: pose estimation error vs input noise")
+        ax2 = ax.twinx()
+        ax2.plot(list(xs), [100 * g["success_rate"] for g in groups], "o-", color="#1f5fa8", label="success rate")
+        ax2.plot(list(xs), [100 * g["estimation_rate"] for g in groups], "s--", color="#2a9d3a", label="estimation rate")
+        ax2.set_ylim(0, 105)
+        ax2.set_ylabel("rate (%)")
+        ax2.legend(loc="upper right", fontsize=8)
+        fig.tight_layout()
+        name = f"error_vs_noise_{method}.png"
+        fig.savefig(os.path.join(out_dir, name), dpi=110)
+        plt.close(fig)
+        files.append(name)
+    return files
+
+
+def figure_repartition(summary, out_dir):
+    """Figure 9: error repartition per method."""
+    methods = list(summary["methods"])
+    if not methods:
+        return []
+    keys = [("below_threshold", "< 1.25 m", "#2a9d3a"), ("threshold_to_3m", "1.25–3 m", "#e9c46a"),
+            ("3_to_10m", "3–10 m", "#f4a261"), ("above_10m", "> 10 m", "#c1440e")]
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    bottom = [0.0] * len(methods)
+    for key, label, color in keys:
+        vals = [100 * summary["methods"][m]["repartition"][key] for m in methods]
+        ax.bar(methods, vals, bottom=bottom, label=label, color=color)
+        bottom = [b + v for b, v in zip(bottom, vals)]
+    ax.set_ylabel("share of estimates (%)")
+    ax.set_title("Repartition of the pose estimation errors")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, "error_repartition.png"), dpi=110)
+    plt.close(fig)
+    return ["error_repartition.png"]
+
+
+def figure_terrain_deviation(runs, thr, out_dir):
+    """Figure 11: success-rate deviation from the overall rate vs initial offset, per terrain value."""
+    files = []
+    by_method = defaultdict(list)
+    for r in runs:
+        by_method[r["method"]].append(r)
+    for method, rs in by_method.items():
+        offsets = sorted({r["initial_offset_m"] for r in rs})
+        terrain_values = sorted({t for r in rs for t in r["terrain"].split("|") if t})
+        if len(offsets) < 2 or len(terrain_values) < 2:
+            continue
+
+        def rate(sel):
+            est = [r for r in sel if r["estimated"]]
+            return sum(r["error_xy_m"] <= thr for r in est) / len(est) if est else float("nan")
+
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for tv in terrain_values:
+            dev = []
+            for o in offsets:
+                base = [r for r in rs if r["initial_offset_m"] == o]
+                sel = [r for r in base if tv in r["terrain"].split("|")]
+                dev.append(100 * (rate(sel) - rate(base)))
+            ax.plot(offsets, dev, "o-", label=tv.split(".")[-1])
+        ax.axhline(0, color="grey")
+        ax.set_xlabel("initial position offset (m)")
+        ax.set_ylabel("success-rate deviation (points)")
+        ax.set_title(f"{method.upper()}: deviation from all terrains")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        name = f"terrain_deviation_{method}.png"
+        fig.savefig(os.path.join(out_dir, name), dpi=110)
+        plt.close(fig)
+        files.append(name)
+    return files
+
+
+def figure_tpt_feature_noise(runs, out_dir):
+    """Figure 6: TPT first-estimate error vs operator feature noise."""
+    rs = [r for r in runs if r["method"] == "tpt" and r["estimated"]]
+    levels = sorted({r["feature_noise_px"] for r in rs})
+    if len(levels) < 2:
+        return []
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    means = []
+    for lv in levels:
+        e = [r["error_xy_m"] for r in rs if r["feature_noise_px"] == lv]
+        means.append(sum(e) / len(e))
+    ax.plot(levels, means, "o-", color="#c1440e")
+    ax.set_xlabel("visual feature error (px)")
+    ax.set_ylabel("mean position error (m)")
+    ax.set_title("TPT: estimation error vs visual feature error")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, "tpt_feature_noise.png"), dpi=110)
+    plt.close(fig)
+    return ["tpt_feature_noise.png"]
+
+
+def main():
+    if len(sys.argv) != 2:
+        fail("usage: report.py CAMPAIGN_DIR")
+    out_dir = sys.argv[1]
+    runs = read_runs(os.path.join(out_dir, "runs.csv"))
+    spath = os.path.join(out_dir, "summary.json")
+    if not os.path.isfile(spath):
+        fail(f"{spath}: file not found (the campaign did not finish; resume it with --resume)")
+    with open(spath) as f:
+        summary = json.load(f)
+    thr = summary["success_threshold_m"]
+    md = [f"# Campaign report: {os.path.abspath(out_dir)}", "",
+          f"{summary['runs']} runs; success = error ≤ {thr} m. Success rate is over the estimates; "
+          "estimation rate over the runs.", ""]
+    md += metrics_table("Per localiser", [(m, v) for m, v in summary["methods"].items()])
+    for method, m in summary["methods"].items():
+        md += metrics_table(f"{method}: per noise configuration",
+                            [(noise_label(g["noise"]), g) for g in m["per_noise"]])
+        md += metrics_table(f"{method}: per terrain characteristic", list(m["per_terrain"].items()))
+    figures = (figure_error_vs_noise(summary, out_dir) + figure_repartition(summary, out_dir)
+               + figure_terrain_deviation(runs, thr, out_dir) + figure_tpt_feature_noise(runs, out_dir))
+    md += ["## Figures", ""] + [f"![{f}]({f})" for f in figures]
+    with open(os.path.join(out_dir, "summary.md"), "w") as f:
+        f.write("\n".join(md) + "\n")
+    print(f"report: {os.path.join(out_dir, 'summary.md')} and {len(figures)} figure(s)")
+
+
+if __name__ == "__main__":
+    main()

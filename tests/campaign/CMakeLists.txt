@@ -1,0 +1,3 @@
+alper_add_test(campaign noise_test SOURCES noise_test.cpp LIBS alper_campaign alper_test_support)
+alper_add_test(campaign runner_test SOURCES runner_test.cpp LIBS alper_campaign alper_test_support)
+add_dependencies(campaign_runner_test alper)

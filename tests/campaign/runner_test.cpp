@@ -1,0 +1,217 @@
+#include "campaign/runner.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "campaign/metrics.h"
+#include "core/error.h"
+#include "core/file_util.h"
+#include "core/json_io.h"
+#include "tests/core/test_dataset.h"
+
+namespace fs = std::filesystem;
+
+namespace alper::campaign {
+namespace {
+
+using alper::testing::FreshDir;
+
+// A 60-frame straight traverse (tiny images: the dead-reckoning baseline
+// does not look at them) written through the real dataset writer.
+std::string WriteTraverse(const std::string& root, const std::string& name) {
+  DatasetContent c = alper::testing::TinyDatasetContent();
+  c.name = name;
+  c.scene = {{"relief", {{"type", "flat"}}}, {"rocks", {{"mean_distance_m", 4}}}};
+  const auto frame = c.frames[0];
+  c.frames.clear();
+  c.poses.clear();
+  c.odometry.clear();
+  for (int i = 0; i < 60; ++i) {
+    FramePose p;
+    p.frame = i;
+    p.t = i;
+    p.world_from_rover = Pose3(QuaternionFromRpy(0, 0, 0.3), Eigen::Vector3d(0.3 * i * std::cos(0.3), 0.3 * i * std::sin(0.3), 0));
+    c.poses.push_back(p);
+    c.odometry.push_back(p);
+    c.frames.push_back(frame);
+  }
+  WriteDataset(root + "/" + name, c);
+  return name;
+}
+
+CampaignConfig SmallConfig(const std::string& root) {
+  const nlohmann::json j = {
+      {"datasets", {WriteTraverse(root, "a"), WriteTraverse(root, "b")}},
+      {"datasets_root", root},
+      {"methods", {"dr"}},
+      {"noise", {{{"initial_offset_m", 5}}, {{"initial_offset_m", 2}, {"step_error_m", 0.1}}}},
+      {"runs_per_config", 15},
+      {"segment_length_m", {5, 12}},
+      {"seed", 42}};
+  return CampaignConfig::FromJson(j, "test");
+}
+
+// runs.csv without the runtime column, the only one that is wall time.
+std::string RowsWithoutRuntime(const std::string& dir) {
+  std::string s;
+  for (auto r : ReadRuns(dir + "/runs.csv")) {
+    r.runtime_ms = 0;
+    for (const auto& c : r.ToCells()) s += c + ",";
+    s += "\n";
+  }
+  return s;
+}
+
+TEST(Campaign, SameRowsWhateverThreadsOrShards) {
+  const std::string root = FreshDir("data");
+  const CampaignConfig config = SmallConfig(root);
+  ASSERT_EQ(config.TotalRuns(), 2u * 1 * 2 * 15);
+  const std::string out = FreshDir("out");
+  CampaignOptions one;
+  one.out_dir = out + "/t1";
+  one.threads = 1;
+  one.progress = false;
+  EXPECT_EQ(RunCampaign(config, one).runs_done, 60u);
+  CampaignOptions two = one;
+  two.out_dir = out + "/t2";
+  two.threads = 2;
+  RunCampaign(config, two);
+  EXPECT_EQ(RowsWithoutRuntime(out + "/t1"), RowsWithoutRuntime(out + "/t2"));
+
+  std::vector<std::string> shards;
+  for (int k = 0; k < 3; ++k) {
+    CampaignOptions s = two;
+    s.out_dir = out + "/s" + std::to_string(k);
+    s.shard_index = k;
+    s.shard_count = 3;
+    EXPECT_EQ(RunCampaign(config, s).runs_done, 20u);
+    shards.push_back(s.out_dir);
+  }
+  MergeCampaigns(shards, out + "/merged");
+  EXPECT_EQ(RowsWithoutRuntime(out + "/t1"), RowsWithoutRuntime(out + "/merged"));
+  // A missing shard is refused rather than summarised.
+  EXPECT_THROW(MergeCampaigns({shards[0], shards[1]}, out + "/bad"), Error);
+}
+
+TEST(Campaign, DeadReckoningErrorsAreTheInputErrors) {
+  const std::string root = FreshDir("data");
+  const CampaignConfig config = SmallConfig(root);
+  CampaignOptions opt;
+  opt.out_dir = FreshDir("out");
+  opt.progress = false;
+  RunCampaign(config, opt);
+  const auto runs = ReadRuns(opt.out_dir + "/runs.csv");
+  for (const auto& r : runs) {
+    ASSERT_TRUE(r.estimated);
+    // dr answers its input: the error at the end is the input error there.
+    EXPECT_NEAR(r.error_xy_m, r.input_error_xy_m, 1e-12);
+    EXPECT_NEAR(r.final_error_xy_m, r.final_dr_error_xy_m, 1e-12);
+    EXPECT_GE(r.segment_length_m, 5 - 0.3);
+    if (r.noise_id == 0) {
+      EXPECT_NEAR(r.error_xy_m, 5.0, 1e-9);  // no drift: the offset stays
+    }
+  }
+  const nlohmann::json s = LoadJsonFile(opt.out_dir + "/summary.json");
+  const auto& dr = s["methods"]["dr"];
+  EXPECT_EQ(dr["runs"], 60);
+  EXPECT_DOUBLE_EQ(dr["estimation_rate"].get<double>(), 1.0);
+  EXPECT_NEAR(dr["per_noise"][0]["mean_error_m"].get<double>(), 5.0, 1e-9);
+  EXPECT_DOUBLE_EQ(dr["per_noise"][0]["success_rate"].get<double>(), 0.0);  // 5 m > 1.25 m
+  EXPECT_EQ(dr["per_terrain"]["scene.relief.type=flat"]["runs"], 60);
+}
+
+TEST(Campaign, ResumeRecoversACutLineAndRedoesOnlyMissingRuns) {
+  const std::string root = FreshDir("data");
+  const CampaignConfig config = SmallConfig(root);
+  CampaignOptions opt;
+  opt.out_dir = FreshDir("out");
+  opt.progress = false;
+  RunCampaign(config, opt);
+  const std::string full = RowsWithoutRuntime(opt.out_dir);
+  // Kill simulation: keep the header and 20 rows, then half of the 21st.
+  const std::string path = opt.out_dir + "/runs.csv";
+  std::string text = ReadTextFile(path);
+  size_t pos = 0;
+  for (int line = 0; line < 21; ++line) pos = text.find('\n', pos) + 1;
+  text = text.substr(0, pos + 15);
+  std::ofstream(path, std::ios::trunc) << text;
+  opt.resume = true;
+  const CampaignResult r = RunCampaign(config, opt);
+  EXPECT_TRUE(r.recovered_cut_line);
+  EXPECT_EQ(r.runs_skipped, 20u);
+  EXPECT_EQ(r.runs_done, 40u);
+  EXPECT_EQ(RowsWithoutRuntime(opt.out_dir), full);
+  // Resuming another campaign in the same folder is refused.
+  CampaignConfig other = config;
+  other.seed = 7;
+  EXPECT_THROW(RunCampaign(other, opt), Error);
+}
+
+TEST(Campaign, BadInputIsNamed) {
+  const std::string root = FreshDir("data");
+  auto message = [](auto&& f) {
+    try {
+      f();
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  nlohmann::json j = {{"datasets", {"nowhere"}}, {"datasets_root", root}, {"methods", {"dr"}}};
+  CampaignOptions opt;
+  opt.out_dir = FreshDir("out");
+  opt.progress = false;
+  const CampaignConfig missing = CampaignConfig::FromJson(j, "c.json");
+  EXPECT_EQ(message([&] { RunCampaign(missing, opt); }), root + "/nowhere: dataset folder not found");
+  EXPECT_FALSE(fs::exists(opt.out_dir + "/runs.csv"));  // nothing half-started
+  j["methods"] = {"magic"};
+  EXPECT_EQ(message([&] { RunCampaign(CampaignConfig::FromJson(j, "c.json"), opt); }),
+            "unknown localiser 'magic' (known: dr)");
+  j["methods"] = {{{"method", "dr"}, {"options", {{"window_m", 3}}}}};
+  j["datasets"] = {WriteTraverse(root, "a")};
+  EXPECT_EQ(message([&] { RunCampaign(CampaignConfig::FromJson(j, "c.json"), opt); }),
+            "method 'dr': unknown option 'window_m' (it takes none)");
+  EXPECT_EQ(message([&] { CampaignConfig::FromJson({{"datasets", {"a"}}, {"methods", {"dr"}}, {"runz", 3}}, "c.json"); }).rfind("c.json: unknown key 'runz'", 0), 0u);
+  EXPECT_EQ(message([&] { CampaignConfig::FromJson({{"datasets", {"a"}}, {"methods", {"dr"}}, {"noise", {{{"initial_offset_m", -1}}}}}, "c.json"); }),
+            "c.json: noise[0]: key 'initial_offset_m' must be a finite number >= 0");
+  // A corrupt cell in the middle of runs.csv is an error, not a silent metric.
+  j["methods"] = {"dr"};
+  const CampaignConfig ok = CampaignConfig::FromJson(j, "c.json");
+  RunCampaign(ok, opt);
+  std::string text = ReadTextFile(opt.out_dir + "/runs.csv");
+  const size_t second_line = text.find('\n') + 1;
+  text.insert(second_line, "x");  // run_id "x0": not a number
+  std::ofstream(opt.out_dir + "/runs.csv", std::ios::trunc) << text;
+  opt.resume = true;
+  EXPECT_NE(message([&] { RunCampaign(ok, opt); }).find("runs.csv:2: column 'run_id': 'x0' is not a number"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace alper::campaign
+
+namespace alper::campaign {
+namespace {
+
+TEST(Report, WritesTablesAndFiguresFromACampaign) {
+  const std::string root = alper::testing::FreshDir("data");
+  CampaignOptions opt;
+  opt.out_dir = alper::testing::FreshDir("out");
+  opt.progress = false;
+  RunCampaign(SmallConfig(root), opt);
+  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper report " + opt.out_dir +
+                          " > " + opt.out_dir + "/report.log 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadTextFile(opt.out_dir + "/report.log");
+  const std::string md = ReadTextFile(opt.out_dir + "/summary.md");
+  // 60 dr runs; the 5 m offset group never succeeds, the 2 m one neither.
+  EXPECT_NE(md.find("| dr | 60 | 100.0 % | 0.0 % |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| off 5 m | 30 | 100.0 % | 0.0 % | 5 |"), std::string::npos) << md;
+  for (const char* png : {"error_vs_noise_dr.png", "error_repartition.png", "terrain_deviation_dr.png"})
+    EXPECT_GT(fs::file_size(opt.out_dir + "/" + png), 5000u) << png;
+}
+
+}  // namespace
+}  // namespace alper::campaign
