@@ -30,7 +30,7 @@ struct CampaignConfig {
   double success_threshold_m = 1.25;   // 5 HiRISE pixels
   // Manifest keys (dot paths in manifest.json) that name a dataset's terrain
   // characteristics, for per-characteristic metrics.
-  std::vector<std::string> characteristics = {"scene.relief.type", "scene.rocks.mean_distance_m",
+  std::vector<std::string> characteristics = {"scene.terrain.relief", "scene.rocks.mean_distance_m",
                                               "scene.sun.rover.elevation_deg"};
 
   static CampaignConfig FromJson(const nlohmann::json& j, const std::string& source);

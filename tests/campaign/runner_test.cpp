@@ -24,7 +24,7 @@ using alper::testing::FreshDir;
 std::string WriteTraverse(const std::string& root, const std::string& name) {
   DatasetContent c = alper::testing::TinyDatasetContent();
   c.name = name;
-  c.scene = {{"relief", {{"type", "flat"}}}, {"rocks", {{"mean_distance_m", 4}}}};
+  c.scene = {{"terrain", {{"relief", "flat"}}}, {"rocks", {{"mean_distance_m", 4}}}};
   const auto frame = c.frames[0];
   c.frames.clear();
   c.poses.clear();
@@ -120,7 +120,7 @@ TEST(Campaign, DeadReckoningErrorsAreTheInputErrors) {
   EXPECT_DOUBLE_EQ(dr["estimation_rate"].get<double>(), 1.0);
   EXPECT_NEAR(dr["per_noise"][0]["mean_error_m"].get<double>(), 5.0, 1e-9);
   EXPECT_DOUBLE_EQ(dr["per_noise"][0]["success_rate"].get<double>(), 0.0);  // 5 m > 1.25 m
-  EXPECT_EQ(dr["per_terrain"]["scene.relief.type=flat"]["runs"], 60);
+  EXPECT_EQ(dr["per_terrain"]["scene.terrain.relief=flat"]["runs"], 60);
 }
 
 TEST(Campaign, ResumeRecoversACutLineAndRedoesOnlyMissingRuns) {
