@@ -79,15 +79,18 @@ def _stitch(terrain, X: np.ndarray, Y: np.ndarray, z: np.ndarray, n_self: int, n
 
 
 def build(spec: Dict[str, Any], terrain, path: np.ndarray):
-    """Vertices (V, 3) float32, quads (F, 4) int32 and level statistics of the terrain mesh."""
+    """Vertices (V, 3) float32, quads (F, 4) int32, vertex albedo (V, 3) and level statistics."""
     lv = tile_levels(spec, path)
     n = lv["n"]
     tsx, tsy = lv["tsx"], lv["tsy"]
     ny, nx = n.shape
     fine_spacing = min(tsx, tsy) / lv["levels"]["fine"]
     # group tiles by cell count so that each level's heights are evaluated in one call
+    from .albedo import SoilAlbedo
+    alb = SoilAlbedo(spec)
     verts: List[np.ndarray] = []
     quads: List[np.ndarray] = []
+    colors: List[np.ndarray] = []
     base = 0
     counts = {}
     for cells in sorted(set(n.ravel().tolist()), reverse=True):
@@ -110,9 +113,11 @@ def build(spec: Dict[str, Any], terrain, path: np.ndarray):
         offs = base + np.arange(len(tiles))[:, None, None] * (cells + 1) ** 2
         quads.append((q[None] + offs).reshape(-1, 4))
         verts.append(v)
+        colors.append(alb.rgb(v[:, 0], v[:, 1], spacing))
         base += len(v)
     V = np.vstack(verts).astype(np.float32)
     Q = np.vstack(quads).astype(np.int32)
+    C = np.vstack(colors).astype(np.float32)
     stats = {"vertices": int(len(V)), "quads": int(len(Q)), "tiles_per_cells": {str(k): v for k, v in counts.items()},
              "fine_spacing_m": fine_spacing}
-    return V, Q, stats
+    return V, Q, C, stats

@@ -14,7 +14,6 @@ from . import __version__, camera, drift, exr, images, mesh, rocks, trajectory, 
 from .rng import stream
 from .terrain import Terrain
 
-GRAVEL_PROTOTYPES = 10
 
 
 def log(msg: str) -> None:
@@ -41,7 +40,7 @@ class Plan:
         self.pop = rocks.populations(self.spec, self.terrain, self.path)
         lvl = 3
         self.rock_protos = rocks.prototypes(self.spec, self.spec["rocks"]["prototypes"], lvl, "rock-prototypes")
-        self.gravel_protos = rocks.prototypes(self.spec, GRAVEL_PROTOTYPES, 1, "gravel-prototypes")
+        self.gravel_protos = rocks.prototypes(self.spec, rocks.GRAVEL_PROTOTYPES, 1, "gravel-prototypes")
         self.rocks_time_s = time.time() - t0
 
     def world_from_camera(self, acq: Dict[str, Any]) -> np.ndarray:
@@ -87,6 +86,40 @@ def _same_scene(prev: Dict[str, Any], spec: Dict[str, Any]) -> Optional[str]:
     return None
 
 
+def build_scene(spec: Dict[str, Any], plan: Plan) -> Dict[str, Any]:
+    """Build the whole Blender scene from a plan (after plan.rocks())."""
+    import bpy
+    from . import render, scene_build
+
+    t0 = time.time()
+    V, Q, C, mstats = mesh.build(spec, plan.terrain, plan.path)
+    t_mesh = time.time() - t0
+    scene_build.reset_scene()
+    render.configure(spec)
+    soil = scene_build.soil_material(spec)
+    me = scene_build.mesh_from_arrays("terrain", V, Q, smooth=True)
+    scene_build.set_vertex_colors(me, "albedo", C)
+    me.materials.append(soil)
+    scene_build._link(bpy.data.objects.new("terrain", me))
+    rock_mat = scene_build.rock_material(spec)
+    pop = plan.pop
+    burial = spec["rocks"]["burial_fraction"]
+    for kind_name, kinds, protos in (("rocks", (1, 2), plan.rock_protos), ("gravel", (0,), plan.gravel_protos)):
+        sel = np.isin(pop["kind"], kinds)
+        if not sel.any():
+            continue
+        sub = {k: v[sel] for k, v in pop.items() if isinstance(v, np.ndarray)}
+        scl, z0 = rocks.instance_transforms(sub, protos, burial)
+        pos = np.stack([sub["x"], sub["y"], z0], 1)
+        rot = np.stack([np.zeros(len(z0)), np.zeros(len(z0)), sub["yaw"]], 1)
+        scene_build.add_rock_population(kind_name, pos, rot, scl, sub["proto"], sub["tint"], protos, rock_mat, True)
+    sun = scene_build.add_sun(spec)
+    scene_build.add_sky(spec)
+    cam = scene_build.add_rover_camera(spec)
+    ortho_cam = scene_build.add_ortho_camera(spec, float(V[:, 2].max()) + 50.0)
+    return {"sun": sun, "cam": cam, "ortho_cam": ortho_cam, "mesh_stats": mstats, "mesh_numpy_s": round(t_mesh, 3)}
+
+
 def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
     """Generate (or resume) the dataset at root. Runs inside Blender."""
     import bpy
@@ -129,34 +162,10 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
 
     # -- Blender scene ---------------------------------------------------------
     t0 = time.time()
-    V, Q, mstats = mesh.build(spec, plan.terrain, plan.path)
-    t_mesh = time.time() - t0
-    scene_build.reset_scene()
-    render.configure(spec)
-    soil = scene_build.soil_material(spec)
-    me = scene_build.mesh_from_arrays("terrain", V, Q, smooth=True)
-    me.materials.append(soil)
-    terrain_obj = scene_build._link(bpy.data.objects.new("terrain", me))
-    rock_mat = scene_build.rock_material(spec)
-    pop = plan.pop
-    burial = spec["rocks"]["burial_fraction"]
-    for kind_name, kinds, protos, smooth in (("rocks", (1, 2), plan.rock_protos, False),
-                                             ("gravel", (0,), plan.gravel_protos, False)):
-        sel = np.isin(pop["kind"], kinds)
-        if not sel.any():
-            continue
-        sub = {k: v[sel] for k, v in pop.items() if isinstance(v, np.ndarray)}
-        scl, z0 = rocks.instance_transforms(sub, protos, burial)
-        pos = np.stack([sub["x"], sub["y"], z0], 1)
-        rot = np.stack([np.zeros(len(z0)), np.zeros(len(z0)), sub["yaw"]], 1)
-        scene_build.add_rock_population(kind_name, pos, rot, scl, sub["proto"], sub["tint"], protos, rock_mat, smooth)
-    sun = scene_build.add_sun(spec)
-    scene_build.add_sky(spec)
-    cam = scene_build.add_rover_camera(spec)
-    zmax = float(V[:, 2].max()) + 50.0
-    ortho_cam = scene_build.add_ortho_camera(spec, zmax)
+    scene = build_scene(spec, plan)
+    sun, cam, ortho_cam, mstats = scene["sun"], scene["cam"], scene["ortho_cam"], scene["mesh_stats"]
     timings["scene_build_s"] = round(time.time() - t0, 3)
-    timings["mesh_numpy_s"] = round(t_mesh, 3)
+    timings["mesh_numpy_s"] = scene["mesh_numpy_s"]
     man.data["stats"]["mesh"] = mstats
     log("%s: scene built in %.1f s (terrain %d vertices, %d quads)" % (spec["name"], time.time() - t0,
                                                                      mstats["vertices"], mstats["quads"]))

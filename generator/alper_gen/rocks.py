@@ -25,6 +25,8 @@ import numpy as np
 
 from .rng import stream
 
+GRAVEL_PROTOTYPES = 10
+
 
 def golombek_q(k: float) -> float:
     return 1.79 + 0.152 / k
@@ -176,8 +178,9 @@ def populations(spec: Dict[str, Any], terrain, path: np.ndarray) -> Dict[str, An
     yaw = rng_s.uniform(0, 2 * np.pi, n)
     elong = rng_s.uniform(1.0, r["elongation_max"], n)
     hr = rng_s.uniform(r["height_ratio_min"], r["height_ratio_max"], n)
-    nproto = r["prototypes"]
-    proto = rng_s.integers(0, nproto, n).astype(np.int32)
+    # main rocks and boulders draw from rocks.prototypes shapes, gravel from GRAVEL_PROTOTYPES
+    nproto = np.where(kind == 0, GRAVEL_PROTOTYPES, r["prototypes"])
+    proto = np.floor(rng_s.uniform(0, 1, n) * nproto).astype(np.int32)
     tint = np.clip(1.0 + r["color_variation"] * rng_s.uniform(-1, 1, n), 0.05, 3.0)
     z = terrain.height(xy[:, 0], xy[:, 1])
     return {"x": xy[:, 0], "y": xy[:, 1], "z": z, "diameter": diam, "height": hr * diam, "yaw": yaw,
@@ -235,6 +238,9 @@ def rock_shape(rng: np.random.Generator, level: int) -> Tuple[np.ndarray, np.nda
     v[:, :2] -= (lo[:2] + hi[:2]) / 2
     v[:, 2] = (v[:, 2] - lo[2]) / (hi[2] - lo[2])
     v[:, :2] /= horizontal_diameter(v[:, :2])
+    # planar cuts can collapse triangles: drop those without a well-defined normal
+    a = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    f = f[a > 1e-6 * np.median(a)]
     return v, f
 
 
@@ -257,7 +263,9 @@ def instance_transforms(pop: Dict[str, Any], protos: List[Tuple[np.ndarray, np.n
     terrain under the centre.
     """
     n = len(pop["diameter"])
-    sx = np.empty(n)
+    if n and int(pop["proto"].max()) >= len(protos):
+        raise ValueError("rock prototype index %d out of range (%d shapes)" % (int(pop["proto"].max()), len(protos)))
+    sx = np.full(n, np.nan)
     hulls = []
     for v, _ in protos:
         xy = v[:, :2]

@@ -73,93 +73,98 @@ def _math(nt, op: str, a, b=None, c=None, clamp: bool = False):
     return n.outputs[0]
 
 
-def _noise(nt, coord, scale: float, detail: float = 2.0, rough: float = 0.5, w: float = 0.0):
+def _noise(nt, coord, scale: float, detail: float = 2.0, rough: float = 0.5):
     n = nt.nodes.new("ShaderNodeTexNoise")
-    n.noise_dimensions = "4D"
+    n.noise_dimensions = "3D"
     n.inputs["Scale"].default_value = scale
     n.inputs["Detail"].default_value = detail
     n.inputs["Roughness"].default_value = rough
-    n.inputs["W"].default_value = w
     nt.links.new(coord, n.inputs["Vector"])
-    return _math(nt, "SUBTRACT", n.outputs["Fac"], 0.5)  # centred, about +-0.25
+    return n.outputs["Fac"]
+
+
+def _scale_color(nt, color_socket, gain_socket):
+    m = nt.nodes.new("ShaderNodeVectorMath")
+    m.operation = "SCALE"
+    nt.links.new(color_socket, m.inputs[0])
+    nt.links.new(gain_socket, m.inputs["Scale"])
+    return m.outputs["Vector"]
+
+
+def _surface(nt, spec: Dict[str, Any], albedo, height, bump_strength: float, bump_distance: float):
+    """Diffuse BSDF with bump, plus the analytic sky ambient unless the sky is a real light."""
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    nt.links.new(albedo, bsdf.inputs["Color"])
+    if bump_strength > 0:
+        bump = nt.nodes.new("ShaderNodeBump")
+        bump.inputs["Strength"].default_value = bump_strength
+        bump.inputs["Distance"].default_value = bump_distance
+        nt.links.new(height, bump.inputs["Height"])
+        nt.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    shader = bsdf.outputs["BSDF"]
+    f = spec["sky"]["ambient_fraction"]
+    if not spec["sky"]["occlusion"] and f > 0:
+        # radiance of a Lambertian surface under a uniform, unoccluded sky: albedo * L * (1 + n_z) / 2
+        geo = nt.nodes.new("ShaderNodeNewGeometry")
+        sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+        nt.links.new(geo.outputs["Normal"], sep.inputs[0])
+        view = _math(nt, "MULTIPLY_ADD", sep.outputs["Z"], 0.5, 0.5)
+        sky = np.array(spec["sky"]["color"], dtype=np.float64)
+        sky = sky / (float(0.2126 * sky[0] + 0.7152 * sky[1] + 0.0722 * sky[2]) or 1.0)
+        tint = nt.nodes.new("ShaderNodeMixRGB")
+        tint.blend_type = "MULTIPLY"
+        tint.inputs["Fac"].default_value = 1.0
+        tint.inputs["Color2"].default_value = tuple((sky * f * SUN_IRRADIANCE / math.pi).tolist()) + (1.0,)
+        nt.links.new(albedo, tint.inputs["Color1"])
+        em = nt.nodes.new("ShaderNodeEmission")
+        nt.links.new(_scale_color(nt, tint.outputs["Color"], view), em.inputs["Color"])
+        em.inputs["Strength"].default_value = 1.0
+        add = nt.nodes.new("ShaderNodeAddShader")
+        nt.links.new(shader, add.inputs[0])
+        nt.links.new(em.outputs["Emission"], add.inputs[1])
+        shader = add.outputs["Shader"]
+    nt.links.new(shader, out.inputs["Surface"])
+
+
+def _new_material(name: str):
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    mat.cycles.sample_as_light = False  # the ambient emission must not become a light source
+    mat.node_tree.nodes.clear()
+    return mat, mat.node_tree
 
 
 def soil_material(spec: Dict[str, Any]) -> bpy.types.Material:
-    """Procedural Mars soil: multi-scale albedo (20 m .. 1 cm), dust patches, granular fine texture, bump."""
+    """Mars soil: per-vertex multi-scale albedo (albedo.py, 20 m .. 6 cm) times a centimetre
+    noise that also drives the bump (the texture stereo matching sees at 1-10 m)."""
     s = spec["soil"]
     rng = stream(spec["seed"], "soil-material")
-    mat = bpy.data.materials.new("soil")
-    mat.use_nodes = True
-    nt = mat.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    mat, nt = _new_material("soil")
+    attr = nt.nodes.new("ShaderNodeAttribute")
+    attr.attribute_type = "GEOMETRY"
+    attr.attribute_name = "albedo"
     tc = nt.nodes.new("ShaderNodeTexCoord")
     mp = nt.nodes.new("ShaderNodeMapping")
-    mp.inputs["Location"].default_value = tuple(rng.uniform(-1000, 1000, 3))
+    mp.inputs["Location"].default_value = tuple(rng.uniform(-500, 500, 3))
     nt.links.new(tc.outputs["Object"], mp.inputs["Vector"])
-    co = mp.outputs["Vector"]
-    ws = rng.uniform(-100, 100, 6)
-    var = s["albedo_variation"]
-    det = s["texture_detail"]
-    big = _noise(nt, co, 1 / 18.0, 3.0, 0.55, ws[0])       # tens of metres
-    mid = _noise(nt, co, 1 / 2.5, 3.0, 0.55, ws[1])        # metres
-    small = _noise(nt, co, 1 / 0.35, 2.0, 0.6, ws[2])      # decimetres
-    fine = _noise(nt, co, 1 / 0.04, 2.0, 0.6, ws[3])       # centimetres
-    vor = nt.nodes.new("ShaderNodeTexVoronoi")
-    vor.voronoi_dimensions = "3D"
-    vor.feature = "F1"
-    vor.inputs["Scale"].default_value = 1 / 0.018        # sand grains / granules
-    nt.links.new(co, vor.inputs["Vector"])
-    grains = _math(nt, "SUBTRACT", vor.outputs["Distance"], 0.5)
-    # dust patches: smooth step of large + mid noise
-    dust_f = _math(nt, "MULTIPLY_ADD", _math(nt, "ADD", big, _math(nt, "MULTIPLY", mid, 0.6)), 2.2, 0.5)
-    dust_f = _math(nt, "MINIMUM", _math(nt, "MAXIMUM", dust_f, 0.0), 1.0)
-    mix = nt.nodes.new("ShaderNodeMixRGB")
-    mix.inputs["Color1"].default_value = tuple(s["color"]) + (1.0,)
-    mix.inputs["Color2"].default_value = tuple(s["dust_color"]) + (1.0,)
-    nt.links.new(dust_f, mix.inputs["Fac"])
-    # brightness modulation: (1 + var * (0.6 mid + 0.8 small)) * (1 + det * (0.9 fine + 0.6 grains))
-    m1 = _math(nt, "MULTIPLY_ADD", _math(nt, "ADD", _math(nt, "MULTIPLY", mid, 0.6), _math(nt, "MULTIPLY", small, 0.8)), var, 1.0)
-    m2 = _math(nt, "MULTIPLY_ADD", _math(nt, "ADD", _math(nt, "MULTIPLY", fine, 0.9), _math(nt, "MULTIPLY", grains, 0.6)), 0.45 * det, 1.0)
-    gain = _math(nt, "MAXIMUM", _math(nt, "MULTIPLY", m1, m2), 0.05)
-    col = nt.nodes.new("ShaderNodeMixRGB")
-    col.blend_type = "MULTIPLY"
-    col.inputs["Fac"].default_value = 1.0
-    nt.links.new(mix.outputs["Color"], col.inputs["Color1"])
-    comb = nt.nodes.new("ShaderNodeCombineColor")
-    for i in range(3):
-        nt.links.new(gain, comb.inputs[i])
-    nt.links.new(comb.outputs["Color"], col.inputs["Color2"])
-    nt.links.new(col.outputs["Color"], bsdf.inputs["Color"])
-    # bump: mm-scale granules + fine noise
-    bh = _math(nt, "ADD", _math(nt, "MULTIPLY", grains, 0.7), _noise(nt, co, 1 / 0.012, 1.0, 0.5, ws[4]))
-    bump = nt.nodes.new("ShaderNodeBump")
-    bump.inputs["Strength"].default_value = s["bump_strength"]
-    bump.inputs["Distance"].default_value = 0.004
-    nt.links.new(bh, bump.inputs["Height"])
-    nt.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
-    nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    fine = _noise(nt, mp.outputs["Vector"], 1 / 0.03, 3.0, 0.62)  # 3 cm .. 4 mm
+    k = 1.1 * s["texture_detail"]
+    gain = _math(nt, "MAXIMUM", _math(nt, "MULTIPLY_ADD", fine, k, 1.0 - 0.5 * k), 0.05)
+    albedo = _scale_color(nt, attr.outputs["Color"], gain)
+    _surface(nt, spec, albedo, fine, s["bump_strength"], 0.003)
     return mat
 
 
 def rock_material(spec: Dict[str, Any]) -> bpy.types.Material:
     r = spec["rocks"]
-    mat = bpy.data.materials.new("rock")
-    mat.use_nodes = True
-    nt = mat.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    bsdf = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    mat, nt = _new_material("rock")
     tc = nt.nodes.new("ShaderNodeTexCoord")
     oi = nt.nodes.new("ShaderNodeObjectInfo")
     attr = nt.nodes.new("ShaderNodeAttribute")
     attr.attribute_type = "INSTANCER"
     attr.attribute_name = "tint"
-    # per-instance offset of the texture so instances of one prototype differ
-    off = nt.nodes.new("ShaderNodeVectorMath")
-    off.operation = "SCALE"
-    nt.links.new(tc.outputs["Generated"], off.inputs[0])
+    # per-instance offset of the texture so that instances of one prototype differ
     co_add = nt.nodes.new("ShaderNodeVectorMath")
     co_add.operation = "ADD"
     nt.links.new(tc.outputs["Object"], co_add.inputs[0])
@@ -168,27 +173,20 @@ def rock_material(spec: Dict[str, Any]) -> bpy.types.Material:
     for i in range(3):
         nt.links.new(rnd, comb.inputs[i])
     nt.links.new(comb.outputs["Vector"], co_add.inputs[1])
-    co = co_add.outputs["Vector"]
-    n1 = _noise(nt, co, 3.0, 3.0, 0.6)
-    n2 = _noise(nt, co, 25.0, 2.0, 0.6)
-    g = _math(nt, "MULTIPLY_ADD", _math(nt, "ADD", n1, _math(nt, "MULTIPLY", n2, 0.8)), 0.9, 1.0)
-    g = _math(nt, "MULTIPLY", g, attr.outputs["Fac"])
-    c = nt.nodes.new("ShaderNodeMixRGB")
-    c.blend_type = "MULTIPLY"
-    c.inputs["Fac"].default_value = 1.0
-    c.inputs["Color1"].default_value = tuple(r["color"]) + (1.0,)
-    cc = nt.nodes.new("ShaderNodeCombineColor")
-    for i in range(3):
-        nt.links.new(g, cc.inputs[i])
-    nt.links.new(cc.outputs["Color"], c.inputs["Color2"])
-    nt.links.new(c.outputs["Color"], bsdf.inputs["Color"])
-    bump = nt.nodes.new("ShaderNodeBump")
-    bump.inputs["Strength"].default_value = 0.5
-    bump.inputs["Distance"].default_value = 0.01
-    nt.links.new(_noise(nt, co, 12.0, 3.0, 0.6), bump.inputs["Height"])
-    nt.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
-    nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    n1 = _noise(nt, co_add.outputs["Vector"], 4.0, 4.0, 0.6)
+    g = _math(nt, "MULTIPLY", _math(nt, "MULTIPLY_ADD", n1, 1.2, 0.4), attr.outputs["Fac"])
+    base = nt.nodes.new("ShaderNodeRGB")
+    base.outputs[0].default_value = tuple(r["color"]) + (1.0,)
+    albedo = _scale_color(nt, base.outputs[0], g)
+    _surface(nt, spec, albedo, n1, 0.4, 0.01)
     return mat
+
+
+def set_vertex_colors(me: bpy.types.Mesh, name: str, rgb: np.ndarray) -> None:
+    a = me.color_attributes.new(name, "FLOAT_COLOR", "POINT")
+    rgba = np.ones((len(rgb), 4), dtype=np.float32)
+    rgba[:, :3] = rgb
+    a.data.foreach_set("color", rgba.ravel())
 
 
 # -- rocks -------------------------------------------------------------------
@@ -280,6 +278,11 @@ def add_sky(spec: Dict[str, Any]) -> None:
     bg.inputs["Color"].default_value = tuple((c / lum).tolist()) + (1.0,)
     # uniform sky of radiance L gives pi * L on a horizontal surface
     bg.inputs["Strength"].default_value = spec["sky"]["ambient_fraction"] * SUN_IRRADIANCE / math.pi
+    if not spec["sky"]["occlusion"]:
+        # seen by camera rays only; its light is the analytic ambient term of the materials
+        w.cycles.sampling_method = "NONE"
+        vis = w.cycles_visibility
+        vis.diffuse = vis.glossy = vis.transmission = vis.scatter = False
 
 
 def add_rover_camera(spec: Dict[str, Any]) -> bpy.types.Object:

@@ -158,6 +158,7 @@ SCHEMA: Dict[str, Any] = {
     "sky": {
         "color": F("numbers", list(MARS_SKY_RGB), "linear RGB", 0, 1, length=(3, 3), doc="colour of the dusty sky"),
         "ambient_fraction": F("number", 0.25, "", 0, 2, doc="irradiance of the sky on a horizontal surface / irradiance of the sun at normal incidence"),
+        "occlusion": F("bool", False, doc="true: the sky is a Cycles light (sky shadows, about 1.5x slower); false: analytic unoccluded ambient with a (1 + n_z)/2 view factor"),
     },
     "orbital": {
         "ortho_resolution_m": F("number", 0.25, "m", 0.05, 5, doc="orthoimage pixel size (HiRISE: 0.25)"),
@@ -215,7 +216,7 @@ SCHEMA: Dict[str, Any] = {
     },
     "render": {
         "samples": F("integer", 4, "", 1, 4096, doc="Cycles samples per pixel of the rover images"),
-        "max_bounces": F("integer", 1, "", 0, 16, doc="Cycles light bounces (0: sun + sky only)"),
+        "max_bounces": F("integer", 0, "", 0, 16, doc="Cycles light bounces (0: sun + sky only)"),
         "cycles_seed": F("integer", 0, "", 0, 2**31 - 1, doc="Cycles sampling seed (fixed: identical pixels between runs)"),
         "threads": F("integer", 0, "", 0, 256, doc="render threads, 0 = all cores"),
     },
