@@ -3,6 +3,7 @@ add_executable(alper
   cmd_campaign.cpp
   cmd_check.cpp
   cmd_generate.cpp
+  cmd_localize.cpp
   util.cpp
 )
 target_include_directories(alper PRIVATE ${CMAKE_SOURCE_DIR})

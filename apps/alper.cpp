@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   alper::apps::AddGeneratorCommands(app);
   alper::apps::AddCheckCommand(app);
   alper::apps::AddCampaignCommands(app);
+  alper::apps::AddLocalizeCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

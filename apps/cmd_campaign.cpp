@@ -89,13 +89,13 @@ void AddCampaignCommands(CLI::App& app) {
   cmd->add_option("--shard", a->shard, "run every N-th run id starting at K: K/N");
   cmd->add_flag("--resume", a->resume, "skip run ids already in OUT/runs.csv");
   cmd->add_option("--threads", a->threads, "worker threads (default: all cores)");
-  cmd->add_option("--datasets", a->datasets, "dataset folders (override)")->delimiter(',');
-  cmd->add_option("--methods", a->methods, "localisers: dr, cm, dicor, tpt (override)")->delimiter(',');
+  AddListOption(cmd, "--datasets", a->datasets, "dataset folders (override)");
+  AddListOption(cmd, "--methods", a->methods, "localisers: dr, cm, dicor, tpt (override)");
   cmd->add_option("--runs", a->runs, "runs per configuration (override)");
   cmd->add_option("--seed", a->seed, "master seed (override)");
-  cmd->add_option("--initial-offset-m", a->offsets, "initial position offsets, m")->delimiter(',');
-  cmd->add_option("--initial-heading-deg", a->headings, "initial heading errors, deg")->delimiter(',');
-  cmd->add_option("--step-error-m", a->steps, "relative errors per acquisition step, m")->delimiter(',');
+  AddListOption(cmd, "--initial-offset-m", a->offsets, "initial position offsets, m");
+  AddListOption(cmd, "--initial-heading-deg", a->headings, "initial heading errors, deg");
+  AddListOption(cmd, "--step-error-m", a->steps, "relative errors per acquisition step, m");
   auto* merge = cmd->add_subcommand("merge", "Combine shard folders into one campaign result");
   merge->add_option("--out", a->merge_out, "merged output folder")->required();
   merge->add_option("SHARDS", a->merge_dirs, "shard output folders")->required();

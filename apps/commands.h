@@ -1,5 +1,10 @@
 #pragma once
 
+#include <sstream>
+#include <string>
+#include <type_traits>
+#include <vector>
+
 #include <CLI/CLI.hpp>
 
 namespace alper::apps {
@@ -9,6 +14,7 @@ namespace alper::apps {
 // them as one line and exits 1.
 void AddCheckCommand(CLI::App& app);
 void AddCampaignCommands(CLI::App& app);  // campaign, campaign merge, report
+void AddLocalizeCommand(CLI::App& app);
 void AddGeneratorCommands(CLI::App& app);  // generate, datasets build, bench generate
 
 // Registers a benchmark under `alper bench <name>`.
@@ -17,6 +23,26 @@ CLI::App* BenchSubcommand(CLI::App& app, const std::string& name, const std::str
 // The repository root (source tree), for the Python generator: the
 // ALPER_SOURCE_DIR environment variable or the path compiled in.
 std::string SourceDir();
+
+// Adds an option taking one comma-separated list (`--methods cm,dicor`):
+// exactly one argument, so positionals after it stay positionals.
+template <typename T>
+CLI::Option* AddListOption(CLI::App* cmd, const std::string& name, std::vector<T>& values,
+                           const std::string& description) {
+  return cmd->add_option_function<std::string>(
+      name,
+      [&values](const std::string& text) {
+        values.clear();
+        std::stringstream ss(text);
+        std::string item;
+        while (std::getline(ss, item, ',')) {
+          if (item.empty()) continue;
+          if constexpr (std::is_same_v<T, std::string>) values.push_back(item);
+          else values.push_back(static_cast<T>(std::stod(item)));
+        }
+      },
+      description);
+}
 
 // Runs a program with arguments (no shell); returns its exit status.
 int RunProgram(const std::vector<std::string>& argv);

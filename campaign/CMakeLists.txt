@@ -1,5 +1,6 @@
 add_library(alper_campaign STATIC
   config.cpp
+  localize.cpp
   methods.cpp
   metrics.cpp
   noise.cpp

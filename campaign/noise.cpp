@@ -47,7 +47,12 @@ NoiseConfig NoiseConfig::FromJson(const nlohmann::json& j, const std::string& wh
 }
 
 NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& gt, int first, int last,
-                                    const NoiseConfig& noise, Rng& rng) {
+                                    const NoiseConfig& noise, Rng& rng,
+                                    const std::vector<FramePose>* odometry) {
+  if (odometry && odometry->size() != gt.size())
+    throw Error("MakeNoisyTrajectory: odometry has " + std::to_string(odometry->size()) +
+                " frames, ground truth " + std::to_string(gt.size()));
+  const std::vector<FramePose>& steps_from = odometry ? *odometry : gt;
   if (first < 0 || last >= static_cast<int>(gt.size()) || first > last)
     throw Error("MakeNoisyTrajectory: frames " + std::to_string(first) + ".." +
                 std::to_string(last) + " outside 0.." + std::to_string(gt.size() - 1));
@@ -72,8 +77,10 @@ NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& gt, int first,
     const Pose2 truth = gt[f].world_from_rover.ToPose2();
     if (f > first) {
       const Pose2 prev_truth = gt[f - 1].world_from_rover.ToPose2();
-      const Pose2 step = prev_truth.Inverse() * truth;  // true increment in the rover frame
-      distance += std::hypot(step.x, step.y);
+      distance += (truth.translation() - prev_truth.translation()).norm();
+      // The increment in the rover frame (true, or as the odometry measured it).
+      const Pose2 step = steps_from[f - 1].world_from_rover.ToPose2().Inverse() *
+                         steps_from[f].world_from_rover.ToPose2();
       Pose2 noisy_step(step.x + sigma_step_axis * rng.Normal(),
                        step.y + sigma_step_axis * rng.Normal(),
                        step.yaw + sigma_step_yaw * rng.Normal());

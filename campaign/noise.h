@@ -34,8 +34,12 @@ struct NoisyTrajectory {
   std::vector<Pose2> truth;        // ground truth (x, y, yaw) per frame
 };
 
+// With `odometry` (a dataset's odometry.csv), the increments are the
+// odometry's instead of the truth's: the generator's drift model (scale
+// error, heading drift) then drives the input, plus any step error.
 NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& ground_truth, int first,
-                                    int last, const NoiseConfig& noise, Rng& rng);
+                                    int last, const NoiseConfig& noise, Rng& rng,
+                                    const std::vector<FramePose>* odometry = nullptr);
 
 // Frames of a random sub-segment whose driven length is drawn in
 // [min_length_m, max_length_m]; the whole trajectory when it is shorter.
