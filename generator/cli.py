@@ -234,6 +234,8 @@ def main(argv=None) -> int:
     b = sub.add_parser("bench", help="time scene build and stereo pairs")
     b.add_argument("--repeat", type=int, default=1)
     sub.add_parser("spec-doc", help="print the scene-spec key table (markdown)")
+    c = sub.add_parser("check", help="validate a dataset (Python-side twin of `alper check`)")
+    c.add_argument("dir")
     a = ap.parse_args(argv)
     try:
         if a.cmd == "generate":
@@ -244,6 +246,14 @@ def main(argv=None) -> int:
             cmd_datasets(a)
         elif a.cmd == "bench":
             cmd_bench(a)
+        elif a.cmd == "check":
+            from alper_gen.check import check
+            errs = check(a.dir)
+            for e in errs:
+                print(e)
+            if errs:
+                raise CliError("%d problem(s) in %s" % (len(errs), a.dir))
+            print("%s: ok" % a.dir)
         elif a.cmd == "spec-doc":
             sys.stdout.write(spec_mod.markdown_table())
     except (CliError, spec_mod.SpecError) as e:

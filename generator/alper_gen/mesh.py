@@ -62,7 +62,7 @@ _SIDES = {"s": (0, slice(None)), "n": (-1, slice(None)), "w": (slice(None), 0), 
 
 
 def _stitch(terrain, X: np.ndarray, Y: np.ndarray, z: np.ndarray, n_self: int, n_nb: int, spacing_nb: float,
-            side: str) -> None:
+            side: str, z_ends) -> None:
     """Make one border of a tile's (n+1)x(n+1) height grid the coarser neighbour's straight edges.
 
     The edge nodes are evaluated with the neighbour's band limit, so they are
@@ -74,6 +74,7 @@ def _stitch(terrain, X: np.ndarray, Y: np.ndarray, z: np.ndarray, n_self: int, n
     sl = _SIDES[side]
     line = z[sl]
     nodes = terrain.height_band_limited(X[sl][::r], Y[sl][::r], 4 * spacing_nb)
+    nodes[0], nodes[-1] = z_ends
     idx = np.arange(n_self + 1)
     line[:] = np.interp(idx, idx[::r], nodes)
 
@@ -85,6 +86,15 @@ def build(spec: Dict[str, Any], terrain, path: np.ndarray):
     tsx, tsy = lv["tsx"], lv["tsy"]
     ny, nx = n.shape
     fine_spacing = min(tsx, tsy) / lv["levels"]["fine"]
+    # tile corners take the height of the coarsest tile that touches them
+    pad = np.pad(n, 1, mode="edge")
+    corner_n = np.minimum(np.minimum(pad[:-1, :-1], pad[:-1, 1:]), np.minimum(pad[1:, :-1], pad[1:, 1:]))
+    CJ, CI = np.mgrid[0:ny + 1, 0:nx + 1]
+    corner_z = np.zeros(corner_n.shape)
+    for cells in set(corner_n.ravel().tolist()):
+        m = corner_n == cells
+        corner_z[m] = terrain.height_band_limited(lv["x_origin"] + CI[m] * tsx, lv["y_origin"] + CJ[m] * tsy,
+                                                  4 * min(tsx, tsy) / cells)
     # group tiles by cell count so that each level's heights are evaluated in one call
     from .albedo import SoilAlbedo
     alb = SoilAlbedo(spec)
@@ -103,10 +113,14 @@ def build(spec: Dict[str, Any], terrain, path: np.ndarray):
         spacing = min(tsx, tsy) / cells
         Z = terrain.height_band_limited(X, Y, 4 * spacing)
         for k, (j, i) in enumerate(tiles):
+            z = Z[k]
+            c00, c01, c10, c11 = corner_z[j, i], corner_z[j, i + 1], corner_z[j + 1, i], corner_z[j + 1, i + 1]
+            ends = {"s": (c00, c01), "n": (c10, c11), "w": (c00, c10), "e": (c01, c11)}
             for side, jj, ii, ok in (("s", j - 1, i, j > 0), ("n", j + 1, i, j < ny - 1),
                                      ("w", j, i - 1, i > 0), ("e", j, i + 1, i < nx - 1)):
                 if ok and n[jj, ii] < cells:
-                    _stitch(terrain, X[k], Y[k], Z[k], cells, n[jj, ii], min(tsx, tsy) / n[jj, ii], side)
+                    _stitch(terrain, X[k], Y[k], z, cells, n[jj, ii], min(tsx, tsy) / n[jj, ii], side, ends[side])
+            z[0, 0], z[0, -1], z[-1, 0], z[-1, -1] = c00, c01, c10, c11
         v = np.stack([X, Y, Z], axis=-1).reshape(-1, 3)
         idx = np.arange((cells + 1) ** 2).reshape(cells + 1, cells + 1)
         q = np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]], axis=-1).reshape(-1, 4)

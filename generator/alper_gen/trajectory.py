@@ -111,7 +111,7 @@ def rover_pose(terrain, spec: Dict[str, Any], x: np.ndarray, y: np.ndarray, head
     zfl, zfr, zrl, zrr = pts
     slope_fwd = ((zfl + zfr) - (zrl + zrr)) / (4 * wb)
     slope_left = ((zfl + zrl) - (zfr + zrr)) / (4 * tr)
-    zc = (zfl + zfr + zrl + zrr) / 4
+    zc = terrain.height(x, y)  # origin on the ground below the body centre; attitude from the wheels
     xa = np.stack([fx, fy, slope_fwd], axis=1)
     ya = np.stack([lx, ly, slope_left], axis=1)
     xa /= np.linalg.norm(xa, axis=1, keepdims=True)
