@@ -23,6 +23,7 @@ class SoilAlbedo:
         self.soil = np.array(s["color"])
         self.dust = np.array(s["dust_color"])
         self.var = s["albedo_variation"]
+        self.dust_amount = s["dust_patches"]
         hx, hy = t["size_x_m"] / 2, t["size_y_m"] / 2
         seed = spec["seed"]
         self.big = Fbm(stream(seed, "albedo-big"), 18.0, 3, 0.5)
@@ -38,7 +39,7 @@ class SoilAlbedo:
         mid = self.mid(x, y, bl)
         small = self.small(x, y, bl)
         dust = np.clip(0.5 + 0.45 * (big + 0.5 * mid), 0.0, 1.0)
-        dust = dust * dust * (3 - 2 * dust)
+        dust = dust * dust * (3 - 2 * dust) * self.dust_amount
         col = self.soil[None, :] * (1 - dust[:, None]) + self.dust[None, :] * dust[:, None]
         gain = 1.0 + self.var * (0.22 * mid + 0.3 * small)
         return np.clip(col * np.maximum(gain, 0.1)[:, None], 0.0, 1.0)
