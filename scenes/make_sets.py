@@ -1,0 +1,75 @@
+#!/usr/bin/python3
+"""Writes scenes/table1/*.json, scenes/paper17/*.json and scenes/sets/*.json.
+
+Re-run after changing the study design; the JSON files are committed.
+Table 1 of the paper: sun inclination 20 / 45 / 90 deg x mean rock-to-rock
+distance 2 / 4 / 6 m x relief flat / hilly / cratered (27 scenes, one seed, a
+40 m straight continuous traverse each). paper17: 17 datasets around a
+nominal scene (sun 45 deg, 4 m, flat, 40 m straight, continuous), varying one
+or two factors at a time and the trajectory (straight, arc, random turns,
+waypoints; continuous or panorama; 15-40 m). See docs/generator.md.
+"""
+import json
+import os
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def write(path, obj):
+    with open(os.path.join(HERE, path), "w") as f:
+        json.dump(obj, f, indent=2)
+        f.write("\n")
+
+
+def scene(name, seed, sun, dist, relief, traj=None, acq=None, comment=""):
+    s = {"_comment": comment, "name": name, "seed": seed,
+         "terrain": {"relief": relief},
+         "rocks": {"mean_distance_m": dist},
+         "sun": {"rover": {"elevation_deg": sun}, "orbital": {"elevation_deg": 45}},
+         "trajectory": traj or {"type": "straight", "length_m": 40.0, "heading_deg": 30}}
+    if acq:
+        s["acquisition"] = acq
+    return s
+
+
+table1 = []
+for sun in (20, 45, 90):
+    for dist in (2, 4, 6):
+        for relief in ("flat", "hilly", "cratered"):
+            name = "t1_sun%02d_d%d_%s" % (sun, dist, relief)
+            write("table1/%s.json" % name, scene(name, 1, sun, dist, relief,
+                                                 comment="Paper Table 1 cell: sun %d deg, mean rock distance %d m, %s" % (sun, dist, relief)))
+            table1.append("table1/%s.json" % name)
+
+PANO = {"mode": "panorama"}
+P17 = [
+    ("nominal", 45, 4, "flat", {"type": "straight", "length_m": 40.0, "heading_deg": 30}, None),
+    ("arc", 45, 4, "flat", {"type": "arc", "length_m": 35.0, "arc_radius_m": 25.0, "heading_deg": 0}, None),
+    ("turns", 45, 4, "flat", {"type": "random_turns", "length_m": 30.0, "heading_deg": 60}, None),
+    ("pano", 45, 4, "flat", {"type": "straight", "length_m": 40.0, "heading_deg": 30}, PANO),
+    ("sun20", 20, 4, "flat", {"type": "straight", "length_m": 40.0, "heading_deg": -20}, None),
+    ("zenith", 90, 4, "flat", {"type": "straight", "length_m": 40.0, "heading_deg": 120}, None),
+    ("dense", 45, 2, "flat", {"type": "straight", "length_m": 30.0, "heading_deg": 10}, None),
+    ("sparse", 45, 6, "flat", {"type": "straight", "length_m": 40.0, "heading_deg": 200}, None),
+    ("hilly", 45, 4, "hilly", {"type": "straight", "length_m": 40.0, "heading_deg": 30}, None),
+    ("cratered", 45, 4, "cratered", {"type": "straight", "length_m": 40.0, "heading_deg": 30}, None),
+    ("hilly_sun20", 20, 4, "hilly", {"type": "arc", "length_m": 30.0, "arc_radius_m": 30.0, "arc_left": False, "heading_deg": 90}, None),
+    ("cratered_sun20", 20, 4, "cratered", {"type": "straight", "length_m": 25.0, "heading_deg": 45}, None),
+    ("cratered_sparse", 45, 6, "cratered", {"type": "random_turns", "length_m": 40.0, "heading_deg": 0}, None),
+    ("hilly_dense_turns", 45, 2, "hilly", {"type": "random_turns", "length_m": 20.0, "heading_deg": 135}, None),
+    ("zenith_sparse_arc", 90, 6, "flat", {"type": "arc", "length_m": 30.0, "arc_radius_m": 20.0, "heading_deg": -45}, None),
+    ("pano_cratered", 45, 4, "cratered", {"type": "straight", "length_m": 30.0, "heading_deg": 75}, PANO),
+    ("pano_hilly_sun20_wp", 20, 4, "hilly",
+     {"type": "waypoints", "waypoints": [[-12, -6], [-4, 2], [4, 0], [10, 7]]}, PANO),
+]
+paper = []
+for i, (tag, sun, dist, relief, traj, acq) in enumerate(P17):
+    name = "p17_%02d_%s" % (i + 1, tag)
+    write("paper17/%s.json" % name, scene(name, 100 + i, sun, dist, relief, traj, acq,
+                                          comment="Paper set %d/17: %s" % (i + 1, tag)))
+    paper.append("paper17/%s.json" % name)
+
+write("sets/table1.json", {"_comment": "Paper Table 1 matrix (27 scenes)", "scenes": table1})
+write("sets/paper17.json", {"_comment": "17-dataset paper set (docs/generator.md)", "scenes": paper})
+write("sets/default.json", {"_comment": "the embedded default scene", "scenes": ["default.json"]})
+write("sets/tiny.json", {"_comment": "tiny test scene", "scenes": ["tiny.json"]})
