@@ -155,6 +155,7 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
                          "craters": int(len(plan.terrain.craters)),
                          "path_length_m": trajectory.path_length(plan.path)}
     timings["plan_s"] = round(time.time() - t0, 3)
+    timings["plan_cpu_s"] = round(time.process_time(), 3)
     man.save()
     log("%s: planned %d frames, %d rocks >= 0.2 m, %d gravel, %d craters (%.1f s)" % (
         spec["name"], len(plan.acqs), man.data["stats"]["catalogued_rocks"], plan.pop["stats"]["gravel"],
@@ -162,7 +163,9 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
 
     # -- Blender scene ---------------------------------------------------------
     t0 = time.time()
+    c0 = time.process_time()
     scene = build_scene(spec, plan)
+    timings["scene_build_cpu_s"] = round(time.process_time() - c0, 3)
     sun, cam, ortho_cam, mstats = scene["sun"], scene["cam"], scene["ortho_cam"], scene["mesh_stats"]
     timings["scene_build_s"] = round(time.time() - t0, 3)
     timings["mesh_numpy_s"] = scene["mesh_numpy_s"]
@@ -182,6 +185,7 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
         log("%s: orthoimage already done" % spec["name"])
     else:
         t0 = time.time()
+        c0 = time.process_time()
         scene_build.point_sun(sun, spec["sun"]["orbital"]["elevation_deg"], spec["sun"]["orbital"]["azimuth_deg"])
         sc.render.resolution_x = w_out * o["oversample"]
         sc.render.resolution_y = h_out * o["oversample"]
@@ -193,6 +197,7 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
         man.add(ortho_files)
         man.save()
         timings["ortho_render_s"] = round(time.time() - t0, 3)
+        timings["ortho_render_cpu_s"] = round(time.process_time() - c0, 3)
         log("%s: orthoimage %dx%d rendered in %.1f s" % (spec["name"], w_out, h_out, time.time() - t0))
 
     # -- rover frames --------------------------------------------------------------
@@ -204,6 +209,7 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
     sigma = spec["camera"]["noise_sigma_dn"]
     n = len(plan.acqs)
     done_times: List[float] = []
+    done_cpu: List[float] = []
     t_frames = time.time()
     for acq in plan.acqs:
         k = acq["frame"]
@@ -212,6 +218,7 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
         if man.verified(prev, files):
             continue
         t0 = time.time()
+        c0 = time.process_time()
         os.makedirs(os.path.join(root, rel), exist_ok=True)
         scene_build.set_matrix(cam, camera.blender_from_opencv(plan.world_from_camera(acq)))
         left, right, depth = render.render_stereo(cam, tmp_base)
@@ -223,6 +230,7 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
         man.save()
         dt = time.time() - t0
         done_times.append(dt)
+        done_cpu.append(time.process_time() - c0)
         left_n = sum(1 for a in plan.acqs[k + 1:])
         mean = float(np.mean(done_times[-10:]))
         log("%s: frame %d/%d  %.2f s/frame  ETA %s" % (spec["name"], k + 1, n, dt, _hms(mean * left_n)))
@@ -230,6 +238,8 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
         timings["frames_render_s"] = round(time.time() - t_frames, 3)
         timings["frame_first_s"] = round(done_times[0], 3)
         timings["frame_mean_s"] = round(float(np.mean(done_times[1:] if len(done_times) > 1 else done_times)), 3)
+        timings["frame_first_cpu_s"] = round(done_cpu[0], 3)
+        timings["frame_mean_cpu_s"] = round(float(np.mean(done_cpu[1:] if len(done_cpu) > 1 else done_cpu)), 3)
     if prev:
         for k, v in prev.get("timings", {}).items():
             timings.setdefault("previous_" + k, v)

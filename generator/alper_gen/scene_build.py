@@ -148,7 +148,7 @@ def soil_material(spec: Dict[str, Any]) -> bpy.types.Material:
     mp = nt.nodes.new("ShaderNodeMapping")
     mp.inputs["Location"].default_value = tuple(rng.uniform(-500, 500, 3))
     nt.links.new(tc.outputs["Object"], mp.inputs["Vector"])
-    fine = _noise(nt, mp.outputs["Vector"], 1 / 0.03, 3.0, 0.62)  # 3 cm .. 4 mm
+    fine = _noise(nt, mp.outputs["Vector"], 1 / 0.03, 2.0, 0.62)  # 3 cm .. 8 mm
     k = 1.1 * s["texture_detail"]
     gain = _math(nt, "MAXIMUM", _math(nt, "MULTIPLY_ADD", fine, k, 1.0 - 0.5 * k), 0.05)
     albedo = _scale_color(nt, attr.outputs["Color"], gain)

@@ -167,7 +167,7 @@ SCHEMA: Dict[str, Any] = {
         "blur_sigma_px": F("number", 0.5, "px", 0, 5, doc="sigma of the Gaussian blur (HiRISE-like MTF), in output pixels"),
         "noise_sigma_dn": F("number", 60.0, "DN", 0, 5000, doc="sigma of the additive Gaussian noise, in 16-bit DN"),
         "gain_dn": F("number", 60000.0, "DN", 1, 65535, doc="DN of a white Lambertian surface lit by the sun at normal incidence"),
-        "samples": F("integer", 16, "", 1, 4096, doc="Cycles samples of the orthoimage render"),
+        "samples": F("integer", 4, "", 1, 4096, doc="Cycles samples per render pixel of the orthoimage (x oversample^2 per output pixel)"),
         "dtm_resolution_m": F("number", 1.0, "m", 0.1, 10, doc="DTM pixel size"),
     },
     "camera": {

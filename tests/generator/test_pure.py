@@ -207,6 +207,27 @@ class CraterTest(unittest.TestCase):
         self.assertLess(abs(cov / s["terrain"]["craters"]["coverage"] - 1), 0.25)
 
 
+class HeightmapTest(unittest.TestCase):
+    def test_png_and_exr_heightmaps_are_sampled_at_pixel_centres(self):
+        with tempfile.TemporaryDirectory() as d:
+            hm = np.random.default_rng(4).uniform(0, 1, (16, 20))
+            for name in ("h.png", "h.exr"):
+                path = os.path.join(d, name)
+                if name.endswith(".png"):
+                    images.write_png(path, np.rint(hm * 65535).astype(np.uint16))
+                    ref = np.rint(hm * 65535) / 65535
+                else:
+                    exr.write_exr(path, {"Y": hm.astype(np.float32)})
+                    ref = hm.astype(np.float32).astype(np.float64)
+                s = spec.resolve({"terrain": {"relief": "heightmap", "size_x_m": 40, "size_y_m": 32,
+                                              "micro_relief": {"amplitude_m": 0.0},
+                                              "heightmap": {"path": path, "scale_m": 8.0, "offset_m": -1.0}},
+                                  "trajectory": {"length_m": 4, "margin_m": 10}})
+                T = Terrain(s)
+                z = T.raster(2.0)  # 2 m pixels = the heightmap's own pixels, row 0 = north
+                np.testing.assert_allclose(z, ref * 8.0 - 1.0, atol=1e-6)
+
+
 class MeshTest(unittest.TestCase):
     def test_no_cracks_and_close_to_surface(self):
         s = spec.resolve({"terrain": {"relief": "hilly", "size_x_m": 24, "size_y_m": 24,
