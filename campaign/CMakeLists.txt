@@ -4,6 +4,7 @@ add_library(alper_campaign STATIC
   methods.cpp
   metrics.cpp
   noise.cpp
+  regress.cpp
   runner.cpp
 )
 target_include_directories(alper_campaign PUBLIC ${CMAKE_SOURCE_DIR})

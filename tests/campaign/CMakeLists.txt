@@ -1,3 +1,5 @@
 alper_add_test(campaign noise_test SOURCES noise_test.cpp LIBS alper_campaign alper_test_support)
 alper_add_test(campaign runner_test SOURCES runner_test.cpp LIBS alper_campaign alper_test_support)
 add_dependencies(campaign_runner_test alper)
+alper_add_test(campaign localize_test SOURCES localize_test.cpp LIBS alper_campaign alper_test_support)
+alper_add_test(campaign regress_test SOURCES regress_test.cpp LIBS alper_campaign)

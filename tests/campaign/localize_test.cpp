@@ -1,0 +1,70 @@
+#include "campaign/localize.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "core/csv.h"
+#include "tests/core/test_dataset.h"
+
+namespace alper::campaign {
+namespace {
+
+// 40 frames, 0.3 m apart heading east; the odometry over-reads distance by 3 %.
+std::string WriteDriftingTraverse() {
+  DatasetContent c = alper::testing::TinyDatasetContent();
+  const auto frame = c.frames[0];
+  c.frames.clear();
+  c.poses.clear();
+  c.odometry.clear();
+  for (int i = 0; i < 40; ++i) {
+    FramePose p;
+    p.frame = i;
+    p.t = i;
+    p.world_from_rover = Pose3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0.3 * i, 0, 0));
+    c.poses.push_back(p);
+    p.world_from_rover.translation.x() *= 1.03;
+    c.odometry.push_back(p);
+    c.frames.push_back(frame);
+  }
+  const std::string dir = alper::testing::FreshDir("traverse");
+  WriteDataset(dir, c);
+  return dir;
+}
+
+TEST(Localize, DeadReckoningFollowsTheDatasetOdometryDrift) {
+  const Dataset d = Dataset::Open(WriteDriftingTraverse());
+  NoiseConfig noise;  // no initial error: the drift alone
+  LocalizeSummary s;
+  const auto results = LocalizeAlong(d, "dr", nlohmann::json::object(), noise, 1, 1.25, &s);
+  ASSERT_EQ(results.size(), 40u);
+  EXPECT_EQ(s.estimates, 40);
+  // 3 % of 11.7 m driven.
+  EXPECT_NEAR(s.final_input_error_m, 0.03 * 0.3 * 39, 1e-9);
+  EXPECT_NEAR(s.distance_m, 0.3 * 39, 1e-9);
+  // dr's fixes are its input, so navigation is dead reckoning too.
+  EXPECT_NEAR(s.final_navigation_error_m, s.final_input_error_m, 1e-12);
+  // With the truth's increments there is no drift.
+  LocalizeAlong(d, "dr", nlohmann::json::object(), noise, 1, 1.25, &s, /*use_odometry=*/false);
+  EXPECT_NEAR(s.final_input_error_m, 0.0, 1e-9);
+}
+
+TEST(Localize, InitialErrorIsTheSameRollForEveryMethodAndSeed) {
+  const Dataset d = Dataset::Open(WriteDriftingTraverse());
+  NoiseConfig noise;
+  noise.initial_offset_m = 4;
+  const auto a = LocalizeAlong(d, "dr", nlohmann::json::object(), noise, 7, 1.25, nullptr, false);
+  const auto b = LocalizeAlong(d, "dr", nlohmann::json::object(), noise, 7, 1.25, nullptr, false);
+  const auto c = LocalizeAlong(d, "dr", nlohmann::json::object(), noise, 8, 1.25, nullptr, false);
+  EXPECT_EQ(a[0].input.x, b[0].input.x);
+  EXPECT_NE(a[0].input.x, c[0].input.x);
+  EXPECT_NEAR(a[0].input_error_xy_m, 4.0, 1e-9);
+  const std::string out = alper::testing::FreshDir("out") + "/dr.csv";
+  WriteFrameResults(out, a);
+  const CsvTable t = CsvTable::Read(out);
+  EXPECT_EQ(t.num_rows(), 40u);
+  EXPECT_NEAR(t.GetDouble(39, t.Column("error_xy_m")), a[39].error_xy_m, 1e-12);
+}
+
+}  // namespace
+}  // namespace alper::campaign
