@@ -173,7 +173,22 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
     log("%s: scene built in %.1f s (terrain %d vertices, %d quads)" % (spec["name"], time.time() - t0,
                                                                      mstats["vertices"], mstats["quads"]))
 
-    tmp_base = os.path.join(root, ".render_tmp")
+    import shutil
+    import tempfile
+    tmp_dir = tempfile.mkdtemp(prefix="alper_render_")
+    try:
+        _render_all(spec, plan, root, man, prev, scene, tmp_dir, timings, t_start)
+    finally:
+        shutil.rmtree(tmp_dir, ignore_errors=True)
+    return man.data
+
+
+def _render_all(spec, plan, root, man, prev, scene, tmp_dir, timings, t_start) -> None:
+    import bpy
+    from . import render, scene_build
+
+    sun, cam, ortho_cam = scene["sun"], scene["cam"], scene["ortho_cam"]
+    tmp_base = os.path.join(tmp_dir, "render")
     sc = bpy.context.scene
     # -- orbital orthoimage ------------------------------------------------------
     o = spec["orbital"]
@@ -246,7 +261,6 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
     timings["total_s"] = round(time.time() - t_start, 3)
     man.save(complete=True)
     log("%s: complete, %d frames in %s" % (spec["name"], n, _hms(time.time() - t_start)))
-    return man.data
 
 
 def _hms(s: float) -> str:

@@ -244,8 +244,21 @@ def rock_shape(rng: np.random.Generator, level: int) -> Tuple[np.ndarray, np.nda
     return v, f
 
 
+def _outline(xy: np.ndarray, bins: int = 128) -> np.ndarray:
+    """The outermost point in each of `bins` directions (a superset of the convex hull's extreme points)."""
+    ang = np.arctan2(xy[:, 1], xy[:, 0])
+    rad = np.hypot(xy[:, 0], xy[:, 1])
+    b = ((ang + np.pi) / (2 * np.pi) * bins).astype(int) % bins
+    order = np.lexsort((-rad, b))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = b[order][1:] != b[order][:-1]
+    return xy[order[first]]
+
+
 def horizontal_diameter(xy: np.ndarray) -> float:
-    d = xy[:, None, :] - xy[None, :, :]
+    """Largest distance between two points (the largest horizontal extent of a rock)."""
+    p = _outline(xy) if len(xy) > 256 else xy
+    d = p[:, None, :] - p[None, :, :]
     return float(np.sqrt((d ** 2).sum(-1).max()))
 
 
