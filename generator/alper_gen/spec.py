@@ -216,7 +216,7 @@ SCHEMA: Dict[str, Any] = {
         "heading_noise_deg_per_sqrt_m": F("number", 0.1, "deg/sqrt(m)", 0, 10, doc="random-walk heading noise (sigma after 1 m)"),
     },
     "render": {
-        "samples": F("integer", 4, "", 1, 4096, doc="Cycles samples per pixel of the rover images"),
+        "samples": F("integer", 2, "", 1, 4096, doc="Cycles samples per pixel of the rover images (the light is nearly noise-free: sun disc + analytic sky; samples mostly anti-alias)"),
         "max_bounces": F("integer", 0, "", 0, 16, doc="Cycles light bounces (0: sun + sky only)"),
         "cycles_seed": F("integer", 0, "", 0, 2**31 - 1, doc="Cycles sampling seed (fixed: identical pixels between runs)"),
         "threads": F("integer", 0, "", 0, 256, doc="render threads, 0 = all cores"),
