@@ -3,9 +3,10 @@ add_executable(alper
   cmd_campaign.cpp
   cmd_check.cpp
   cmd_generate.cpp
+  cmd_stereo.cpp
   cmd_localize.cpp
   util.cpp
 )
 target_include_directories(alper PRIVATE ${CMAKE_SOURCE_DIR})
 target_compile_definitions(alper PRIVATE ALPER_SOURCE_DIR="${ALPER_SOURCE_DIR}")
-target_link_libraries(alper PRIVATE alper_core alper_campaign CLI11::CLI11)
+target_link_libraries(alper PRIVATE alper_core alper_stereo alper_campaign CLI11::CLI11)

@@ -1,0 +1,13 @@
+add_library(alper_stereo STATIC
+  cloud.cpp
+  dem.cpp
+  disparity.cpp
+  evaluate.cpp
+  options.cpp
+  ortho.cpp
+  pair.cpp
+  products.cpp
+  synthetic.cpp
+)
+target_include_directories(alper_stereo PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(alper_stereo PUBLIC alper_core PRIVATE Threads::Threads)

@@ -1,0 +1,6 @@
+add_library(alper_stereo_test_support STATIC synthetic_dataset.cpp)
+target_link_libraries(alper_stereo_test_support PUBLIC alper_stereo alper_test_support)
+
+alper_add_test(stereo options_test SOURCES options_test.cpp LIBS alper_stereo)
+alper_add_test(stereo disparity_test SOURCES disparity_test.cpp LIBS alper_stereo)
+alper_add_test(stereo geometry_test SOURCES geometry_test.cpp LIBS alper_stereo)
