@@ -1,9 +1,10 @@
 """Multi-scale soil albedo, computed per terrain vertex (numpy only).
 
 The soil colour is a mix of the soil and dust colours driven by large
-(~18 m) and medium (~2.5 m) noise, modulated in brightness by medium and
-small (~0.35 m) noise. Octaves shorter than twice the local vertex spacing
-are left out (no aliasing); the shader adds the centimetre texture on top.
+(~18 m) and medium (~2.5 m) noise, modulated in brightness by the medium
+noise. Octaves shorter than 0.5 m (twice the coarse spacing) are left out
+everywhere, so the per-vertex texture does not depend on the mesh level; the
+shader adds the decimetre and centimetre texture on top.
 All noise is hash-based and non-periodic (see noise.py).
 """
 from __future__ import annotations
@@ -28,18 +29,17 @@ class SoilAlbedo:
         seed = spec["seed"]
         self.big = Fbm(stream(seed, "albedo-big"), 18.0, 3, 0.5)
         self.mid = Fbm(stream(seed, "albedo-mid"), 2.5, 3, 0.55)
-        self.small = Fbm(stream(seed, "albedo-small"), 0.35, 3, 0.6)
-        for f in (self.big, self.mid, self.small):
+        for f in (self.big, self.mid):
             f.normalise_rms(hx, hy)
 
     def rgb(self, x: np.ndarray, y: np.ndarray, spacing: float) -> np.ndarray:
         """Linear RGB reflectance (N, 3) at points of a mesh with the given vertex spacing."""
-        bl = 2.0 * spacing
+        # the same band limit on every mesh level inside the terrain (no LOD-dependent texture)
+        bl = max(2.0 * spacing, 0.5)
         big = self.big(x, y, bl)
         mid = self.mid(x, y, bl)
-        small = self.small(x, y, bl)
         dust = np.clip(0.5 + 0.45 * (big + 0.5 * mid), 0.0, 1.0)
         dust = dust * dust * (3 - 2 * dust) * self.dust_amount
         col = self.soil[None, :] * (1 - dust[:, None]) + self.dust[None, :] * dust[:, None]
-        gain = 1.0 + self.var * (0.22 * mid + 0.3 * small)
+        gain = 1.0 + self.var * 0.22 * mid
         return np.clip(col * np.maximum(gain, 0.1)[:, None], 0.0, 1.0)

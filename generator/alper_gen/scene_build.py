@@ -136,8 +136,8 @@ def _new_material(name: str):
 
 
 def soil_material(spec: Dict[str, Any]) -> bpy.types.Material:
-    """Mars soil: per-vertex multi-scale albedo (albedo.py, 20 m .. 6 cm) times a centimetre
-    noise that also drives the bump (the texture stereo matching sees at 1-10 m)."""
+    """Mars soil: per-vertex albedo (albedo.py, 20 m .. 0.5 m) times a decimetre noise and a
+    centimetre noise that also drives the bump (the texture stereo matching sees at 1-10 m)."""
     s = spec["soil"]
     rng = stream(spec["seed"], "soil-material")
     mat, nt = _new_material("soil")
@@ -149,8 +149,12 @@ def soil_material(spec: Dict[str, Any]) -> bpy.types.Material:
     mp.inputs["Location"].default_value = tuple(rng.uniform(-500, 500, 3))
     nt.links.new(tc.outputs["Object"], mp.inputs["Vector"])
     fine = _noise(nt, mp.outputs["Vector"], 1 / 0.03, 2.0, 0.62)  # 3 cm .. 8 mm
+    small = _noise(nt, mp.outputs["Vector"], 1 / 0.35, 2.0, 0.6)  # 35 cm .. 9 cm
     k = 1.1 * s["texture_detail"]
-    gain = _math(nt, "MAXIMUM", _math(nt, "MULTIPLY_ADD", fine, k, 1.0 - 0.5 * k), 0.05)
+    ks = 3.3 * s["albedo_variation"]
+    gain = _math(nt, "MULTIPLY", _math(nt, "MULTIPLY_ADD", fine, k, 1.0 - 0.5 * k),
+                 _math(nt, "MULTIPLY_ADD", small, ks, 1.0 - 0.5 * ks))
+    gain = _math(nt, "MAXIMUM", gain, 0.05)
     albedo = _scale_color(nt, attr.outputs["Color"], gain)
     _surface(nt, spec, albedo, fine, s["bump_strength"], 0.003)
     return mat
