@@ -26,9 +26,7 @@ def main(argv):
     ap.add_argument("--samples", type=int)
     a = ap.parse_args(argv)
     frames = tuple(int(v) for v in a.frames.split(":")) if a.frames else None
-    spec = spec_mod.load(a.scene, seed=a.seed, frames=frames)
-    if a.samples is not None:
-        spec["render"]["samples"] = spec_mod._check_leaf("render.samples (--samples)", spec_mod.SCHEMA["render"]["samples"], a.samples)
+    spec = spec_mod.apply_samples(spec_mod.load(a.scene, seed=a.seed, frames=frames), a.samples)
     pipeline.generate(spec, os.path.abspath(a.out))
 
 

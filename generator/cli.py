@@ -64,16 +64,15 @@ def parse_frames(text: Optional[str]):
 
 
 def resolve(scene: str, seed=None, frames=None, samples=None):
-    spec = spec_mod.load(scene, seed=seed, frames=frames)
-    if samples is not None:
-        spec["render"]["samples"] = spec_mod._check_leaf("render.samples (--samples)", spec_mod.SCHEMA["render"]["samples"], samples)
+    spec = spec_mod.apply_samples(spec_mod.load(scene, seed=seed, frames=frames), samples)
     # pre-flight of everything that does not need Blender: trajectory inside the terrain, frames range
     from alper_gen import pipeline
     pipeline.Plan(spec)
     return spec
 
 
-def run_blender(args: List[str], prefix: str = "", threads: int = 0) -> None:
+def run_blender(args: List[str], prefix: str = "") -> None:
+    """Run blender_main.py in Blender; print its progress lines, raise CliError with its error line."""
     exe = find_blender()
     cmd = [exe, "-b", "--factory-startup", "--python-exit-code", "1", "-P", os.path.join(HERE, "blender_main.py"), "--"] + args
     env = dict(os.environ)
@@ -110,7 +109,7 @@ def cmd_generate(a) -> None:
     if a.samples is not None:
         args += ["--samples", str(a.samples)]
     t0 = time.time()
-    run_blender(args, prefix=a.prefix if hasattr(a, "prefix") else "")
+    run_blender(args)
     print("%s: dataset %s written in %.1f s" % (spec["name"], a.out, time.time() - t0), flush=True)
 
 

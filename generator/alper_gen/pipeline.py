@@ -246,7 +246,7 @@ def _render_all(spec, plan, root, man, prev, scene, tmp_dir, timings, t_start) -
         dt = time.time() - t0
         done_times.append(dt)
         done_cpu.append(time.process_time() - c0)
-        left_n = sum(1 for a in plan.acqs[k + 1:])
+        left_n = n - k - 1
         mean = float(np.mean(done_times[-10:]))
         log("%s: frame %d/%d  %.2f s/frame  ETA %s" % (spec["name"], k + 1, n, dt, _hms(mean * left_n)))
     if done_times:

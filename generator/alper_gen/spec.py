@@ -340,6 +340,13 @@ def resolve(user: Dict[str, Any], name: str = "", seed: Optional[int] = None,
     return spec
 
 
+def apply_samples(s: Dict[str, Any], samples: Optional[int]) -> Dict[str, Any]:
+    """Apply the `--samples` override (validated like render.samples)."""
+    if samples is not None:
+        s["render"]["samples"] = _check_leaf("render.samples (--samples)", SCHEMA["render"]["samples"], samples)
+    return s
+
+
 def _cross_checks(s: Dict[str, Any]) -> None:
     def order(a: str, b: str, lo: float, hi: float) -> None:
         if lo > hi:
