@@ -1,0 +1,142 @@
+#include "localizers/dicor/dicor.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "core/error.h"
+
+namespace alper::dicor {
+
+std::string DicorOptions::Check() const {
+  for (const std::string& e : {preprocess.Check(), buffer.Check(), search.Check(), analysis.Check()})
+    if (!e.empty()) return e;
+  if (!(window_sigmas > 0)) return "window_sigmas must be > 0";
+  if (!(window_margin_m >= 0)) return "window_margin_m must be >= 0";
+  if (!(min_window_m > 0) || !(max_window_m >= min_window_m))
+    return "need 0 < min_window_m <= max_window_m";
+  if (!(local_noise_dn >= 0)) return "local_noise_dn must be >= 0";
+  return "";
+}
+
+std::string DicorReport::BriefReport() const {
+  char buf[512];
+  if (!match.found) {
+    std::snprintf(buf, sizeof buf, "no estimate: %s (buffer %d, mosaic %d layers, %d px)",
+                  reason.c_str(), buffer_entries, mosaic_layers, mosaic_valid_px);
+    return buf;
+  }
+  const ScoreAnalysis& a = match.analysis;
+  std::snprintf(buf, sizeof buf,
+                "%s: shift (%.2f, %.2f) m, ZNCC %.3f, distinctness %.2f, lobe %.1f m^2, "
+                "sigma %.2f m, %d samples, window +-%.1f x +-%.1f m%s%s%s",
+                estimated ? "estimate" : "rejected", match.shift_m.x(), match.shift_m.y(),
+                a.peak_score, a.distinctness, a.lobe_area_m2, a.max_sigma_m, match.fine_samples,
+                match.window_x_m, match.window_y_m, match.window_clipped ? " (clipped)" : "",
+                a.reject_reason.empty() ? "" : ": ", a.reject_reason.c_str());
+  return buf;
+}
+
+DicorFactory::DicorFactory(const cv::Mat1f& orbital, const Georef& orbital_georef,
+                           double orbital_noise_dn, const std::vector<LocalOrtho>& frames,
+                           const DicorOptions& options)
+    : options_(options) {
+  if (const std::string e = options.Check(); !e.empty()) throw Error("DicorOptions: " + e);
+  const auto t0 = std::chrono::steady_clock::now();
+  const cv::Mat1f pre = Preprocess(options.preprocess, orbital, cv::Mat1b(),
+                                   orbital_georef.resolution_m, orbital_noise_dn);
+  orbital_ = OrbitalReference(pre, orbital_georef, options.search.coarse_factor);
+  frames_.reserve(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (!frames[i].empty() &&
+        std::abs(frames[i].image.georef.resolution_m - orbital_georef.resolution_m) > 1e-9)
+      throw Error("DicorFactory: local orthoimage of frame " + std::to_string(i) + " is at " +
+                  std::to_string(frames[i].image.georef.resolution_m) +
+                  " m/px, the orbital one at " + std::to_string(orbital_georef.resolution_m));
+    frames_.push_back(PrepareFrame(static_cast<int>(i), frames[i], options.preprocess,
+                                   options.local_noise_dn));
+  }
+  prepare_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+const PreparedFrame& DicorFactory::frame(int i) const {
+  if (i < 0 || i >= frame_count())
+    throw Error("DicorFactory: frame " + std::to_string(i) + " out of range [0, " +
+                std::to_string(frame_count()) + ")");
+  return frames_[i];
+}
+
+std::unique_ptr<loc::Localizer> DicorFactory::NewRun(int first_frame, Rng&) const {
+  return NewDicorRun(first_frame);
+}
+
+std::unique_ptr<DicorLocalizer> DicorFactory::NewDicorRun(int) const {
+  return std::make_unique<DicorLocalizer>(*this);
+}
+
+DicorLocalizer::DicorLocalizer(const DicorFactory& factory)
+    : factory_(factory), buffer_(factory.options().buffer) {}
+
+loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
+  const DicorOptions& o = factory_.options();
+  report_ = DicorReport();
+  mosaic_ = Mosaic();
+  loc::LocalizerEstimate est;
+  est.frame = in.frame;
+  est.has_yaw = false;
+  report_.input_position = in.world_from_rover.translation();
+  auto fail = [&](const std::string& why) {
+    report_.reason = why;
+    est.reason = why;
+    return est;
+  };
+  if (in.frame < 0 || in.frame >= factory_.frame_count())
+    return fail("no local orthoimage for frame " + std::to_string(in.frame));
+  const PreparedFrame& current = factory_.frame(in.frame);
+  const bool kept = buffer_.Update(current, in.world_from_rover, in.distance_m);
+
+  // Layers, oldest first; the current acquisition always on top.
+  std::vector<MosaicLayer> layers;
+  for (const BufferEntry& e : buffer_.entries())
+    layers.push_back({&factory_.frame(e.frame), e.world_from_level});
+  if (!kept && !current.empty()) layers.push_back({&current, in.world_from_rover});
+  report_.buffer_entries = static_cast<int>(buffer_.entries().size());
+  report_.mosaic_layers = static_cast<int>(layers.size());
+  if (report_.mosaic_layers < o.buffer.min_entries && report_.mosaic_layers > 0)
+    return fail("acquisition buffer filling: " + std::to_string(report_.mosaic_layers) + " of " +
+                std::to_string(o.buffer.min_entries) + " acquisitions");
+
+  const auto t0 = std::chrono::steady_clock::now();
+  mosaic_ = BuildMosaic(layers, factory_.orbital().georef(), o.search.coarse_factor);
+  report_.mosaic_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  report_.mosaic_valid_px = mosaic_.valid_count;
+
+  const double sx = std::sqrt(std::max(in.covariance(0, 0), 0.0));
+  const double sy = std::sqrt(std::max(in.covariance(1, 1), 0.0));
+  const double wx =
+      std::clamp(o.window_sigmas * sx + o.window_margin_m, o.min_window_m, o.max_window_m);
+  const double wy =
+      std::clamp(o.window_sigmas * sy + o.window_margin_m, o.min_window_m, o.max_window_m);
+  if (!MatchMosaic(o.search, o.analysis, factory_.orbital(), mosaic_, wx, wy, &report_.match))
+    return fail(report_.match.reason);
+
+  const ScoreAnalysis& a = report_.match.analysis;
+  report_.position = report_.input_position + report_.match.shift_m;
+  est.world_from_rover = {report_.position.x(), report_.position.y(), in.world_from_rover.yaw};
+  est.covariance.setZero();
+  est.covariance.topLeftCorner<2, 2>() = a.covariance;
+  est.covariance(2, 2) = in.covariance(2, 2);  // yaw is not estimated: the input's
+  est.score = a.peak_score;
+  est.inliers = report_.match.fine_samples;
+  if (!a.reject_reason.empty()) {
+    if (o.reject_uncertain) return fail(a.reject_reason);
+    est.degraded = true;
+    est.reason = a.reject_reason;
+  }
+  est.estimated = true;
+  report_.estimated = true;
+  return est;
+}
+
+}  // namespace alper::dicor

@@ -1,0 +1,94 @@
+#pragma once
+
+// DICOR: dense image co-registration of a local orthomosaic with the orbital
+// orthoimage (paper section 3.3; docs/dicor.md). Position only (x, y).
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/dataset.h"
+#include "localizers/common/localizer.h"
+#include "localizers/dicor/local_ortho.h"
+#include "localizers/dicor/mosaic.h"
+#include "localizers/dicor/preprocess.h"
+#include "localizers/dicor/zncc_search.h"
+
+namespace alper::dicor {
+
+struct DicorOptions {
+  PreprocessOptions preprocess;
+  BufferOptions buffer;
+  SearchOptions search;
+  AnalysisOptions analysis;
+  double window_sigmas = 1.0;    // half-size of the search window: window_sigmas * input std
+  double window_margin_m = 2.0;  // m, + this margin (the campaign's std is the offset level)
+  double min_window_m = 1.0;     // m, smallest half-size
+  double max_window_m = 30.0;    // m, largest half-size
+  bool reject_uncertain = true;  // false: estimates the analysis rejects are returned `degraded`
+  double local_noise_dn = 1.5;   // DN, noise std of the local orthoimages (contrast floor)
+
+  std::string Check() const;  // empty when valid
+};
+
+// Everything one estimate did, for diagnostics, tests and the benchmark.
+struct DicorReport {
+  bool estimated = false;
+  std::string reason;           // why not
+  int buffer_entries = 0;       // after the update
+  int mosaic_layers = 0;
+  int mosaic_valid_px = 0;
+  Eigen::Vector2d input_position = Eigen::Vector2d::Zero();  // m
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();        // m, estimate (also when rejected)
+  MatchReport match;
+  double mosaic_s = 0;          // s, wall time of the mosaic
+  std::string BriefReport() const;
+};
+
+// The noise-independent part of DICOR for one set of inputs: the orbital
+// reference and the pre-processed local orthoimage of every frame.
+class DicorFactory : public loc::LocalizerFactory {
+ public:
+  // `frames[i]` is the local orthoimage of frame i (empty: none).
+  DicorFactory(const cv::Mat1f& orbital, const Georef& orbital_georef, double orbital_noise_dn,
+               const std::vector<LocalOrtho>& frames, const DicorOptions& options);
+  std::string method() const override { return "dicor"; }
+  std::unique_ptr<loc::Localizer> NewRun(int first_frame, Rng& rng) const override;
+  // The same, typed, for access to the reports.
+  std::unique_ptr<class DicorLocalizer> NewDicorRun(int first_frame) const;
+
+  const DicorOptions& options() const { return options_; }
+  const OrbitalReference& orbital() const { return orbital_; }
+  const PreparedFrame& frame(int i) const;
+  int frame_count() const { return static_cast<int>(frames_.size()); }
+  double prepare_s() const { return prepare_s_; }  // s, pre-processing of everything
+
+ private:
+  DicorOptions options_;
+  OrbitalReference orbital_;
+  std::vector<PreparedFrame> frames_;
+  double prepare_s_ = 0;
+};
+
+// One run: the acquisition buffer and the estimate of each acquisition.
+class DicorLocalizer : public loc::Localizer {
+ public:
+  explicit DicorLocalizer(const DicorFactory& factory);
+  loc::LocalizerEstimate Process(const loc::LocalizerInput& input) override;
+  const DicorReport& last_report() const { return report_; }
+  // The mosaic of the last Process (for diagnostics).
+  const Mosaic& last_mosaic() const { return mosaic_; }
+
+ private:
+  const DicorFactory& factory_;
+  AcquisitionBuffer buffer_;
+  DicorReport report_;
+  Mosaic mosaic_;
+};
+
+// Builds the local orthoimage of every frame of a dataset from the stereo
+// products (cached under DIR/derived/) and the DICOR factory on them.
+std::unique_ptr<loc::LocalizerFactory> MakeDicorFactory(const Dataset& dataset,
+                                                        const DicorOptions& options);
+
+}  // namespace alper::dicor

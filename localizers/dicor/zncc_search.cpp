@@ -1,0 +1,569 @@
+#include "localizers/dicor/zncc_search.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+
+#include <Eigen/Eigenvalues>
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+
+namespace alper::dicor {
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+std::string Fmt(const char* format, double a, double b = 0, double c = 0, double d = 0) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, format, a, b, c, d);
+  return buf;
+}
+
+OrbitalReference::Level MakeLevel(const cv::Mat1f& image, int factor, double resolution_m) {
+  OrbitalReference::Level l;
+  l.factor = factor;
+  l.resolution_m = resolution_m;
+  l.image = image;
+  cv::integral(image, l.sum, l.sqsum, CV_64F, CV_64F);
+  return l;
+}
+
+// Block average of the valid pixels; a coarse pixel is valid when at least
+// half of its block is.
+void Downsample(const cv::Mat1f& image, const cv::Mat1b& valid, int f, cv::Mat1f* out_image,
+                cv::Mat1b* out_valid) {
+  const int rows = image.rows / f, cols = image.cols / f;
+  *out_image = cv::Mat1f(rows, cols, 0.f);
+  *out_valid = cv::Mat1b(rows, cols, uchar(0));
+  const int need = (f * f + 1) / 2;
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      double s = 0;
+      int n = 0;
+      for (int i = 0; i < f; ++i)
+        for (int j = 0; j < f; ++j)
+          if (valid(r * f + i, c * f + j)) {
+            s += image(r * f + i, c * f + j);
+            ++n;
+          }
+      if (n >= need) {
+        (*out_image)(r, c) = static_cast<float>(s / n);
+        (*out_valid)(r, c) = 255;
+      }
+    }
+}
+
+// Samples of one pyramid level: zero-mean values (0 where invalid) and
+// 1 / (|m - mean| sqrt(n)), so that a ZNCC is cross * inv_norm / orbital_std.
+struct SampleSet {
+  int size = 0;
+  std::vector<int> col, row;
+  std::vector<float> inv_norm;
+  std::vector<float> values;  // size * size per sample
+  int min_col = 0, max_col_end = 0, min_row = 0, max_row_end = 0;
+  int count() const { return static_cast<int>(col.size()); }
+};
+
+SampleSet MakeSamples(const cv::Mat1f& image, const cv::Mat1b& valid, int size,
+                      const SearchOptions& o) {
+  SampleSet s;
+  s.size = size;
+  const int n_pix = size * size;
+  const int need = static_cast<int>(std::ceil(o.min_sample_valid * n_pix));
+  s.min_col = s.min_row = std::numeric_limits<int>::max();
+  s.max_col_end = s.max_row_end = std::numeric_limits<int>::min();
+  std::vector<float> v(n_pix);
+  for (int r = 0; r + size <= image.rows; r += size) {
+    for (int c = 0; c + size <= image.cols; c += size) {
+      int n = 0;
+      double sum = 0;
+      for (int i = 0; i < size; ++i)
+        for (int j = 0; j < size; ++j)
+          if (valid(r + i, c + j)) {
+            ++n;
+            sum += image(r + i, c + j);
+          }
+      if (n < need || n == 0) continue;
+      const double mean = sum / n;
+      double ss = 0;
+      for (int i = 0; i < size; ++i)
+        for (int j = 0; j < size; ++j) {
+          const bool ok = valid(r + i, c + j) != 0;
+          const double d = ok ? image(r + i, c + j) - mean : 0.0;
+          v[i * size + j] = static_cast<float>(d);
+          ss += d * d;
+        }
+      if (std::sqrt(ss / n) < o.min_sample_std) continue;  // too little texture
+      s.col.push_back(c);
+      s.row.push_back(r);
+      s.inv_norm.push_back(static_cast<float>(1.0 / (std::sqrt(ss) * std::sqrt(double(n)))));
+      s.values.insert(s.values.end(), v.begin(), v.end());
+      s.min_col = std::min(s.min_col, c);
+      s.min_row = std::min(s.min_row, r);
+      s.max_col_end = std::max(s.max_col_end, c + size);
+      s.max_row_end = std::max(s.max_row_end, r + size);
+    }
+  }
+  return s;
+}
+
+// The shifts (in level px, relative to the mosaic's placement) for which
+// every sample stays inside the orbital map, intersected with the window.
+struct ShiftRange {
+  int c_min = 0, c_max = -1, r_min = 0, r_max = -1;
+  bool clipped = false;
+  bool empty() const { return c_max < c_min || r_max < r_min; }
+};
+
+ShiftRange MakeRange(const SampleSet& s, int origin_col, int origin_row, int cols, int rows,
+                     int half_c, int half_r) {
+  ShiftRange g;
+  const int lo_c = -origin_col - s.min_col, hi_c = cols - origin_col - s.max_col_end;
+  const int lo_r = -origin_row - s.min_row, hi_r = rows - origin_row - s.max_row_end;
+  g.c_min = std::max(-half_c, lo_c);
+  g.c_max = std::min(half_c, hi_c);
+  g.r_min = std::max(-half_r, lo_r);
+  g.r_max = std::min(half_r, hi_r);
+  g.clipped = g.c_min != -half_c || g.c_max != half_c || g.r_min != -half_r || g.r_max != half_r;
+  return g;
+}
+
+// Mean ZNCC of the samples at one shift; NaN when too few samples have
+// orbital texture under them.
+class Scorer {
+ public:
+  Scorer(const OrbitalReference::Level& level, const SampleSet& samples, int origin_col,
+         int origin_row, double min_orbital_std, int min_count)
+      : level_(level), s_(samples), oc_(origin_col), or_(origin_row),
+        min_var_(min_orbital_std * min_orbital_std), min_count_(min_count) {}
+
+  float Score(int dc, int dr, int* used = nullptr) const {
+    const int size = s_.size, n_pix = size * size;
+    const double inv_n = 1.0 / n_pix;
+    const size_t stride = level_.image.step1();
+    const float* img = level_.image.ptr<float>(0);
+    const size_t istride = level_.sum.step1();
+    const double* sum = level_.sum.ptr<double>(0);
+    const double* sq = level_.sqsum.ptr<double>(0);
+    double total = 0;
+    int count = 0;
+    for (int k = 0; k < s_.count(); ++k) {
+      const int c = oc_ + dc + s_.col[k], r = or_ + dr + s_.row[k];
+      const size_t a = r * istride + c, b = a + size, cc = (r + size) * istride + c, d = cc + size;
+      const double s1 = sum[d] - sum[b] - sum[cc] + sum[a];
+      const double s2 = sq[d] - sq[b] - sq[cc] + sq[a];
+      const double mean = s1 * inv_n;
+      const double var = s2 * inv_n - mean * mean;
+      if (var < min_var_) continue;
+      const float* v = &s_.values[static_cast<size_t>(k) * n_pix];
+      const float* o = img + r * stride + c;
+      float acc = 0.f;
+      for (int i = 0; i < size; ++i, o += stride, v += size)
+        for (int j = 0; j < size; ++j) acc += v[j] * o[j];
+      total += acc * s_.inv_norm[k] / std::sqrt(var);
+      ++count;
+    }
+    if (used) *used = count;
+    if (count < min_count_) return kNaN;
+    return static_cast<float>(total / count);
+  }
+
+ private:
+  const OrbitalReference::Level& level_;
+  const SampleSet& s_;
+  int oc_, or_;
+  double min_var_;
+  int min_count_;
+};
+
+int MinCount(const SearchOptions& o, const SampleSet& s) {
+  return std::max(o.min_samples, static_cast<int>(std::ceil(o.min_sample_fraction * s.count())));
+}
+
+}  // namespace
+
+OrbitalReference::OrbitalReference(const cv::Mat1f& preprocessed, const Georef& georef,
+                                   int coarse_factor)
+    : georef_(georef) {
+  georef.Validate("OrbitalReference");
+  if (preprocessed.rows != georef.height || preprocessed.cols != georef.width)
+    throw Error("OrbitalReference: image is " + std::to_string(preprocessed.cols) + "x" +
+                std::to_string(preprocessed.rows) + ", georef says " +
+                std::to_string(georef.width) + "x" + std::to_string(georef.height));
+  if (coarse_factor < 1) throw Error("OrbitalReference: coarse_factor must be >= 1");
+  fine_ = MakeLevel(preprocessed.clone(), 1, georef.resolution_m);
+  const int f = coarse_factor;
+  cv::Mat1f coarse;
+  cv::resize(preprocessed(cv::Rect(0, 0, georef.width / f * f, georef.height / f * f)), coarse,
+             cv::Size(georef.width / f, georef.height / f), 0, 0, cv::INTER_AREA);
+  coarse_ = MakeLevel(coarse, f, georef.resolution_m * f);
+}
+
+std::string SearchOptions::Check() const {
+  if (coarse_factor < 1 || coarse_factor > 8) return "search.coarse_factor must be in [1, 8]";
+  if (sample_px < 2) return "search.sample_px must be >= 2";
+  if (coarse_sample_px < 2) return "search.coarse_sample_px must be >= 2";
+  if (!(min_sample_valid > 0 && min_sample_valid <= 1))
+    return "search.min_sample_valid must be in (0, 1]";
+  if (!(min_sample_std >= 0) || !(min_orbital_std >= 0))
+    return "search.min_sample_std and min_orbital_std must be >= 0";
+  if (min_samples < 1) return "search.min_samples must be >= 1";
+  if (!(min_sample_fraction >= 0 && min_sample_fraction <= 1))
+    return "search.min_sample_fraction must be in [0, 1]";
+  if (num_candidates < 1) return "search.num_candidates must be >= 1";
+  if (!(candidate_separation_m >= 0)) return "search.candidate_separation_m must be >= 0";
+  if (refine_radius_px < 1) return "search.refine_radius_px must be >= 1";
+  return "";
+}
+
+std::string AnalysisOptions::Check() const {
+  if (!(min_distinctness >= 0 && min_distinctness <= 1))
+    return "analysis.min_distinctness must be in [0, 1]";
+  if (!(lobe_level > 0 && lobe_level < 1)) return "analysis.lobe_level must be in (0, 1)";
+  if (!(max_lobe_area_m2 > 0)) return "analysis.max_lobe_area_m2 must be > 0";
+  if (!(max_sigma_m > 0)) return "analysis.max_sigma_m must be > 0";
+  if (!(covariance_scale > 0)) return "analysis.covariance_scale must be > 0";
+  if (!(lobe_covariance_scale >= 0)) return "analysis.lobe_covariance_scale must be >= 0";
+  if (!(min_sigma_m >= 0)) return "analysis.min_sigma_m must be >= 0";
+  return "";
+}
+
+bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const OrbitalReference& orb,
+                 const Mosaic& mosaic, double window_x_m, double window_y_m, MatchReport* rep) {
+  if (rep == nullptr) throw Error("MatchMosaic: report must not be null");
+  if (const std::string e = so.Check(); !e.empty()) throw Error("MatchMosaic: " + e);
+  if (const std::string e = ao.Check(); !e.empty()) throw Error("MatchMosaic: " + e);
+  if (so.coarse_factor != orb.coarse_factor())
+    throw Error("MatchMosaic: the orbital reference was built with coarse factor " +
+                std::to_string(orb.coarse_factor()) + ", options say " +
+                std::to_string(so.coarse_factor));
+  *rep = MatchReport();
+  rep->window_x_m = window_x_m;
+  rep->window_y_m = window_y_m;
+  if (mosaic.empty()) {
+    rep->reason = "the mosaic has no valid pixel";
+    return false;
+  }
+  const int f = so.coarse_factor;
+  if (mosaic.col0 % f != 0 || mosaic.row0 % f != 0 || mosaic.image.cols % f != 0 ||
+      mosaic.image.rows % f != 0)
+    throw Error("MatchMosaic: the mosaic is not aligned on the coarse grid");
+  const double res = orb.georef().resolution_m;
+  if (std::abs(mosaic.georef.resolution_m - res) > 1e-9)
+    throw Error("MatchMosaic: mosaic and orbital resolutions differ");
+  const auto t0 = std::chrono::steady_clock::now();
+
+  // --- samples of both levels
+  const SampleSet fine = MakeSamples(mosaic.image, mosaic.valid, so.sample_px, so);
+  cv::Mat1f cimg;
+  cv::Mat1b cvalid;
+  Downsample(mosaic.image, mosaic.valid, f, &cimg, &cvalid);
+  const SampleSet coarse = MakeSamples(cimg, cvalid, so.coarse_sample_px, so);
+  rep->fine_samples = fine.count();
+  rep->coarse_samples = coarse.count();
+  if (fine.count() < so.min_samples || coarse.count() < so.min_samples) {
+    rep->reason = "too few textured samples in the mosaic: " + std::to_string(fine.count()) +
+                  " fine, " + std::to_string(coarse.count()) + " coarse < " +
+                  std::to_string(so.min_samples) + " (" + std::to_string(mosaic.valid_count) +
+                  " valid px)";
+    return false;
+  }
+
+  // --- coarse grid search over the whole window
+  const int half_c = static_cast<int>(std::ceil(window_x_m / res - 1e-9));
+  const int half_r = static_cast<int>(std::ceil(window_y_m / res - 1e-9));
+  const int ccol0 = mosaic.col0 / f, crow0 = mosaic.row0 / f;
+  const ShiftRange cr = MakeRange(coarse, ccol0, crow0, orb.coarse().image.cols,
+                                  orb.coarse().image.rows, (half_c + f - 1) / f, (half_r + f - 1) / f);
+  const ShiftRange fr = MakeRange(fine, mosaic.col0, mosaic.row0, orb.fine().image.cols,
+                                  orb.fine().image.rows, half_c, half_r);
+  rep->window_clipped = cr.clipped || fr.clipped;
+  if (cr.empty() || fr.empty()) {
+    rep->reason = Fmt("the search window (+-%.1f m x +-%.1f m) leaves the orbital map", window_x_m,
+                      window_y_m);
+    return false;
+  }
+  const Scorer coarse_scorer(orb.coarse(), coarse, ccol0, crow0, so.min_orbital_std,
+                             MinCount(so, coarse));
+  const int nc = cr.c_max - cr.c_min + 1, nr = cr.r_max - cr.r_min + 1;
+  cv::Mat1f cmap(nr, nc, kNaN);
+  int valid_cells = 0;
+  for (int r = 0; r < nr; ++r)
+    for (int c = 0; c < nc; ++c) {
+      cmap(r, c) = coarse_scorer.Score(cr.c_min + c, cr.r_min + r);
+      if (std::isfinite(cmap(r, c))) ++valid_cells;
+    }
+  rep->coarse_shifts = nc * nr;
+  rep->coarse_map = cmap;
+  rep->coarse_map_origin = {cr.c_min, cr.r_min};
+  rep->coarse_s = Seconds(t0);
+  if (valid_cells == 0) {
+    rep->reason = "the orbital orthoimage is textureless over the search window";
+    return false;
+  }
+
+  // --- candidates: coarse local maxima, best first, kept apart
+  const auto t1 = std::chrono::steady_clock::now();
+  struct Cell {
+    float score;
+    int c, r;
+  };
+  std::vector<Cell> maxima;
+  for (int r = 0; r < nr; ++r)
+    for (int c = 0; c < nc; ++c) {
+      const float v = cmap(r, c);
+      if (!std::isfinite(v)) continue;
+      bool is_max = true;
+      for (int i = -1; i <= 1 && is_max; ++i)
+        for (int j = -1; j <= 1; ++j) {
+          if ((i || j) && r + i >= 0 && r + i < nr && c + j >= 0 && c + j < nc &&
+              cmap(r + i, c + j) > v) {
+            is_max = false;
+            break;
+          }
+        }
+      if (is_max) maxima.push_back({v, c, r});
+    }
+  std::sort(maxima.begin(), maxima.end(),
+            [](const Cell& a, const Cell& b) { return a.score > b.score; });
+  const double sep_cells = so.candidate_separation_m / (res * f);
+  std::vector<Cell> candidates;
+  for (const Cell& m : maxima) {
+    bool far = true;
+    for (const Cell& k : candidates)
+      if (std::hypot(m.c - k.c, m.r - k.r) < sep_cells) far = false;
+    if (far) candidates.push_back(m);
+    if (static_cast<int>(candidates.size()) >= so.num_candidates) break;
+  }
+
+  // --- full-resolution search around each candidate, then hill climbing
+  const Scorer fine_scorer(orb.fine(), fine, mosaic.col0, mosaic.row0, so.min_orbital_std,
+                           MinCount(so, fine));
+  const int fnc = fr.c_max - fr.c_min + 1, fnr = fr.r_max - fr.r_min + 1;
+  cv::Mat1f fmap(fnr, fnc, kNaN);
+  cv::Mat1b done(fnr, fnc, uchar(0));
+  auto fine_at = [&](int dc, int dr) -> float {
+    if (dc < fr.c_min || dc > fr.c_max || dr < fr.r_min || dr > fr.r_max) return kNaN;
+    const int i = dr - fr.r_min, j = dc - fr.c_min;
+    if (!done(i, j)) {
+      fmap(i, j) = fine_scorer.Score(dc, dr);
+      done(i, j) = 1;
+      ++rep->fine_shifts;
+    }
+    return fmap(i, j);
+  };
+  const int rad = so.refine_radius_px + f / 2;
+  float best = -std::numeric_limits<float>::infinity();
+  int best_c = 0, best_r = 0;
+  for (const Cell& k : candidates) {
+    const int cc = (cr.c_min + k.c) * f, rc = (cr.r_min + k.r) * f;
+    float cb = -std::numeric_limits<float>::infinity();
+    int bc = cc, br = rc;
+    for (int dr = rc - rad; dr <= rc + rad; ++dr)
+      for (int dc = cc - rad; dc <= cc + rad; ++dc) {
+        const float v = fine_at(dc, dr);
+        if (v > cb) {
+          cb = v;
+          bc = dc;
+          br = dr;
+        }
+      }
+    if (!std::isfinite(cb)) continue;
+    for (int it = 0; it < 64; ++it) {  // climb until a local maximum
+      int nc2 = bc, nr2 = br;
+      for (int i = -1; i <= 1; ++i)
+        for (int j = -1; j <= 1; ++j) {
+          const float v = fine_at(bc + j, br + i);
+          if (v > cb) {
+            cb = v;
+            nc2 = bc + j;
+            nr2 = br + i;
+          }
+        }
+      if (nc2 == bc && nr2 == br) break;
+      bc = nc2;
+      br = nr2;
+    }
+    if (cb > best) {
+      best = cb;
+      best_c = bc;
+      best_r = br;
+    }
+  }
+  if (!std::isfinite(best)) {
+    rep->reason = "no full-resolution score around the coarse candidates (orbital texture)";
+    return false;
+  }
+
+  // --- sub-pixel refinement: Newton step on the 3x3 quadratic fit
+  auto s = [&](int j, int i) { return static_cast<double>(fine_at(best_c + j, best_r + i)); };
+  const double s0 = best;
+  const double sxm = s(-1, 0), sxp = s(1, 0), sym = s(0, -1), syp = s(0, 1);
+  double hcc = sxp - 2 * s0 + sxm, hrr = syp - 2 * s0 + sym;
+  double hcr = 0.25 * (s(1, 1) - s(1, -1) - s(-1, 1) + s(-1, -1));
+  double gc = 0.5 * (sxp - sxm), gr = 0.5 * (syp - sym);
+  double sub_c = 0, sub_r = 0;
+  const bool have_c = std::isfinite(hcc) && hcc < 0, have_r = std::isfinite(hrr) && hrr < 0;
+  if (!std::isfinite(hcr)) hcr = 0;
+  Eigen::Matrix2d hpx;
+  hpx << hcc, hcr, hcr, hrr;
+  if (have_c && have_r && hpx.determinant() > 0) {
+    const Eigen::Vector2d d = -hpx.inverse() * Eigen::Vector2d(gc, gr);
+    sub_c = d.x();
+    sub_r = d.y();
+  } else {
+    if (have_c) sub_c = -gc / hcc;
+    if (have_r) sub_r = -gr / hrr;
+  }
+  sub_c = std::clamp(sub_c, -0.5, 0.5);
+  sub_r = std::clamp(sub_r, -0.5, 0.5);
+  rep->found = true;
+  rep->shift_m = {(best_c + sub_c) * res, -(best_r + sub_r) * res};
+  rep->refine_s = Seconds(t1);
+
+  // --- score-map analysis
+  const auto t2 = std::chrono::steady_clock::now();
+  ScoreAnalysis& an = rep->analysis;
+  an.peak_score = best;
+  an.at_border = best_c <= fr.c_min || best_c >= fr.c_max || best_r <= fr.r_min ||
+                 best_r >= fr.r_max;
+  std::vector<float> vals;
+  vals.reserve(valid_cells);
+  for (int r = 0; r < nr; ++r)
+    for (int c = 0; c < nc; ++c)
+      if (std::isfinite(cmap(r, c))) vals.push_back(cmap(r, c));
+  std::nth_element(vals.begin(), vals.begin() + vals.size() / 2, vals.end());
+  an.median = vals[vals.size() / 2];
+  // The winner's coarse cell: the best of the cells around best / f.
+  const int wc = static_cast<int>(std::floor(double(best_c) / f + 0.5)) - cr.c_min;
+  const int wr = static_cast<int>(std::floor(double(best_r) / f + 0.5)) - cr.r_min;
+  int pc = -1, pr = -1;
+  float pv = -std::numeric_limits<float>::infinity();
+  for (int i = -1; i <= 1; ++i)
+    for (int j = -1; j <= 1; ++j) {
+      const int r = wr + i, c = wc + j;
+      if (r >= 0 && r < nr && c >= 0 && c < nc && cmap(r, c) > pv) {
+        pv = cmap(r, c);
+        pc = c;
+        pr = r;
+      }
+    }
+  cv::Mat1b lobe(nr, nc, uchar(0));
+  if (pc >= 0) {
+    an.coarse_peak = pv;
+    const float level = static_cast<float>(an.median + ao.lobe_level * (pv - an.median));
+    std::vector<std::pair<int, int>> stack{{pr, pc}};
+    lobe(pr, pc) = 1;
+    double n = 0, mc = 0, mr = 0, mcc = 0, mrr = 0, mcr = 0;
+    while (!stack.empty()) {
+      const auto [r, c] = stack.back();
+      stack.pop_back();
+      n += 1;
+      mc += c;
+      mr += r;
+      mcc += double(c) * c;
+      mrr += double(r) * r;
+      mcr += double(c) * r;
+      for (int i = -1; i <= 1; ++i)
+        for (int j = -1; j <= 1; ++j) {
+          const int rr = r + i, cc = c + j;
+          if (rr < 0 || rr >= nr || cc < 0 || cc >= nc || lobe(rr, cc)) continue;
+          if (cmap(rr, cc) >= level) {
+            lobe(rr, cc) = 1;
+            stack.push_back({rr, cc});
+          }
+        }
+    }
+    const double cell = res * f;
+    an.lobe_area_m2 = n * cell * cell;
+    mc /= n;
+    mr /= n;
+    Eigen::Matrix2d m2;
+    m2 << mcc / n - mc * mc + 1.0 / 12, mcr / n - mc * mr, mcr / n - mc * mr,
+        mrr / n - mr * mr + 1.0 / 12;
+    // In world metres (x = col, y = -row).
+    an.lobe_moments << m2(0, 0), -m2(0, 1), -m2(1, 0), m2(1, 1);
+    an.lobe_moments *= cell * cell;
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(m2);
+    an.lobe_elongation = std::sqrt(std::max(es.eigenvalues()(1), 1e-12) /
+                                   std::max(es.eigenvalues()(0), 1e-12));
+    // Second peak: best local maximum outside the main lobe (dilated by a cell).
+    cv::Mat1b grown;
+    cv::dilate(lobe, grown, cv::Mat());
+    an.second_peak = an.median;
+    for (const Cell& m : maxima)
+      if (!grown(m.r, m.c)) {
+        an.second_peak = m.score;
+        an.second_offset_m = {(m.c - pc) * cell, -(m.r - pr) * cell};
+        break;
+      }
+    const double prominence = an.coarse_peak - an.median;
+    an.distinctness = prominence > 0 ? (an.coarse_peak - an.second_peak) / prominence : 0.0;
+  }
+  // Covariance from the peak's shape (docs/dicor.md): the curvature A of a
+  // quadratic fit of the fine scores over +-2 px, Cov = scale (1 - s) /
+  // (s n) A^-1 with n the samples, plus a share of the main lobe's second
+  // moments (which see a ridge the fit may miss), plus a floor.
+  Eigen::Matrix<double, 6, 6> ntn = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> nts = Eigen::Matrix<double, 6, 1>::Zero();
+  int fit_points = 0;
+  for (int i = -2; i <= 2; ++i)
+    for (int j = -2; j <= 2; ++j) {
+      const double v = s(j, i);
+      if (!std::isfinite(v)) continue;
+      const double x = j * res, y = -i * res;  // metres, world axes
+      Eigen::Matrix<double, 6, 1> phi;
+      phi << 1, x, y, x * x, x * y, y * y;
+      ntn += phi * phi.transpose();
+      nts += phi * v;
+      ++fit_points;
+    }
+  // Per principal direction of the fit: a direction without curvature (a
+  // ridge, a saddle) gets an unbounded variance, a curved one k / lambda.
+  constexpr double kUnbounded = 1e4;  // m^2
+  an.covariance = kUnbounded * Eigen::Matrix2d::Identity();
+  if (fit_points >= 12 && best > 0 && best < 1) {
+    const Eigen::Matrix<double, 6, 1> q = ntn.ldlt().solve(nts);
+    Eigen::Matrix2d a_m;  // -Hessian of the score, per m^2
+    a_m << -2 * q(3), -q(4), -q(4), -2 * q(5);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> ea(a_m);
+    const double k = ao.covariance_scale * (1.0 - best) / (best * fine.count());
+    Eigen::Vector2d var;
+    for (int i = 0; i < 2; ++i) {
+      const double lambda = ea.eigenvalues()(i);
+      var(i) = lambda > k / kUnbounded ? k / lambda : kUnbounded;
+    }
+    an.covariance = ea.eigenvectors() * var.asDiagonal() * ea.eigenvectors().transpose();
+  }
+  an.covariance += ao.lobe_covariance_scale * an.lobe_moments +
+                   ao.min_sigma_m * ao.min_sigma_m * Eigen::Matrix2d::Identity();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> ec(an.covariance);
+  an.max_sigma_m = std::sqrt(std::max(ec.eigenvalues()(1), 0.0));
+
+  if (an.peak_score < ao.min_peak_score)
+    an.reject_reason = Fmt("weak optimum: mean ZNCC %.3f < %.3f", an.peak_score, ao.min_peak_score);
+  else if (an.at_border)
+    an.reject_reason = "optimum on the border of the search window";
+  else if (an.distinctness < ao.min_distinctness)
+    an.reject_reason = Fmt("ambiguous optimum: a second peak %.1f m away scores %.3f against %.3f "
+                           "(distinctness %.2f)",
+                           an.second_offset_m.norm(), an.second_peak, an.coarse_peak,
+                           an.distinctness);
+  else if (an.lobe_area_m2 > ao.max_lobe_area_m2)
+    an.reject_reason = Fmt("spread optimum: near-optimal region %.1f m^2 > %.1f m^2",
+                           an.lobe_area_m2, ao.max_lobe_area_m2);
+  else if (an.max_sigma_m > ao.max_sigma_m)
+    an.reject_reason = Fmt("uncertain optimum: largest std %.2f m > %.2f m", an.max_sigma_m,
+                           ao.max_sigma_m);
+  rep->analysis_s = Seconds(t2);
+  return true;
+}
+
+}  // namespace alper::dicor

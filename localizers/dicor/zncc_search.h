@@ -1,0 +1,111 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "core/raster.h"
+#include "localizers/dicor/mosaic.h"
+
+namespace alper::dicor {
+
+// The pre-processed orbital orthoimage as a two-level pyramid, with integral
+// images of values and squares so that the orbital mean and std under any
+// sample cost four look-ups (paper 3.3, "sample-based ZNCC").
+class OrbitalReference {
+ public:
+  struct Level {
+    int factor = 1;           // orbital px per level px
+    double resolution_m = 0;  // m
+    cv::Mat1f image;          // pre-processed
+    cv::Mat1d sum, sqsum;     // integral images, (rows + 1) x (cols + 1)
+  };
+  OrbitalReference() = default;
+  // `preprocessed` is the pre-processed orbital orthoimage on `georef`.
+  OrbitalReference(const cv::Mat1f& preprocessed, const Georef& georef, int coarse_factor);
+  const Georef& georef() const { return georef_; }
+  const Level& fine() const { return fine_; }
+  const Level& coarse() const { return coarse_; }
+  int coarse_factor() const { return coarse_.factor; }
+
+ private:
+  Georef georef_;
+  Level fine_, coarse_;
+};
+
+// How the mosaic is matched against the orbital orthoimage.
+struct SearchOptions {
+  int coarse_factor = 2;               // orbital px per coarse px (0.5 m at 0.25 m)
+  int sample_px = 8;                   // px, side of a fine-level sample (2 m)
+  int coarse_sample_px = 6;            // px, side of a coarse-level sample (3 m)
+  double min_sample_valid = 0.7;       // fraction of a sample's pixels that must be valid
+  double min_sample_std = 0.25;        // pre-processed units (the image's global std is 1):
+                                       // a sample with less is too little textured
+  double min_orbital_std = 0.45;       // the same for the orbital patch under a sample (a patch
+                                       // of pure noise reads 1 / preprocess.noise_floor = 0.4)
+  int min_samples = 6;                 // samples needed for a score
+  double min_sample_fraction = 0.6;    // of the samples, textured in the orbital map at a shift
+  int num_candidates = 5;              // coarse peaks searched at full resolution
+  double candidate_separation_m = 1.5; // m, between two coarse candidates
+  int refine_radius_px = 2;            // fine px searched around a candidate's coarse cell
+
+  std::string Check() const;  // empty when valid
+};
+
+// Score-map analysis (paper 4.3.3's proposed improvement): how sharp and
+// distinct the optimum is, and a covariance from its shape.
+struct AnalysisOptions {
+  double min_peak_score = 0.15;        // mean ZNCC at the fine optimum
+  double min_distinctness = 0.25;      // (peak - second peak) / (peak - median) on the coarse map
+  double lobe_level = 0.5;             // the main lobe: cells above median + level (peak - median)
+  double max_lobe_area_m2 = 4.0;       // m^2, area of the main lobe (a spread optimum is larger)
+  double max_sigma_m = 0.75;           // m, largest std of the covariance
+  double covariance_scale = 1.0;       // calibration factor of the curvature term (docs/dicor.md)
+  double lobe_covariance_scale = 0.1;  // share of the main lobe's second moments in the covariance
+  double min_sigma_m = 0.08;           // m, floor of the stds (mosaic distortion, grid)
+
+  std::string Check() const;  // empty when valid
+};
+
+struct ScoreAnalysis {
+  double peak_score = 0;          // fine level, mean ZNCC
+  double coarse_peak = 0;         // coarse level, at the winner
+  double second_peak = 0;         // coarse level, best local maximum outside the main lobe
+  Eigen::Vector2d second_offset_m = Eigen::Vector2d::Zero();  // from the winner
+  double median = 0;              // coarse map
+  double distinctness = 0;        // (coarse_peak - second_peak) / (coarse_peak - median)
+  double lobe_area_m2 = 0;        // main lobe
+  double lobe_elongation = 1;     // sqrt of the ratio of its second moments' eigenvalues
+  Eigen::Matrix2d lobe_moments = Eigen::Matrix2d::Zero();  // m^2, its second moments (x, y)
+  bool at_border = false;         // the winner touches the search-window border
+  Eigen::Matrix2d covariance = Eigen::Matrix2d::Zero();  // m^2, of (x, y)
+  double max_sigma_m = 0;
+  std::string reject_reason;      // empty: accepted
+};
+
+// What MatchMosaic did and found.
+struct MatchReport {
+  bool found = false;          // a best shift exists (it may still be rejected)
+  std::string reason;          // why not found
+  double window_x_m = 0, window_y_m = 0;  // requested half-sizes
+  bool window_clipped = false; // the orbital map's edge cut the window
+  int fine_samples = 0, coarse_samples = 0;
+  int coarse_shifts = 0, fine_shifts = 0;  // scores computed
+  Eigen::Vector2d shift_m = Eigen::Vector2d::Zero();  // to add to the mosaic's placement (W)
+  ScoreAnalysis analysis;
+  double coarse_s = 0, refine_s = 0, analysis_s = 0;  // s, wall time per step
+  cv::Mat1f coarse_map;        // coarse scores over the window (NaN: none), for diagnostics
+  Eigen::Vector2i coarse_map_origin = Eigen::Vector2i::Zero();  // coarse shift of element (0, 0)
+};
+
+// Finds the translation of `mosaic` on the orbital map within +-window_x_m,
+// +-window_y_m of where it was placed: coarse grid search, several candidates
+// refined at full resolution, sub-pixel fit of the winner, then score-map
+// analysis. Returns report.found.
+bool MatchMosaic(const SearchOptions& search, const AnalysisOptions& analysis,
+                 const OrbitalReference& orbital, const Mosaic& mosaic, double window_x_m,
+                 double window_y_m, MatchReport* report);
+
+}  // namespace alper::dicor

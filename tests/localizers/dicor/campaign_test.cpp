@@ -1,0 +1,93 @@
+// Monte-Carlo runs of the DICOR localiser on a synthetic study scene, fed the
+// way the campaign engine feeds it (campaign::MakeNoisyTrajectory on random
+// sub-segments, stop at the first estimate). Asserts the targets with
+// tolerances for the number of runs a test can afford; `alper bench dicor
+// --monte-carlo` measures them on more runs (docs/dicor.md).
+#include <cmath>
+#include <map>
+#include <memory>
+
+#include <gtest/gtest.h>
+
+#include "campaign/noise.h"
+#include "localizers/dicor/monte_carlo.h"
+#include "localizers/dicor/synthetic.h"
+
+namespace alper::dicor {
+namespace {
+
+const synth::StudyScene& Scene() {
+  static const synth::StudyScene* s = new synth::StudyScene(
+      synth::MakeStudyScene(synth::TerrainOptions(), synth::OrbitalOptions(), {45, 135}));
+  return *s;
+}
+
+// One factory per rover sun elevation (the orbital sun is 45 deg).
+const DicorFactory& Factory(double sun_elevation_deg) {
+  static std::map<double, std::unique_ptr<DicorFactory>> cache;
+  auto& f = cache[sun_elevation_deg];
+  if (!f) {
+    DicorOptions o;
+    o.reject_uncertain = false;  // both policies from one pass (monte_carlo.h)
+    const auto frames =
+        synth::MakeLocalOrthos(Scene(), {sun_elevation_deg, 135}, {}, 1000);
+    f = std::make_unique<DicorFactory>(Scene().orbital.image, Scene().orbital.georef,
+                                       Scene().orbital.noise_sigma_dn, frames, o);
+  }
+  return *f;
+}
+
+MonteCarloStats Campaign(double sun_elevation_deg, double offset_m, double step_error_m, int runs,
+                         uint64_t seed) {
+  const std::vector<FramePose> gt = ToFramePoses(Scene().trajectory);
+  campaign::NoiseConfig noise;
+  noise.initial_offset_m = offset_m;
+  noise.step_error_m = step_error_m;
+  MonteCarloStats stats;
+  for (int i = 0; i < runs; ++i) {
+    Rng rng = Rng::ForStream(seed, i);
+    const auto [first, last] = campaign::PickSubSegment(gt, 15, 40, rng);
+    const campaign::NoisyTrajectory t = campaign::MakeNoisyTrajectory(gt, first, last, noise, rng);
+    stats.Add(RunToFirstEstimate(Factory(sun_elevation_deg), t.inputs, t.truth));
+  }
+  std::printf("sun %g deg, offset %g m, step %g m: %s\n", sun_elevation_deg, offset_m,
+              step_error_m, stats.Summary().c_str());
+  return stats;
+}
+
+// With 100 runs, a true rate of 99 % reads below 96 % with probability
+// < 2 % (binomial); 95 % reads below 90 % with probability < 3 %.
+constexpr int kRuns = 100;
+
+TEST(DicorCampaign, NominalSunLargestOffsetAndStepError) {
+  const MonteCarloStats s = Campaign(45, 20, 0.3, kRuns, 1);
+  EXPECT_EQ(s.raw_errors.size(), size_t(kRuns)) << "every run must reach an estimate";
+  EXPECT_GE(s.RawSuccessRate(), 0.96);
+  EXPECT_LE(s.RawMedian(), 0.25) << "median within one orbital pixel";
+  EXPECT_GE(s.EstimationRate(), 0.9);
+  // < 0.5 % is the target; with 100 runs one wrong estimate is allowed.
+  EXPECT_LE(s.above_3m, 1);
+}
+
+TEST(DicorCampaign, NominalSunNoStepError) {
+  const MonteCarloStats s = Campaign(45, 16, 0.0, kRuns, 2);
+  EXPECT_GE(s.RawSuccessRate(), 0.96);
+  EXPECT_LE(s.RawMedian(), 0.25);
+}
+
+TEST(DicorCampaign, LowSun20Degrees) {
+  const MonteCarloStats s = Campaign(20, 20, 0.3, kRuns, 3);
+  EXPECT_GE(s.RawSuccessRate(), 0.9);
+  EXPECT_GE(s.EstimationRate(), 0.9);
+  EXPECT_LE(s.above_3m, 1);
+}
+
+TEST(DicorCampaign, ZenithSun) {
+  const MonteCarloStats s = Campaign(90, 20, 0.3, kRuns, 4);
+  EXPECT_GE(s.RawSuccessRate(), 0.9);
+  EXPECT_GE(s.EstimationRate(), 0.9);
+  EXPECT_LE(s.above_3m, 1);
+}
+
+}  // namespace
+}  // namespace alper::dicor

@@ -1,0 +1,247 @@
+// Matching a mosaic against the orbital orthoimage: accuracy under the three
+// sun elevations of Table 1, sub-pixel refinement, the score-map analysis
+// (spread and ambiguous optima) and bad input (no estimate, with the reason).
+#include <cmath>
+#include <memory>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "core/rng.h"
+#include "localizers/dicor/dicor.h"
+#include "localizers/dicor/synthetic.h"
+
+namespace alper::dicor {
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// One 64 m site, its orbital orthoimage (sun 45 deg) and the rover's view
+// of a 12 m straight drive near the centre, under three suns.
+struct Site {
+  synth::Terrain terrain;
+  synth::OrbitalImage orbital;
+  std::vector<Pose2> drive;  // true poses, 0.3 m apart
+};
+
+const Site& TheSite() {
+  static const Site* site = [] {
+    auto* s = new Site;
+    synth::TerrainOptions t;
+    t.size_m = 64;
+    t.seed = 11;
+    s->terrain = synth::MakeTerrain(t);
+    s->orbital = synth::MakeOrbital(s->terrain, synth::Render(s->terrain, {45, 135}), {});
+    for (int i = 0; i <= 40; ++i) s->drive.emplace_back(-8.0 + 0.3 * i, -3.0 + 0.05 * i, 0.17);
+    return s;
+  }();
+  return *site;
+}
+
+// Mosaic of the drive seen under `sun`, placed with every pose shifted by
+// `offset` (the input error), matched with a +-window_m window.
+MatchReport MatchDrive(double sun_elevation_deg, const Eigen::Vector2d& offset, double window_m,
+                       const DicorOptions& o = DicorOptions()) {
+  const Site& s = TheSite();
+  const cv::Mat1f radiance = synth::Render(s.terrain, {sun_elevation_deg, 135});
+  const synth::LocalOrthoMaker maker(s.terrain, radiance, {});
+  const OrbitalReference orbital(
+      Preprocess(o.preprocess, s.orbital.image, {}, 0.25, s.orbital.noise_sigma_dn),
+      s.orbital.georef, o.search.coarse_factor);
+  std::vector<PreparedFrame> frames;
+  for (size_t i = 0; i < s.drive.size(); i += 4)  // one every 1.2 m, as the buffer keeps them
+    frames.push_back(PrepareFrame(static_cast<int>(i), maker.Make(s.drive[i], 100 + i),
+                                  o.preprocess, o.local_noise_dn));
+  std::vector<MosaicLayer> layers;
+  for (size_t k = 0; k < frames.size(); ++k) {
+    Pose2 input = s.drive[4 * k];
+    input.x += offset.x();
+    input.y += offset.y();
+    layers.push_back({&frames[k], input});
+  }
+  const Mosaic m = BuildMosaic(layers, s.orbital.georef, o.search.coarse_factor);
+  MatchReport r;
+  MatchMosaic(o.search, o.analysis, orbital, m, window_m, window_m, &r);
+  return r;
+}
+
+TEST(DicorMatch, RecoversTheInputOffsetUnderEverySunOfTable1) {
+  for (double el : {20.0, 45.0, 90.0}) {
+    for (const Eigen::Vector2d& offset : {Eigen::Vector2d(7.3, -12.1), Eigen::Vector2d(-15.6, 4.4)}) {
+      const MatchReport r = MatchDrive(el, offset, 20.0);
+      ASSERT_TRUE(r.found) << el << ": " << r.reason;
+      const double error = (r.shift_m + offset).norm();
+      // One orbital pixel (0.25 m) is the target median; a single good case
+      // must do at least that.
+      EXPECT_LT(error, 0.25) << "sun " << el << " deg, offset " << offset.transpose();
+      EXPECT_EQ(r.analysis.reject_reason, "") << "sun " << el;
+      // The covariance must cover the error it claims to bound (3 sigma).
+      EXPECT_LT(error, 3 * r.analysis.max_sigma_m + 0.05);
+      EXPECT_GT(r.fine_samples, 30);
+    }
+  }
+}
+
+TEST(DicorMatch, SubPixelRefinementBeatsTheGrid) {
+  // Offsets with every quarter of a pixel: a grid answer errs by 0.09 m on
+  // average over them, the refined one must do better.
+  double sum = 0, grid = 0;
+  int n = 0;
+  for (double fx : {0.0, 0.0625, 0.125, 0.1875})
+    for (double fy : {0.0, 0.09, 0.16}) {
+      const Eigen::Vector2d offset(3.0 + fx, -2.0 + fy);
+      const MatchReport r = MatchDrive(45, offset, 5.0);
+      ASSERT_TRUE(r.found) << r.reason;
+      sum += (r.shift_m + offset).norm();
+      const Eigen::Vector2d rounded = (-offset / 0.25).array().round() * 0.25;
+      grid += (rounded + offset).norm();
+      ++n;
+    }
+  EXPECT_LT(sum / n, 0.08);
+  EXPECT_LT(sum / n, grid / n + 0.01) << "no better than rounding to the grid";
+}
+
+TEST(DicorMatch, AnEmptyMosaicGivesNoEstimate) {
+  const Site& s = TheSite();
+  const DicorOptions o;
+  const OrbitalReference orbital(
+      Preprocess(o.preprocess, s.orbital.image, {}, 0.25, s.orbital.noise_sigma_dn),
+      s.orbital.georef, 2);
+  MatchReport r;
+  EXPECT_FALSE(MatchMosaic(o.search, o.analysis, orbital, Mosaic(), 10, 10, &r));
+  EXPECT_NE(r.reason.find("no valid pixel"), std::string::npos) << r.reason;
+}
+
+TEST(DicorMatch, AWindowLeavingTheOrbitalMapGivesNoEstimate) {
+  // Input poses 60 m east of the truth: the mosaic and a +-5 m window lie
+  // beyond the 64 m map.
+  const MatchReport r = MatchDrive(45, Eigen::Vector2d(60, 0), 5.0);
+  EXPECT_FALSE(r.found);
+  EXPECT_NE(r.reason.find("leaves the orbital map"), std::string::npos) << r.reason;
+}
+
+TEST(DicorMatch, APartlyOutsideWindowIsClippedAndSaysSo) {
+  // 20 m east: the +-30 m window reaches beyond the map's east edge.
+  const MatchReport r = MatchDrive(45, Eigen::Vector2d(20, 0), 30.0);
+  ASSERT_TRUE(r.found) << r.reason;
+  EXPECT_TRUE(r.window_clipped);
+  EXPECT_LT((r.shift_m + Eigen::Vector2d(20, 0)).norm(), 0.25);
+}
+
+TEST(DicorMatch, ATexturelessOrbitalPatchGivesNoEstimate) {
+  const Site& s = TheSite();
+  DicorOptions o;
+  // The orbital map flattened to its mean (plus its noise) over 40 m x 40 m
+  // around the drive, as a dust-covered plain would be.
+  cv::Mat1f flat = s.orbital.image.clone();
+  Rng rng(5);
+  const float mean = static_cast<float>(cv::mean(flat)[0]);
+  const Eigen::Vector2d c = s.orbital.georef.WorldToPixel(-2.0, -2.0);
+  for (int r = std::max(0, int(c.y()) - 80); r < std::min(flat.rows, int(c.y()) + 80); ++r)
+    for (int k = std::max(0, int(c.x()) - 80); k < std::min(flat.cols, int(c.x()) + 80); ++k)
+      flat(r, k) = mean + static_cast<float>(rng.Normal(0, s.orbital.noise_sigma_dn));
+  const OrbitalReference orbital(Preprocess(o.preprocess, flat, {}, 0.25, s.orbital.noise_sigma_dn),
+                                 s.orbital.georef, 2);
+  const cv::Mat1f radiance = synth::Render(s.terrain, {45, 135});
+  const synth::LocalOrthoMaker maker(s.terrain, radiance, {});
+  const PreparedFrame f = PrepareFrame(0, maker.Make(s.drive[20], 1), o.preprocess, o.local_noise_dn);
+  const Mosaic m = BuildMosaic({{&f, s.drive[20]}}, s.orbital.georef, 2);
+  MatchReport r;
+  EXPECT_FALSE(MatchMosaic(o.search, o.analysis, orbital, m, 6, 6, &r));
+  EXPECT_NE(r.reason.find("textureless"), std::string::npos) << r.reason;
+}
+
+// The orbital reference of `image` and a mosaic cut from `local_image` (the
+// same ground as the rover sees it) along a drive, plus independent noise.
+struct Constructed {
+  OrbitalReference orbital;
+  std::vector<PreparedFrame> frames;
+  Mosaic mosaic;
+};
+
+Constructed CutFromImage(const cv::Mat1f& image, const cv::Mat1f& local_image, const Georef& g,
+                         const Eigen::Vector2d& offset, const DicorOptions& o) {
+  Constructed c;
+  c.orbital = OrbitalReference(Preprocess(o.preprocess, image, {}, g.resolution_m, 0.01), g, 2);
+  Rng rng(9);
+  std::vector<Pose2> poses;
+  for (int i = 0; i < 8; ++i) poses.emplace_back(-6.0 + 1.2 * i, 0.0, 0.0);
+  for (size_t k = 0; k < poses.size(); ++k) {
+    LocalOrtho l;
+    l.image = Raster({0.0, 7.0, 0.25, 52, 56}, kNaN);
+    for (int r = 0; r < 56; ++r)
+      for (int col = 0; col < 52; ++col) {
+        const Eigen::Vector2d p = l.image.georef.PixelToWorld(col, r);
+        if (p.norm() < 1.0 || p.norm() > 12.0 || std::abs(p.y()) > 0.6 * p.x()) continue;
+        const Eigen::Vector2d w = poses[k] * p;
+        const Eigen::Vector2d px = g.WorldToPixel(w.x(), w.y());
+        l.image.data(r, col) =
+            SampleBilinear(local_image, px.x(), px.y()) + static_cast<float>(rng.Normal(0, 0.01));
+      }
+    c.frames.push_back(PrepareFrame(static_cast<int>(k), l, o.preprocess, 0.01));
+  }
+  std::vector<MosaicLayer> layers;
+  for (size_t k = 0; k < poses.size(); ++k) {
+    Pose2 in = poses[k];
+    in.x += offset.x();
+    in.y += offset.y();
+    layers.push_back({&c.frames[k], in});
+  }
+  c.mosaic = BuildMosaic(layers, g, 2);
+  return c;
+}
+
+TEST(DicorMatch, ASpreadOptimumAlongALinearFeatureIsRejected) {
+  // Paper 4.3.3: a contrasted river bed dominating ground whose texture the
+  // rover and the orbiter do not see alike (here: independent textures of
+  // the same strength). A 2.5 m dark channel runs east-west along the drive;
+  // the score barely changes along it.
+  const Georef g{-40.0, 40.0, 0.25, 320, 320};
+  cv::Mat1f orbital_img(320, 320), rover_img(320, 320);
+  Rng rng(3);
+  for (int r = 0; r < 320; ++r)
+    for (int c = 0; c < 320; ++c) {
+      const double y = g.PixelToWorld(c, r).y() - 3.0;
+      const double channel = std::abs(y) < 1.25 ? std::cos(M_PI * y / 2.5) : 0.0;
+      const double bed = 1.0 - 0.5 * channel * channel;
+      orbital_img(r, c) = static_cast<float>(bed + rng.Normal(0, 0.06));
+      rover_img(r, c) = static_cast<float>(bed + rng.Normal(0, 0.06));
+    }
+  const DicorOptions o;
+  const Constructed c = CutFromImage(orbital_img, rover_img, g, Eigen::Vector2d(1.7, -2.2), o);
+  MatchReport r;
+  MatchMosaic(o.search, o.analysis, c.orbital, c.mosaic, 6, 6, &r);
+  ASSERT_TRUE(r.found) << r.reason;
+  EXPECT_NE(r.analysis.reject_reason, "") << "a spread optimum must be rejected";
+  std::printf("spread optimum: %s; lobe %.1f m^2, elongation %.1f, distinctness %.2f\n",
+              r.analysis.reject_reason.c_str(), r.analysis.lobe_area_m2,
+              r.analysis.lobe_elongation, r.analysis.distinctness);
+  // Across the channel (y) the position is known; along it (x) it is not:
+  // the covariance says so.
+  EXPECT_GT(r.analysis.covariance(0, 0), 4 * r.analysis.covariance(1, 1));
+  EXPECT_LT(std::abs(r.shift_m.y() - 2.2), 0.25);
+}
+
+TEST(DicorMatch, ARepeatedPatternIsAmbiguous) {
+  // Ground with a 3 m periodic pattern (dunes, ripples): several optima score
+  // the same.
+  const Georef g{-40.0, 40.0, 0.25, 320, 320};
+  cv::Mat1f img(320, 320);
+  Rng rng(4);
+  for (int r = 0; r < img.rows; ++r)
+    for (int c = 0; c < img.cols; ++c) {
+      const Eigen::Vector2d p = g.PixelToWorld(c, r);
+      img(r, c) = static_cast<float>(std::sin(2 * M_PI * p.x() / 3.0) * std::sin(2 * M_PI * p.y() / 3.0) +
+                                     rng.Normal(0, 0.05));
+    }
+  const DicorOptions o;
+  const Constructed c = CutFromImage(img, img, g, Eigen::Vector2d(4.1, 2.3), o);
+  MatchReport r;
+  MatchMosaic(o.search, o.analysis, c.orbital, c.mosaic, 8, 8, &r);
+  ASSERT_TRUE(r.found) << r.reason;
+  EXPECT_NE(r.analysis.reject_reason.find("ambiguous"), std::string::npos)
+      << r.analysis.reject_reason << " (distinctness " << r.analysis.distinctness << ")";
+}
+
+}  // namespace
+}  // namespace alper::dicor
