@@ -118,7 +118,7 @@ SCHEMA: Dict[str, Any] = {
         "dust_color": F("numbers", list(MARS_DUST_RGB), "linear RGB", 0, 1, length=(3, 3), doc="reflectance of the bright dust patches mixed into the soil"),
         "dust_patches": F("number", 1.0, "", 0, 1, doc="strength of the mixing of dust_color into color in patches of metres to tens of metres (0: uniform colour)"),
         "albedo_variation": F("number", 0.35, "", 0, 1, doc="relative amplitude of the brightness variation at metre and decimetre scales"),
-        "texture_detail": F("number", 1.6, "", 0, 3, doc="amplitude of the centimetre texture that stereo matching relies on (1.6: about +-14 % reflectance r.m.s.)"),
+        "texture_detail": F("number", 1.6, "", 0, 3, doc="amplitude of the centimetre texture that stereo matching relies on: reflectance gain 1 + 1.1 x texture_detail x (noise - 0.5)"),
         "bump_strength": F("number", 0.35, "", 0, 1, doc="strength of the mm-scale shading bump"),
     },
     "rocks": {
