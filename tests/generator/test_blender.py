@@ -83,6 +83,19 @@ class CliErrorsTest(unittest.TestCase):
         self.assertIn("apt-get install blender", r.stderr)
 
 
+    def test_old_blender_is_refused(self):
+        fake = os.path.join(TMP, "old_blender")
+        with open(fake, "w") as f:
+            f.write("#!/bin/sh\necho 'Blender 2.93.18'\n")
+        os.chmod(fake, 0o755)
+        r = run_cli("generate", "--scene", os.path.join(SCENES, "plane.json"), "--out", os.path.join(TMP, "old"),
+                    env={"ALPER_BLENDER": fake})
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("Blender 2.93", r.stderr)
+        self.assertIn("too old", r.stderr)
+        self.assertIn("apt-get install blender", r.stderr)
+
+
 class PlaneDepthTest(unittest.TestCase):
     def test_depth_of_flat_plane_matches_analytic_within_1mm(self):
         root, _ = generate(os.path.join(SCENES, "plane.json"), "plane")
