@@ -130,9 +130,23 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
     prev = writer.Manifest.load_previous(root)
     if prev is not None:
         why = _same_scene(prev, spec)
+        if why and prev.get("format") != writer.FORMAT:
+            raise RuntimeError("%s holds a manifest.json that is not an ALPER dataset: choose another --out" % root)
         if why:
-            raise RuntimeError("%s holds another dataset (%s): remove it or choose another --out" % (root, why))
-        if prev.get("complete") is True:
+            # another scene or generator version: nothing to resume, regenerate in place
+            log("%s: %s holds an older dataset (%s): regenerating it" % (spec["name"], root, why))
+            for rel in prev.get("files", {}):
+                full = os.path.join(root, rel)
+                if os.path.isfile(full):
+                    os.remove(full)
+            os.remove(os.path.join(root, "manifest.json"))
+            frames_dir = os.path.join(root, "rover", "frames")
+            if os.path.isdir(frames_dir):
+                for d in os.listdir(frames_dir):
+                    if os.path.isdir(os.path.join(frames_dir, d)) and not os.listdir(os.path.join(frames_dir, d)):
+                        os.rmdir(os.path.join(frames_dir, d))
+            prev = None
+        if prev is not None and prev.get("complete") is True:
             log("%s: already complete (%d frames), nothing to do" % (spec["name"], prev.get("frame_count", 0)))
             return prev
     man = writer.Manifest(root, spec, bpy.app.version_string)
