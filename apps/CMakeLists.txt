@@ -10,3 +10,5 @@ add_executable(alper
 target_include_directories(alper PRIVATE ${CMAKE_SOURCE_DIR})
 target_compile_definitions(alper PRIVATE ALPER_SOURCE_DIR="${ALPER_SOURCE_DIR}")
 target_link_libraries(alper PRIVATE alper_core alper_stereo alper_campaign CLI11::CLI11)
+target_sources(alper PRIVATE bench_dicor.cpp)
+target_link_libraries(alper PRIVATE alper_dicor_synthetic)

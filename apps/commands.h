@@ -17,6 +17,7 @@ void AddCampaignCommands(CLI::App& app);  // campaign, campaign merge, report
 void AddLocalizeCommand(CLI::App& app);
 void AddGeneratorCommands(CLI::App& app);  // generate, datasets build, bench generate
 void AddStereoCommands(CLI::App& app);  // stereo, stereo-pair, stereo-eval, bench stereo
+void AddDicorBenchCommand(CLI::App& app);  // bench dicor (apps/bench_dicor.cpp)
 
 // Registers a benchmark under `alper bench <name>`.
 CLI::App* BenchSubcommand(CLI::App& app, const std::string& name, const std::string& description);

@@ -10,7 +10,8 @@
 namespace alper::dicor {
 
 std::string DicorOptions::Check() const {
-  for (const std::string& e : {preprocess.Check(), buffer.Check(), search.Check(), analysis.Check()})
+  for (const std::string& e :
+       {ortho.Check(), preprocess.Check(), buffer.Check(), search.Check(), analysis.Check()})
     if (!e.empty()) return e;
   if (!(window_sigmas > 0)) return "window_sigmas must be > 0";
   if (!(window_margin_m >= 0)) return "window_margin_m must be >= 0";
@@ -137,6 +138,20 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
   est.estimated = true;
   report_.estimated = true;
   return est;
+}
+
+std::unique_ptr<DicorFactory> MakeDicorFactory(const Dataset& dataset, const DicorOptions& options) {
+  if (const std::string e = options.Check(); !e.empty()) throw Error("DicorOptions: " + e);
+  const OrthoInfo& info = dataset.ortho_info();
+  if (std::abs(options.ortho.stereo.ortho.orbital_resolution_m - info.georef.resolution_m) > 1e-9)
+    throw Error(dataset.Path(DatasetPaths::OrthoInfo()) + ": the orbital orthoimage is at " +
+                std::to_string(info.georef.resolution_m) + " m/px, ortho.stereo.ortho." +
+                "orbital_resolution_m is " +
+                std::to_string(options.ortho.stereo.ortho.orbital_resolution_m));
+  const std::vector<LocalOrtho> frames = LoadOrMakeDatasetOrthos(dataset, options.ortho);
+  cv::Mat1f orbital;
+  dataset.LoadOrtho().convertTo(orbital, CV_32F);
+  return std::make_unique<DicorFactory>(orbital, info.georef, info.noise_sigma_dn, frames, options);
 }
 
 }  // namespace alper::dicor

@@ -9,6 +9,7 @@
 
 #include "core/dataset.h"
 #include "localizers/common/localizer.h"
+#include "localizers/dicor/dataset_orthos.h"
 #include "localizers/dicor/local_ortho.h"
 #include "localizers/dicor/mosaic.h"
 #include "localizers/dicor/preprocess.h"
@@ -17,6 +18,7 @@
 namespace alper::dicor {
 
 struct DicorOptions {
+  OrthoSourceOptions ortho;      // per-frame orthoimages of a dataset (MakeDicorFactory)
   PreprocessOptions preprocess;
   BufferOptions buffer;
   SearchOptions search;
@@ -86,9 +88,9 @@ class DicorLocalizer : public loc::Localizer {
   Mosaic mosaic_;
 };
 
-// Builds the local orthoimage of every frame of a dataset from the stereo
-// products (cached under DIR/derived/) and the DICOR factory on them.
-std::unique_ptr<loc::LocalizerFactory> MakeDicorFactory(const Dataset& dataset,
-                                                        const DicorOptions& options);
+// The DICOR factory of a dataset: the orbital orthoimage (orbital/ortho.png,
+// its noise from ortho.json) and every frame's local orthoimage from the
+// stereo products (LoadOrMakeDatasetOrthos: cached under DIR/derived/).
+std::unique_ptr<DicorFactory> MakeDicorFactory(const Dataset& dataset, const DicorOptions& options);
 
 }  // namespace alper::dicor

@@ -8,7 +8,6 @@ alper_add_test(localizers dicor_match_test SOURCES ${_dicor}/match_test.cpp
                LIBS alper_dicor_synthetic)
 alper_add_test(localizers dicor_campaign_test SOURCES ${_dicor}/campaign_test.cpp
                LIBS alper_dicor_synthetic alper_campaign TIMEOUT 900)
-if(TARGET alper_stereo)
-  alper_add_test(localizers dicor_dataset_test SOURCES ${_dicor}/dataset_test.cpp
-                 LIBS alper_dicor alper_test_support)
-endif()
+alper_add_test(localizers dicor_dataset_test SOURCES ${_dicor}/dataset_test.cpp
+               LIBS alper_dicor alper_test_support)
+set_tests_properties(localizers/dicor_dataset_test PROPERTIES FIXTURES_REQUIRED tiny_dataset)

@@ -1,0 +1,268 @@
+// `alper bench dicor`: one DICOR estimate on a standard synthetic input with a
+// time breakdown per step and the exhaustive cv::matchTemplate peer beside
+// it; `--monte-carlo N` measures success rates the way a campaign does, on
+// the synthetic study scene or on a dataset (docs/dicor.md).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "apps/commands.h"
+#include "campaign/noise.h"
+#include "core/csv.h"
+#include "core/error.h"
+#include "core/json_io.h"
+#include "localizers/dicor/dicor.h"
+#include "localizers/dicor/dicor_options_io.h"
+#include "localizers/dicor/monte_carlo.h"
+#include "localizers/dicor/synthetic.h"
+
+namespace alper::apps {
+namespace {
+
+namespace synth = dicor::synth;
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+struct BenchDicorArgs {
+  int repeat = 10;
+  double window_m = 20.0;
+  std::vector<double> sun_deg{45.0};
+  bool peer = true;
+  double site_m = 84.0;
+  uint64_t seed = 1;
+  std::string config;  // DICOR options JSON
+  // Monte-Carlo
+  int monte_carlo = 0;
+  std::vector<double> offsets_m{20.0};
+  std::vector<double> steps_m{0.3};
+  double albedo_contrast = synth::TerrainOptions().albedo_contrast;
+  double rock_spacing_m = synth::TerrainOptions().rock_spacing_m;
+  bool river = false;
+  std::string dataset;
+  std::string out_csv;
+};
+
+dicor::DicorOptions LoadOptions(const std::string& path) {
+  if (path.empty()) return dicor::DicorOptions();
+  return dicor::DicorOptionsFromJson(LoadJsonFile(path), path);
+}
+
+void RunTiming(const BenchDicorArgs& a) {
+  dicor::DicorOptions o = LoadOptions(a.config);
+  // The search window is exactly +-window_m: sigma = window_m, no margin.
+  o.window_sigmas = 1.0;
+  o.window_margin_m = 0.0;
+  o.max_window_m = std::max(o.max_window_m, a.window_m);
+  o.reject_uncertain = false;
+  const double sun = a.sun_deg.front();
+
+  // Standard input: a synthetic site (sun 45 deg for the orbiter), a 13 m
+  // straight drive ending near its centre at 0.3 m steps, an input error of
+  // (4.3, -6.2) m: mosaic and window stay inside an 84 m map.
+  const auto t_scene = Clock::now();
+  synth::TerrainOptions to;
+  to.size_m = a.site_m;
+  to.seed = a.seed;
+  const synth::Terrain terrain = synth::MakeTerrain(to);
+  const synth::OrbitalImage orbital =
+      synth::MakeOrbital(terrain, synth::Render(terrain, {45, 135}), synth::OrbitalOptions());
+  const cv::Mat1f radiance = synth::Render(terrain, {sun, 135});
+  const synth::LocalOrthoMaker maker(terrain, radiance, synth::RoverCameraOptions());
+  std::vector<Pose2> truth;
+  for (int i = 0; i < 45; ++i) truth.emplace_back(-12.0 + 0.3 * i * std::cos(0.2), -1.5 + 0.3 * i * std::sin(0.2), 0.2);
+  const double scene_s = Since(t_scene);
+  const auto t_ortho = Clock::now();
+  std::vector<dicor::LocalOrtho> frames;
+  for (size_t i = 0; i < truth.size(); ++i) frames.push_back(maker.Make(truth[i], 1000 + i));
+  const double ortho_s = Since(t_ortho) / frames.size();
+
+  const auto t_factory = Clock::now();
+  const dicor::DicorFactory factory(orbital.image, orbital.georef, orbital.noise_sigma_dn, frames, o);
+  const double factory_s = Since(t_factory);
+  const auto t_pre = Clock::now();
+  for (int i = 0; i < a.repeat; ++i)
+    dicor::PrepareFrame(0, frames.back(), o.preprocess, o.local_noise_dn);
+  const double preprocess_s = Since(t_pre) / std::max(a.repeat, 1);
+
+  // Fill the buffer with a small window (cheap), then time `repeat`
+  // estimates of the last acquisition with the full window.
+  const Eigen::Vector2d offset(4.3, -6.2);
+  auto run = factory.NewDicorRun(0);
+  double distance = 0;
+  loc::LocalizerInput in;
+  for (size_t i = 0; i < truth.size(); ++i) {
+    if (i > 0) distance += (truth[i].translation() - truth[i - 1].translation()).norm();
+    in.frame = static_cast<int>(i);
+    in.world_from_rover = Pose2(truth[i].x + offset.x(), truth[i].y + offset.y(), truth[i].yaw);
+    in.covariance = Eigen::Vector3d(0.01, 0.01, 1e-4).asDiagonal();
+    in.distance_m = distance;
+    if (i + 1 < truth.size()) run->Process(in);
+  }
+  in.covariance = Eigen::Vector3d(a.window_m * a.window_m, a.window_m * a.window_m, 1e-4).asDiagonal();
+  double mosaic_s = 0, coarse_s = 0, refine_s = 0, analysis_s = 0;
+  loc::LocalizerEstimate e;
+  const auto t_est = Clock::now();
+  for (int i = 0; i < a.repeat; ++i) {
+    e = run->Process(in);
+    const dicor::DicorReport& r = run->last_report();
+    mosaic_s += r.mosaic_s;
+    coarse_s += r.match.coarse_s;
+    refine_s += r.match.refine_s;
+    analysis_s += r.match.analysis_s;
+  }
+  const int n = std::max(a.repeat, 1);
+  const double estimate_s = Since(t_est) / n;
+  const dicor::DicorReport& r = run->last_report();
+  const double error = e.estimated ? (e.world_from_rover.translation() - truth.back().translation()).norm() : NAN;
+
+  std::printf("alper bench dicor: synthetic %.0f m site, rover sun %.0f deg (orbital 45), window +-%.1f m, "
+              "%d repeat(s)\n", a.site_m, sun, a.window_m, a.repeat);
+  std::printf("  input: %d layers, %d mosaic px, %d fine / %d coarse samples, %d coarse + %d fine "
+              "shifts scored\n", r.mosaic_layers, r.mosaic_valid_px, r.match.fine_samples,
+              r.match.coarse_samples, r.match.coarse_shifts, r.match.fine_shifts);
+  std::printf("  %s\n", r.BriefReport().c_str());
+  std::printf("  error %.3f m (%s)\n", error, e.estimated ? (e.degraded ? "flagged" : "accepted") : e.reason.c_str());
+  std::printf("  scene build (not part of DICOR)        %9.1f ms\n", 1e3 * scene_s);
+  std::printf("  orthorectification, synthetic stand-in %9.3f ms / frame\n", 1e3 * ortho_s);
+  std::printf("  factory: orbital + %zu frames prepared  %9.1f ms (once per dataset)\n", frames.size(), 1e3 * factory_s);
+  std::printf("  pre-processing of one frame            %9.3f ms (cached per frame)\n", 1e3 * preprocess_s);
+  std::printf("  per estimate:\n");
+  std::printf("    mosaic                               %9.3f ms\n", 1e3 * mosaic_s / n);
+  std::printf("    coarse search                        %9.3f ms\n", 1e3 * coarse_s / n);
+  std::printf("    full-resolution refinement           %9.3f ms\n", 1e3 * refine_s / n);
+  std::printf("    score-map analysis                   %9.3f ms\n", 1e3 * analysis_s / n);
+  std::printf("    total (Process)                      %9.3f ms\n", 1e3 * estimate_s);
+
+  if (!a.peer) return;
+  // The peer: exhaustive full-resolution cv::matchTemplate (TM_CCOEFF_NORMED,
+  // masked) of the same mosaic over the same window of the same
+  // pre-processed orbital image.
+  const dicor::Mosaic& m = run->last_mosaic();
+  const cv::Mat1f& orb = factory.orbital().fine().image;
+  const int wc = static_cast<int>(std::ceil(a.window_m / 0.25)), wr = wc;
+  const int c0 = std::max(0, m.col0 - wc), r0 = std::max(0, m.row0 - wr);
+  const int c1 = std::min(orb.cols, m.col0 + m.image.cols + wc);
+  const int r1 = std::min(orb.rows, m.row0 + m.image.rows + wr);
+  if (c1 - c0 < m.image.cols || r1 - r0 < m.image.rows) {
+    std::printf("  peer: window leaves the map\n");
+    return;
+  }
+  const cv::Mat1f region = orb(cv::Rect(c0, r0, c1 - c0, r1 - r0));
+  cv::Mat1f result;
+  const auto t_peer = Clock::now();
+  const int peer_repeat = std::max(1, std::min(a.repeat, 3));
+  for (int i = 0; i < peer_repeat; ++i)
+    cv::matchTemplate(region, m.image, result, cv::TM_CCOEFF_NORMED, m.valid);
+  const double peer_s = Since(t_peer) / peer_repeat;
+  cv::patchNaNs(result, -2.0);
+  double best = 0;
+  cv::Point loc;
+  cv::minMaxLoc(result, nullptr, &best, nullptr, &loc);
+  const Eigen::Vector2d shift((c0 + loc.x - m.col0) * 0.25, -(r0 + loc.y - m.row0) * 0.25);
+  const double peer_error = (in.world_from_rover.translation() + shift - truth.back().translation()).norm();
+  std::printf("  peer cv::matchTemplate TM_CCOEFF_NORMED (masked, %d x %d shifts): error %.3f m, "
+              "score %.3f, %.1f ms (%.0fx DICOR's total)\n", result.cols, result.rows, peer_error,
+              best, 1e3 * peer_s, peer_s / estimate_s);
+}
+
+void RunMonteCarlo(const BenchDicorArgs& a) {
+  dicor::DicorOptions o = LoadOptions(a.config);
+  o.reject_uncertain = false;  // both policies from one pass
+  std::unique_ptr<CsvWriter> csv;
+  if (!a.out_csv.empty())
+    csv = std::make_unique<CsvWriter>(
+        a.out_csv, std::vector<std::string>{"sun_deg", "offset_m", "step_error_m", "run",
+                                            "raw_estimated", "raw_error_m", "estimated", "error_m",
+                                            "sigma_m", "attempts", "distance_m", "reason"});
+  if (!a.dataset.empty()) throw Error("bench dicor --dataset: needs the stereo products (see docs/dicor.md)");
+  synth::TerrainOptions to;
+  to.seed = a.seed;
+  to.albedo_contrast = a.albedo_contrast;
+  to.rock_spacing_m = a.rock_spacing_m;
+  to.river_bed = a.river;
+  const auto t0 = Clock::now();
+  const synth::StudyScene scene = synth::MakeStudyScene(to, synth::OrbitalOptions(), {45, 135});
+  const std::vector<FramePose> gt = dicor::ToFramePoses(scene.trajectory);
+  std::printf("alper bench dicor --monte-carlo %d: synthetic study scene (%.0f m, %zu frames, "
+              "albedo contrast %.2f, rocks every %.1f m%s), built in %.1f s\n", a.monte_carlo,
+              to.size_m, gt.size(), to.albedo_contrast, to.rock_spacing_m,
+              to.river_bed ? ", river bed" : "", Since(t0));
+  for (double sun : a.sun_deg) {
+    const auto frames = synth::MakeLocalOrthos(scene, {sun, 135}, synth::RoverCameraOptions(), 1000);
+    const dicor::DicorFactory factory(scene.orbital.image, scene.orbital.georef,
+                                      scene.orbital.noise_sigma_dn, frames, o);
+    for (double off : a.offsets_m)
+      for (double step : a.steps_m) {
+        campaign::NoiseConfig noise;
+        noise.initial_offset_m = off;
+        noise.step_error_m = step;
+        dicor::MonteCarloStats stats;
+        std::vector<double> nees;
+        const auto t = Clock::now();
+        for (int i = 0; i < a.monte_carlo; ++i) {
+          Rng rng = Rng::ForStream(a.seed, i);
+          const auto [first, last] = campaign::PickSubSegment(gt, 15, 40, rng);
+          const auto traj = campaign::MakeNoisyTrajectory(gt, first, last, noise, rng);
+          const dicor::RunOutcome r = dicor::RunToFirstEstimate(factory, traj.inputs, traj.truth);
+          stats.Add(r);
+          if (r.estimated) nees.push_back(r.error_xy.dot(r.covariance.inverse() * r.error_xy));
+          if (csv)
+            csv->WriteRow({CsvWriter::Format(sun), CsvWriter::Format(off), CsvWriter::Format(step),
+                           std::to_string(i), std::to_string(r.raw_estimated),
+                           CsvWriter::Format(r.raw_error_m), std::to_string(r.estimated),
+                           CsvWriter::Format(r.error_m), CsvWriter::Format(r.sigma_m),
+                           std::to_string(r.attempts), CsvWriter::Format(r.distance_m), r.reason});
+        }
+        double nees_median = NAN;
+        if (!nees.empty()) {
+          std::nth_element(nees.begin(), nees.begin() + nees.size() / 2, nees.end());
+          nees_median = nees[nees.size() / 2];
+        }
+        std::printf("sun %2.0f deg, offset %4.1f m, step %.2f m: %s | NEES median %.2f (chi2_2: "
+                    "1.39) | %.1f ms/run\n", sun, off, step, stats.Summary().c_str(), nees_median,
+                    1e3 * Since(t) / std::max(a.monte_carlo, 1));
+      }
+  }
+}
+
+}  // namespace
+
+void AddDicorBenchCommand(CLI::App& app) {
+  auto a = std::make_shared<BenchDicorArgs>();
+  CLI::App* cmd = BenchSubcommand(app, "dicor", "DICOR: one estimate with a time breakdown and the "
+                                                "matchTemplate peer; or a Monte-Carlo measurement");
+  cmd->add_option("--repeat", a->repeat, "estimates timed (instruction counts by difference)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--window-m", a->window_m, "half-size of the search window, m")->check(CLI::PositiveNumber);
+  cmd->add_option("--sun-elevation", a->sun_deg, "rover sun elevation(s), deg (orbital: 45)")
+      ->delimiter(',');
+  cmd->add_flag("!--no-peer", a->peer, "skip the cv::matchTemplate peer");
+  cmd->add_option("--site-m", a->site_m, "side of the timing site, m")->check(CLI::Range(48.0, 200.0));
+  cmd->add_option("--seed", a->seed, "scene seed");
+  cmd->add_option("--config", a->config, "DICOR options (JSON, docs/dicor.md)");
+  cmd->add_option("--monte-carlo", a->monte_carlo, "runs per configuration (0: timing benchmark)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--offset-m", a->offsets_m, "initial offsets, m (Monte-Carlo)")->delimiter(',');
+  cmd->add_option("--step-error-m", a->steps_m, "step errors, m RMS (Monte-Carlo)")->delimiter(',');
+  cmd->add_option("--albedo-contrast", a->albedo_contrast, "study scene: relative soil albedo std");
+  cmd->add_option("--rock-spacing-m", a->rock_spacing_m, "study scene: mean rock-to-rock distance, m");
+  cmd->add_flag("--river", a->river, "study scene: a meandering channel across the site");
+  cmd->add_option("--dataset", a->dataset, "Monte-Carlo on a dataset instead of the study scene");
+  cmd->add_option("--out", a->out_csv, "Monte-Carlo: per-run CSV");
+  cmd->callback([a] {
+    if (a->sun_deg.empty()) throw Error("--sun-elevation: give at least one value");
+    if (a->monte_carlo > 0)
+      RunMonteCarlo(*a);
+    else
+      RunTiming(*a);
+  });
+}
+
+}  // namespace alper::apps
