@@ -1,6 +1,7 @@
 // `alper stereo`, `alper stereo-pair`, `alper stereo-eval` and `alper bench
 // stereo`: argument parsing around the stereo library (stereo/).
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -280,6 +281,22 @@ void AddStereoEval(CLI::App& app) {
   });
 }
 
+// Out of line so that callgrind reports its inclusive cost on its own.
+__attribute__((noinline)) void BareSgbm(cv::StereoSGBM& sgbm, const cv::Mat& left,
+                                        const cv::Mat& right, cv::Mat* d16) {
+  sgbm.compute(left, right, *d16);
+}
+
+__attribute__((noinline)) stereo::GroundProducts Pipeline(
+    const stereo::SyntheticPair& pair, const CameraModel& cam, const Pose3& rover_from_camera,
+    const Eigen::Vector2d& center, const stereo::StereoOptions& options, int ndisp,
+    stereo::StereoTimings* t) {
+  const auto t0 = Clock::now();
+  const cv::Mat1f disp = stereo::ComputeDisparity(pair.left, pair.right, options.disparity, ndisp);
+  t->disparity_s += Since(t0);
+  return stereo::ComputeGround(disp, pair.left, cam, rover_from_camera, center, "R", options, t);
+}
+
 void AddStereoBench(CLI::App& app) {
   auto* cmd = BenchSubcommand(app, "stereo",
                               "Disparity, cloud, DEM and ortho of a 640x512 pair vs bare SGBM");
@@ -304,24 +321,22 @@ void AddStereoBench(CLI::App& app) {
     const auto sgbm = stereo::MakeSgbm(options.disparity, ndisp);
     const Eigen::Vector2d center =
         stereo::GridCenter(rover_from_camera, Pose3(), options.dem.center_distance_m);
-    double bare_s = 0;
+    double bare_s = 0, bare_min = 1e9, pipe_min = 1e9;
     stereo::StereoTimings t;
     size_t points = 0;
     for (int i = 0; i < *repeat; ++i) {
       if (*only != "pipeline") {
         const auto t0 = Clock::now();
         cv::Mat d16;
-        sgbm->compute(pair.left, pair.right, d16);
-        bare_s += Since(t0);
+        BareSgbm(*sgbm, pair.left, pair.right, &d16);
+        const double dt = Since(t0);
+        bare_s += dt;
+        bare_min = std::min(bare_min, dt);
       }
       if (*only != "bare") {
-        const auto t0 = Clock::now();
-        const cv::Mat1f disp =
-            stereo::ComputeDisparity(pair.left, pair.right, options.disparity, ndisp);
-        t.disparity_s += Since(t0);
-        const auto g = stereo::ComputeGround(disp, pair.left, cam, rover_from_camera, center, "R",
-                                             options, &t);
-        points = g.cloud.points.size();
+        const double before = t.total_s();
+        points = Pipeline(pair, cam, rover_from_camera, center, options, ndisp, &t).cloud.points.size();
+        pipe_min = std::min(pipe_min, t.total_s() - before);
       }
     }
     const double n = *repeat;
@@ -334,7 +349,9 @@ void AddStereoBench(CLI::App& app) {
                   1e3 * t.ortho_s / n, 1e3 * t.total_s() / n);
     if (*only != "pipeline") std::printf("  bare SGBM %8.2f ms\n", 1e3 * bare_s / n);
     if (*only == "both")
-      std::printf("  ratio pipeline / bare SGBM = %.3f (target <= 1.3)\n", t.total_s() / bare_s);
+      std::printf("  ratio pipeline / bare SGBM = %.3f on means, %.3f on the fastest cycles "
+                  "(target <= 1.3)\n",
+                  t.total_s() / bare_s, pipe_min / bare_min);
   });
 }
 

@@ -28,20 +28,28 @@ PointCloud DisparityToCloud(const cv::Mat1f& disparity, const CameraModel& camer
   const float inv_fy = static_cast<float>(1.0 / camera.fy);
   const float cx = static_cast<float>(camera.cx), cy = static_cast<float>(camera.cy);
   const float fbf = static_cast<float>(fb);
-  cloud.points.reserve(disparity.total() / 2);
-  cloud.pixels.reserve(disparity.total() / 2);
+  // Count first, so that the arrays are allocated once at their final size.
+  size_t n = 0;
+  for (int v = 0; v < disparity.rows; ++v) {
+    const float* row = disparity[v];
+    for (int u = 0; u < disparity.cols; ++u) n += row[u] >= d_min && row[u] <= d_max;
+  }
+  cloud.points.resize(n);
+  cloud.pixels.resize(n);
+  Eigen::Vector3f* out = cloud.points.data();
+  int* pix = cloud.pixels.data();
+  const Eigen::Vector3f rx = r.col(0) * inv_fx;
   for (int v = 0; v < disparity.rows; ++v) {
     const float* row = disparity[v];
     const float y_per_z = (v - cy) * inv_fy;
-    // Per-row constants: p = z · (r · (x/z, y/z, 1)) + t.
-    const Eigen::Vector3f ray_base = r.col(1) * y_per_z + r.col(2);
+    // Per-row constants: p = z · (r · ((u - cx)/fx, (v - cy)/fy, 1)) + t.
+    const Eigen::Vector3f ray_base = r.col(1) * y_per_z + r.col(2) - rx * cx;
     for (int u = 0; u < disparity.cols; ++u) {
       const float d = row[u];
       if (!(d >= d_min && d <= d_max)) continue;  // also drops NaN
       const float z = fbf / d;
-      const Eigen::Vector3f ray = ray_base + r.col(0) * ((u - cx) * inv_fx);
-      cloud.points.push_back(ray * z + t);
-      cloud.pixels.push_back(v * disparity.cols + u);
+      *out++ = (ray_base + rx * static_cast<float>(u)) * z + t;
+      *pix++ = v * disparity.cols + u;
     }
   }
   return cloud;

@@ -28,14 +28,76 @@ cv::Mat1f DisparityToFloat(const cv::Mat& d16, int min_disparity) {
   CV_Assert(d16.type() == CV_16S);
   cv::Mat1f out(d16.size());
   const int invalid = (min_disparity - 1) * 16;
-  constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
   for (int r = 0; r < d16.rows; ++r) {
     const short* in = d16.ptr<short>(r);
     float* o = out[r];
-    for (int c = 0; c < d16.cols; ++c) o[c] = in[c] <= invalid ? kNaN : in[c] * (1.0f / 16.0f);
+    for (int c = 0; c < d16.cols; ++c) o[c] = in[c] <= invalid ? nan : in[c] * (1.0f / 16.0f);
   }
   return out;
 }
+
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+cv::Mat1f RunSgbm(cv::StereoSGBM& sgbm, const cv::Mat& left, const cv::Mat& right, bool pad,
+                  int num_disparities) {
+  cv::Mat d16;
+  if (!pad) {
+    sgbm.compute(left, right, d16);
+    return DisparityToFloat(d16, 0);
+  }
+  // SGBM leaves the first num_disparities columns unmatched; with a black band
+  // on the left of both images they are matched against the whole search range
+  // (a match inside the band is a black-vs-texture cost and loses).
+  cv::Mat pl, pr;
+  cv::copyMakeBorder(left, pl, 0, 0, num_disparities, 0, cv::BORDER_CONSTANT, 0);
+  cv::copyMakeBorder(right, pr, 0, 0, num_disparities, 0, cv::BORDER_CONSTANT, 0);
+  sgbm.compute(pl, pr, d16);
+  return DisparityToFloat(d16.colRange(num_disparities, d16.cols), 0);
+}
+
+// Forward-warps the left disparities into the right image keeping the largest
+// (nearest) one per right pixel; a left pixel whose right pixel holds a
+// disparity larger by more than `tol` is hidden there, hence invalid.
+void OcclusionCheck(cv::Mat1f* disparity, float tol) {
+  cv::Mat1f& d = *disparity;
+  std::vector<float> nearest(d.cols);
+  for (int r = 0; r < d.rows; ++r) {
+    float* row = d[r];
+    std::fill(nearest.begin(), nearest.end(), -1.0f);
+    for (int x = 0; x < d.cols; ++x) {
+      const float v = row[x];
+      if (!(v >= 0)) continue;
+      const int xr = static_cast<int>(std::floor(x - v + 0.5f));
+      if (xr >= 0 && v > nearest[xr]) nearest[xr] = v;
+    }
+    for (int x = 0; x < d.cols; ++x) {
+      const float v = row[x];
+      if (!(v >= 0)) continue;
+      const int xr = static_cast<int>(std::floor(x - v + 0.5f));
+      if (xr < 0 || nearest[xr] > v + tol) row[x] = kNaN;
+    }
+  }
+}
+
+// Classic left-right check against an independently computed right map.
+void CrossCheck(cv::Mat1f* disparity, const cv::Mat1f& right_disparity, float tol) {
+  cv::Mat1f& d = *disparity;
+  for (int r = 0; r < d.rows; ++r) {
+    float* row = d[r];
+    const float* rr = right_disparity[r];
+    for (int x = 0; x < d.cols; ++x) {
+      const float v = row[x];
+      if (!(v >= 0)) continue;
+      const int xr = static_cast<int>(std::lround(x - v));
+      if (xr < 0 || !(std::abs(rr[xr] - v) <= tol)) row[x] = kNaN;
+    }
+  }
+}
+
+}  // namespace
 
 cv::Mat1f ComputeDisparity(const cv::Mat& left, const cv::Mat& right, const DisparityOptions& o,
                            int num_disparities, const std::string& what) {
@@ -51,20 +113,20 @@ cv::Mat1f ComputeDisparity(const cv::Mat& left, const cv::Mat& right, const Disp
     throw Error(what + ": num_disparities " + std::to_string(num_disparities) +
                 " is not smaller than the image width " + std::to_string(left.cols));
   o.Check();
-  cv::Mat d16;
   const auto sgbm = MakeSgbm(o, num_disparities);
-  if (!o.pad_left) {
-    sgbm->compute(left, right, d16);
-    return DisparityToFloat(d16, 0);
+  cv::Mat1f d = RunSgbm(*sgbm, left, right, o.pad_left, num_disparities);
+  if (o.lr_check == "warp") {
+    OcclusionCheck(&d, static_cast<float>(o.lr_tolerance_px));
+  } else if (o.lr_check == "full") {
+    // The right image's disparity: the mirrored pair has the right image as reference.
+    cv::Mat fl, fr;
+    cv::flip(right, fl, 1);
+    cv::flip(left, fr, 1);
+    cv::Mat1f dr_flipped = RunSgbm(*sgbm, fl, fr, o.pad_left, num_disparities), dr;
+    cv::flip(dr_flipped, dr, 1);
+    CrossCheck(&d, dr, static_cast<float>(o.lr_tolerance_px));
   }
-  // SGBM leaves the first num_disparities columns unmatched; with a black band
-  // on the left of both images they are matched against the whole search range
-  // (a match inside the band is a black-vs-texture cost and loses).
-  cv::Mat pl, pr;
-  cv::copyMakeBorder(left, pl, 0, 0, num_disparities, 0, cv::BORDER_CONSTANT, 0);
-  cv::copyMakeBorder(right, pr, 0, 0, num_disparities, 0, cv::BORDER_CONSTANT, 0);
-  sgbm->compute(pl, pr, d16);
-  return DisparityToFloat(d16.colRange(num_disparities, d16.cols), 0);
+  return d;
 }
 
 RectificationCheck MeasureVerticalOffset(const cv::Mat1b& left, const cv::Mat1b& right) {

@@ -44,6 +44,9 @@ void DisparityOptions::Check() const {
     Bad("disparity.pre_filter_cap", Str(pre_filter_cap), "must be 1..63");
   if (uniqueness_ratio < 0 || uniqueness_ratio > 100)
     Bad("disparity.uniqueness_ratio", Str(uniqueness_ratio), "must be 0..100 (%)");
+  if (lr_check != "warp" && lr_check != "full" && lr_check != "none")
+    Bad("disparity.lr_check", lr_check, "must be warp, full or none");
+  if (!(lr_tolerance_px >= 0)) Bad("disparity.lr_tolerance_px", Str(lr_tolerance_px), "must be >= 0");
   if (speckle_window_px < 0) Bad("disparity.speckle_window_px", Str(speckle_window_px), "must be >= 0");
   if (speckle_range_px < 1) Bad("disparity.speckle_range_px", Str(speckle_range_px), "must be >= 1");
 }
@@ -112,7 +115,8 @@ nlohmann::json StereoOptions::ToJson() const {
        {{"mode", d.mode}, {"num_disparities", d.num_disparities}, {"min_depth_m", d.min_depth_m},
         {"block_size", d.block_size}, {"p1", d.p1}, {"p2", d.p2},
         {"pre_filter_cap", d.pre_filter_cap}, {"uniqueness_ratio", d.uniqueness_ratio},
-        {"lr_max_diff_px", d.lr_max_diff_px}, {"speckle_window_px", d.speckle_window_px},
+        {"lr_max_diff_px", d.lr_max_diff_px}, {"lr_check", d.lr_check},
+        {"lr_tolerance_px", d.lr_tolerance_px}, {"speckle_window_px", d.speckle_window_px},
         {"speckle_range_px", d.speckle_range_px}, {"pad_left", d.pad_left}}},
       {"cloud",
        {{"sigma_disparity_px", cloud.sigma_disparity_px},
@@ -152,6 +156,8 @@ StereoOptions StereoOptions::FromJson(const nlohmann::json& j, const std::string
   get(d.pre_filter_cap, "disparity.pre_filter_cap");
   get(d.uniqueness_ratio, "disparity.uniqueness_ratio");
   get(d.lr_max_diff_px, "disparity.lr_max_diff_px");
+  get(d.lr_check, "disparity.lr_check");
+  get(d.lr_tolerance_px, "disparity.lr_tolerance_px");
   get(d.speckle_window_px, "disparity.speckle_window_px");
   get(d.speckle_range_px, "disparity.speckle_range_px");
   get(d.pad_left, "disparity.pad_left");

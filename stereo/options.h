@@ -11,7 +11,7 @@ namespace alper::stereo {
 
 // OpenCV StereoSGBM and its post-processing.
 struct DisparityOptions {
-  std::string mode = "3way";     // "3way" (OpenCV MODE_SGBM_3WAY), "sgbm" (5 paths), "hh" (8), "hh4"
+  std::string mode = "sgbm";     // "sgbm" (5 paths, one pass), "3way", "hh" (8 paths), "hh4"
   int num_disparities = 0;       // px, multiple of 16; 0 = from min_depth_m (ceil to 16)
   double min_depth_m = 1.2;      // m, nearest depth to match when num_disparities = 0
   int block_size = 5;            // px, odd, matching window side
@@ -19,7 +19,14 @@ struct DisparityOptions {
   int p2 = 32;                   // SGM penalty for |Δd| > 1, times block_size²
   int pre_filter_cap = 63;       // clip of the x-derivative prefilter (1..63)
   int uniqueness_ratio = 10;     // %, margin of the best cost over the second best
-  int lr_max_diff_px = 1;        // px, left-right consistency tolerance; < 0 disables
+  int lr_max_diff_px = 1;        // px, OpenCV's internal left-right check (disp12MaxDiff);
+                                 // < 0 disables
+  std::string lr_check = "warp"; // our left-right check after SGBM: "warp" (a left pixel is
+                                 // invalid when a nearer left pixel maps to the same right
+                                 // pixel: occluded in the right view; ~1 % of SGBM's cost),
+                                 // "full" (right disparity by a second SGBM on the mirrored
+                                 // pair, |dL - dR| <= lr_tolerance_px; doubles the cost), "none"
+  double lr_tolerance_px = 1.0;  // px, tolerance of lr_check
   int speckle_window_px = 200;   // px, largest blob removed as a speckle; 0 disables
   int speckle_range_px = 2;      // px, disparity variation inside one blob
   bool pad_left = true;          // pad both images on the left by num_disparities columns so
