@@ -57,8 +57,9 @@ FrameProducts FrameHeader(const Dataset& dataset, int frame, const StereoOptions
   if (!p.camera.rectified)
     throw Error(dataset.Path(DatasetPaths::Calib()) +
                 ": \"rectified\" is false; dataset pairs must be rectified");
+  const FramePose& pose = PoseOf(dataset, frame);  // checks the frame number first
   p.rover_from_camera = dataset.Ptu(frame).rover_from_camera;
-  p.level_from_rover = LevelFromRover(PoseOf(dataset, frame).world_from_rover);
+  p.level_from_rover = LevelFromRover(pose.world_from_rover);
   return p;
 }
 
@@ -147,10 +148,15 @@ void WriteFrameCache(const Dataset& dataset, const StereoOptions& options,
                      const FrameProducts& p) {
   const std::string root = dataset.DerivedDir("stereo/" + options.Key());
   const fs::path options_file = fs::path(root) / "options.json";
-  if (!fs::exists(options_file))
-    SaveJsonFileAtomic(options_file.string(),
-                       {{"key", p.key}, {"version", kStereoAlgorithmVersion},
-                        {"options", options.ToJson()}});
+  // One writer per process: the atomic write's temporary name is per process.
+  static std::mutex options_mutex;
+  {
+    std::lock_guard<std::mutex> lock(options_mutex);
+    if (!fs::exists(options_file))
+      SaveJsonFileAtomic(options_file.string(),
+                         {{"key", p.key}, {"version", kStereoAlgorithmVersion},
+                          {"options", options.ToJson()}});
+  }
   const fs::path final_dir = FrameCacheDir(dataset, options, p.frame);
   std::ostringstream tmp_name;
   tmp_name << ".tmp." << final_dir.filename().string() << "." << ::getpid() << "."
