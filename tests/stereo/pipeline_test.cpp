@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -142,10 +144,15 @@ TEST(Pipeline, ComputeDatasetComputesMissingFramesInParallel) {
   EXPECT_THROW(ComputeDataset(d, 0, 4, options, 1, false), Error);
 }
 
-int RunAlper(const std::string& args) {
-  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper " + args + " > " +
-                          testing::FreshDir("log") + "/out.txt 2>&1";
-  return WEXITSTATUS(std::system(cmd.c_str()));
+int RunAlper(const std::string& args, std::string* output = nullptr) {
+  const std::string log = testing::FreshDir("log") + "/out.txt";
+  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper " + args + " > " + log + " 2>&1";
+  const int status = WEXITSTATUS(std::system(cmd.c_str()));
+  if (output) {
+    std::ifstream in(log);
+    *output = std::string(std::istreambuf_iterator<char>(in), {});
+  }
+  return status;
 }
 
 TEST(Pipeline, StereoCommandFillsTheCache) {
@@ -156,6 +163,16 @@ TEST(Pipeline, StereoCommandFillsTheCache) {
   EXPECT_TRUE(IsCached(d, StereoOptions(), 1));
   EXPECT_TRUE(IsCached(d, StereoOptions(), 2));
   EXPECT_NE(RunAlper("stereo " + dir + " --frames 2:9"), 0);  // out of range: an error, not a crash
+}
+
+TEST(Pipeline, EvalAndBenchCommandsReportTheirFigures) {
+  const std::string dir = WriteSyntheticDataset("ds");
+  std::string out;
+  ASSERT_EQ(RunAlper("stereo-eval " + dir + " --frames 0:1", &out), 0) << out;
+  EXPECT_NE(out.find("bad-2px"), std::string::npos) << out;
+  EXPECT_NE(out.find("DEM (L, 0.05 m cells)"), std::string::npos) << out;
+  ASSERT_EQ(RunAlper("bench stereo --repeat 1", &out), 0) << out;
+  EXPECT_NE(out.find("ratio pipeline / bare SGBM"), std::string::npos) << out;
 }
 
 }  // namespace
