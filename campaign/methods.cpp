@@ -1,6 +1,8 @@
 #include "campaign/methods.h"
 
 #include "core/error.h"
+#include "localizers/dicor/dicor.h"
+#include "localizers/dicor/dicor_options_io.h"
 
 namespace alper::campaign {
 namespace {
@@ -39,6 +41,7 @@ void RequireNoOptions(const std::string& method, const nlohmann::json& options) 
 std::vector<MethodInfo> KnownMethods() {
   return {
       {"dr", "dead reckoning: the noisy input pose itself (baseline)", false},
+      {"dicor", "dense ZNCC co-registration of the local orthomosaic with the orbital orthoimage", true},
   };
 }
 
@@ -55,11 +58,12 @@ std::unique_ptr<loc::LocalizerFactory> MakeFactory(const std::string& method,
                                                    const Dataset& dataset,
                                                    const nlohmann::json& options) {
   FindMethod(method);
-  (void)dataset;
   if (method == "dr") {
     RequireNoOptions(method, options);
     return std::make_unique<DeadReckoningFactory>();
   }
+  const std::string where = "method '" + method + "' options";
+  if (method == "dicor") return dicor::MakeDicorFactory(dataset, dicor::DicorOptionsFromJson(options, where));
   throw Error("localiser '" + method + "' has no factory");
 }
 
