@@ -1,0 +1,712 @@
+#include "localizers/tpt/tpt.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <limits>
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "localizers/common/rigid2d.h"
+#include "localizers/common/uncertainty.h"
+
+namespace alper::tpt {
+namespace {
+
+std::string Fmt(const char* fmt, double a, double b = 0, double c = 0) {
+  char buf[200];
+  std::snprintf(buf, sizeof buf, fmt, a, b, c);
+  return buf;
+}
+
+// The category of a tracker reason: its words before the first digit or ':'.
+std::string Category(const std::string& reason) {
+  size_t end = reason.find_first_of("0123456789:(");
+  std::string c = reason.substr(0, end);
+  while (!c.empty() && c.back() == ' ') c.pop_back();
+  return c;
+}
+
+// The pixel of a measured rock's top (the measurement's point), or `pixel`
+// when the measurement found no rock or the top projects far from it.
+Eigen::Vector2d SnapToRock(const TptFrame& frame, const LandmarkMeasurement& m,
+                           const Eigen::Vector2d& pixel) {
+  if (!m.on_rock) return pixel;
+  Eigen::Vector2d px;
+  double depth;
+  if (!ProjectLevelPoint(frame, m.point_in_level, &px, &depth)) return pixel;
+  const int w = frame.camera.width, h = frame.camera.height;
+  if ((px - pixel).norm() > 40 || px.x() < 0 || px.y() < 0 || px.x() > w - 1 || px.y() > h - 1)
+    return pixel;
+  return px;
+}
+
+}  // namespace
+
+// A visual feature and its local landmark.
+struct TptLocalizer::Feature {
+  size_t landmark = 0;                 // index in landmarks_
+  bool from_operator = false;
+  bool lost = false;
+  FeatureTemplate anchor;
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
+  int last_frame = -1;
+  double zncc = 1;
+  Eigen::Vector3d point_in_odom = Eigen::Vector3d::Zero();  // x, y in O; z height in W
+  Eigen::Matrix2d measurement_cov = Eigen::Matrix2d::Zero();  // in O, m²
+  Eigen::Matrix2d identity_cov = Eigen::Matrix2d::Zero();     // tracked point vs landmark, m²
+  double distance_at_observation = 0;
+};
+
+TptLocalizer::TptLocalizer(const TptFactory& factory, int first_frame, TiePointSet tie_points)
+    : factory_(factory),
+      options_(factory.options()),
+      first_frame_(first_frame),
+      tie_points_(std::move(tie_points)) {
+  for (const TiePoint& p : tie_points_.points) landmarks_.push_back({p, false});
+  if (tie_points_.NumTiePoints() > 0 && tie_points_.Frame() != first_frame)
+    disabled_reason_ = "the tie-points are of frame " + std::to_string(tie_points_.Frame()) +
+                       ", the run starts at frame " + std::to_string(first_frame);
+}
+
+TptLocalizer::~TptLocalizer() = default;
+
+std::vector<FeatureView> TptLocalizer::features() const {
+  std::vector<FeatureView> out;
+  for (const auto& f : features_)
+    out.push_back({landmarks_[f->landmark].point.id, f->from_operator, f->lost, f->last_frame,
+                   f->pixel, f->point_in_odom, f->zncc});
+  return out;
+}
+
+Pose2 TptLocalizer::BestPose(const loc::LocalizerInput& in, Eigen::Matrix3d* cov) const {
+  if (!has_fix_) {
+    *cov = in.covariance;
+    return in.world_from_rover;
+  }
+  // The fix moved by odometry: its covariance plus what odometry added since.
+  Eigen::Matrix3d growth = (in.covariance - input_covariance_at_fix_).diagonal().cwiseMax(0.0).asDiagonal();
+  *cov = fix_covariance_ + growth;
+  return world_from_odom_ * in.world_from_rover;
+}
+
+double TptLocalizer::RoverHeight(const Pose2& pose) const {
+  const float z = factory_.dtm().SampleBilinear(pose.x, pose.y);
+  return std::isfinite(z) ? z : last_rover_height_;
+}
+
+void TptLocalizer::Lose(Feature& f, const std::string& category, const std::string& reason) {
+  stats_.last_loss = reason.empty() ? category : reason;
+  f.lost = true;
+  landmarks_[f.landmark].paired = false;
+  ++stats_.lost;
+  ++stats_.lost_reasons[category];
+}
+
+void TptLocalizer::ForgetOldMemories(double distance_m) {
+  const PoseOptions& po = options_.pose;
+  features_.erase(std::remove_if(features_.begin(), features_.end(),
+                                 [&](const std::unique_ptr<Feature>& f) {
+                                   return f->lost &&
+                                          (!po.use_lost_landmarks ||
+                                           distance_m - f->distance_at_observation >
+                                               po.lost_max_distance_m);
+                                 }),
+                  features_.end());
+}
+
+void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
+  const TrackerOptions& to = options_.tracker;
+  const PoseOptions& po = options_.pose;
+  const Eigen::Matrix2d r_in = in.world_from_rover.rotation();
+  const double z_rover = RoverHeight(in.world_from_rover);
+  last_rover_height_ = z_rover;
+  if (!disabled_reason_.empty()) return;
+  const Eigen::Vector3d eye = frame.level_from_camera.translation;
+
+  // The readings of each click: the rocks near it and the no-rock reading.
+  std::vector<size_t> ties;
+  std::vector<std::vector<LandmarkMeasurement>> readings;
+  for (size_t i = 0; i < landmarks_.size(); ++i) {
+    const TiePoint& tp = landmarks_[i].point;
+    if (!tp.has_feature) continue;
+    auto h = MeasureLandmarkHypotheses(frame, tp.pixel, options_.measure, to.tracking_sigma_px,
+                                       to.min_range_m, to.max_range_m, po.click_hypotheses);
+    if (!h.front().valid) {
+      ++stats_.lost;
+      ++stats_.lost_reasons["no disparity at the operator's click"];
+      continue;
+    }
+    ties.push_back(i);
+    readings.push_back(std::move(h));
+  }
+  // The operator's tie-points form a rigid constellation on the orbital
+  // image: choose the readings whose distances between each other are the
+  // orbital ones (a click that slipped onto another rock breaks them), with
+  // the closeness of each reading to its click as a prior.
+  const size_t n = ties.size();
+  std::vector<size_t> choice(n, 0), best_choice(n, 0);
+  double best_cost = std::numeric_limits<double>::infinity();
+  auto unary = [&](size_t i, size_t k) {
+    const double score = readings[i][k].score;
+    return score > 0 ? -2 * std::log(score) : po.no_rock_cost;
+  };
+  auto pair_cost = [&](size_t i, size_t ki, size_t j, size_t kj) {
+    const double d_local =
+        (readings[i][ki].point_in_level - readings[j][kj].point_in_level).head<2>().norm();
+    const TiePoint& a = landmarks_[ties[i]].point;
+    const TiePoint& b = landmarks_[ties[j]].point;
+    const double d_orbital = (a.point_in_world - b.point_in_world).norm();
+    const double var = 2 * po.landmark_extent_sigma_m * po.landmark_extent_sigma_m +
+                       a.sigma_m * a.sigma_m + b.sigma_m * b.sigma_m;
+    return (d_local - d_orbital) * (d_local - d_orbital) / var;
+  };
+  // Exhaustive while small, coordinate descent beyond.
+  size_t combos = 1;
+  for (const auto& r : readings) combos = combos > 100000 ? combos : combos * r.size();
+  if (combos <= 100000) {
+    std::function<void(size_t, double)> search = [&](size_t i, double cost) {
+      if (cost >= best_cost) return;
+      if (i == n) {
+        best_cost = cost;
+        best_choice = choice;
+        return;
+      }
+      for (size_t k = 0; k < readings[i].size(); ++k) {
+        double c = cost + unary(i, k);
+        for (size_t j = 0; j < i; ++j) c += pair_cost(i, k, j, choice[j]);
+        choice[i] = k;
+        search(i + 1, c);
+      }
+    };
+    search(0, 0.0);
+  } else {
+    best_choice.assign(n, 0);
+    for (int sweep = 0; sweep < 5; ++sweep)
+      for (size_t i = 0; i < n; ++i) {
+        double best_c = std::numeric_limits<double>::infinity();
+        for (size_t k = 0; k < readings[i].size(); ++k) {
+          double c = unary(i, k);
+          for (size_t j = 0; j < n; ++j)
+            if (j != i) c += pair_cost(i, k, j, best_choice[j]);
+          if (c < best_c) {
+            best_c = c;
+            best_choice[i] = k;
+          }
+        }
+      }
+  }
+
+  for (size_t t = 0; t < n; ++t) {
+    const size_t i = ties[t];
+    const TiePoint& tp = landmarks_[i].point;
+    const LandmarkMeasurement& m = readings[t][best_choice[t]];
+    auto f = std::make_unique<Feature>();
+    f->landmark = i;
+    f->from_operator = true;
+    // The feature is the rock the click stands for, when one was read: its
+    // top, which is also the most distinctive thing to track.
+    const Eigen::Vector2d pixel = SnapToRock(frame, m, tp.pixel);
+    f->anchor = MakeTemplate(frame.pyramid, pixel, m.depth_m, frame.frame, to);
+    f->pixel = pixel;
+    f->last_frame = frame.frame;
+    f->zncc = 1;
+    f->point_in_odom.head<2>() = in.world_from_rover * Eigen::Vector2d(m.point_in_level.head<2>());
+    f->point_in_odom.z() = m.point_in_level.z() + z_rover;
+    f->measurement_cov = r_in * m.covariance_xy * r_in.transpose();
+    // The click's error moves the measured point: across the ray by its
+    // angle, along the ray (grazing view of the ground) by up to
+    // click_radial_factor_max times more, unless the window found the rock.
+    Eigen::Vector2d ray = (m.point_in_level - eye).head<2>();
+    const double range = std::max(ray.norm(), 1e-3);
+    ray /= range;
+    const double lateral = m.depth_m * tp.sigma_px / frame.camera.fx;
+    const double height = std::max(eye.z() - m.point_in_level.z(), 0.1);
+    // On a rock, the measured top does not depend on where the click fell
+    // on it: a third of the click's lateral effect remains.
+    const double across = m.on_rock ? lateral / 3 : lateral;
+    const double radial =
+        m.on_rock ? across : lateral * std::min(range / height, po.click_radial_factor_max);
+    Eigen::Matrix2d basis;
+    basis.col(0) = r_in * ray;
+    basis.col(1) = r_in * Eigen::Vector2d(-ray.y(), ray.x());
+    f->identity_cov = basis * Eigen::Vector2d(radial * radial, across * across).asDiagonal() *
+                          basis.transpose() +
+                      po.landmark_extent_sigma_m * po.landmark_extent_sigma_m *
+                          Eigen::Matrix2d::Identity();
+    f->distance_at_observation = in.distance_m;
+    landmarks_[i].paired = true;
+    features_.push_back(std::move(f));
+  }
+}
+
+void TptLocalizer::Track(const loc::LocalizerInput& in, const TptFrame& frame) {
+  const TrackerOptions& to = options_.tracker;
+  const Pose2 odom_to_rover = in.world_from_rover.Inverse();
+  const Eigen::Matrix2d r_in = in.world_from_rover.rotation();
+  Eigen::Matrix3d cov;
+  const double z_rover = RoverHeight(BestPose(in, &cov));
+  const int w = frame.camera.width, h = frame.camera.height;
+  std::vector<Feature*> active;
+  std::vector<TrackRequest> requests;
+  for (auto& fp : features_) {
+    Feature& f = *fp;
+    if (f.lost) continue;
+    const Eigen::Vector2d xy_l = odom_to_rover * Eigen::Vector2d(f.point_in_odom.head<2>());
+    const Eigen::Vector3d p_l(xy_l.x(), xy_l.y(), f.point_in_odom.z() - z_rover);
+    Eigen::Vector2d px;
+    double depth;
+    if (!ProjectLevelPoint(frame, p_l, &px, &depth) || depth < to.min_range_m) {
+      Lose(f, "behind or too near", "");
+      continue;
+    }
+    if (depth > to.max_range_m) {
+      Lose(f, "too far", "");
+      continue;
+    }
+    const double margin = to.template_half_px + 2;
+    if (px.x() < margin || px.y() < margin || px.x() > w - 1 - margin || px.y() > h - 1 - margin) {
+      Lose(f, "left the field of view", "");
+      continue;
+    }
+    active.push_back(&f);
+    requests.push_back({&f.anchor, px, depth});
+  }
+  const std::vector<TrackResult> results = TrackFeatures(frame.pyramid, requests, to);
+  for (size_t i = 0; i < active.size(); ++i) {
+    Feature& f = *active[i];
+    const TrackResult& r = results[i];
+    if (!r.found) {
+      Lose(f, Category(r.reason), r.reason);
+      continue;
+    }
+    const Eigen::Vector2d xy_l = odom_to_rover * Eigen::Vector2d(f.point_in_odom.head<2>());
+    const Eigen::Vector3d expected(xy_l.x(), xy_l.y(), f.point_in_odom.z() - z_rover);
+    const LandmarkMeasurement m =
+        MeasureLandmark(frame, r.pixel, options_.measure, to.tracking_sigma_px, to.min_range_m,
+                        to.max_range_m, &expected, 0.5 * to.max_jump_m);
+    if (!m.valid) {
+      Lose(f, "no disparity", m.reason);
+      continue;
+    }
+    Eigen::Vector3d p;
+    p.head<2>() = in.world_from_rover * Eigen::Vector2d(m.point_in_level.head<2>());
+    p.z() = m.point_in_level.z() + z_rover;
+    const double jump = (p.head<2>() - f.point_in_odom.head<2>()).norm();
+    if (jump > to.max_jump_m) {
+      Lose(f, "3D jump", Fmt("3D jump %.2f m > %.2f m", jump, to.max_jump_m));
+      continue;
+    }
+    f.point_in_odom = p;
+    f.measurement_cov = r_in * m.covariance_xy * r_in.transpose();
+    f.pixel = r.pixel;
+    f.zncc = r.zncc;
+    f.last_frame = frame.frame;
+    f.distance_at_observation = in.distance_m;
+    ++stats_.tracked;
+    const double scale = f.anchor.range_m / m.depth_m;
+    if (scale > to.reanchor_scale || scale < 1.0 / to.reanchor_scale || r.zncc < to.reanchor_zncc)
+      f.anchor = MakeTemplate(frame.pyramid, r.pixel, m.depth_m, frame.frame, to);
+  }
+  // Two features on the same spot follow the same thing: keep the better.
+  const double too_close = options_.tracker.template_half_px;
+  for (size_t i = 0; i < features_.size(); ++i)
+    for (size_t j = i + 1; j < features_.size(); ++j) {
+      Feature& a = *features_[i];
+      Feature& b = *features_[j];
+      if (a.lost || b.lost || a.last_frame != frame.frame || b.last_frame != frame.frame) continue;
+      if ((a.pixel - b.pixel).norm() < too_close) Lose(a.zncc < b.zncc ? a : b, "merged", "");
+    }
+}
+
+loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
+  const PoseOptions& po = options_.pose;
+  loc::LocalizerEstimate e;
+  e.frame = in.frame;
+  std::vector<Feature*> used;
+  std::vector<loc::Correspondence2d> corr;
+  auto collect = [&] {
+    used.clear();
+    corr.clear();
+    for (auto& fp : features_) {
+      Feature& f = *fp;
+      const bool current = !f.lost && f.last_frame == in.frame;
+      const double since = in.distance_m - f.distance_at_observation;
+      if (!current && !(po.use_lost_landmarks && since <= po.lost_max_distance_m)) continue;
+      loc::Correspondence2d c;
+      c.src = f.point_in_odom.head<2>();
+      const double drift = po.drift_per_m * since;
+      c.src_covariance = f.measurement_cov + f.identity_cov + drift * drift * Eigen::Matrix2d::Identity();
+      const TiePoint& lm = landmarks_[f.landmark].point;
+      c.dst = lm.point_in_world;
+      c.dst_covariance = lm.sigma_m * lm.sigma_m * Eigen::Matrix2d::Identity();
+      used.push_back(&f);
+      corr.push_back(c);
+    }
+  };
+  collect();
+  loc::Rigid2dFitOptions fo;
+  fo.use_pivot = true;
+  fo.pivot_in_src = in.world_from_rover.translation();
+  fo.scale_covariance_by_residuals = true;
+  fo.only_inflate = true;
+  const double gate = loc::Chi2Quantile(2, po.outlier_probability);
+  loc::Rigid2dFit fit;
+  while (true) {
+    if (corr.size() < 2) break;
+    fit = loc::FitRigid2d(corr, fo);
+    if (!fit.success || static_cast<int>(corr.size()) <= po.min_tie_points) break;
+    // The worst residual, against its covariance.
+    const Eigen::Matrix2d r = fit.dst_from_src.rotation();
+    size_t worst = 0;
+    double worst_m2 = -1;
+    for (size_t i = 0; i < corr.size(); ++i) {
+      const Eigen::Vector2d res = corr[i].dst - fit.dst_from_src * corr[i].src;
+      const Eigen::Matrix2d s = corr[i].dst_covariance + r * corr[i].src_covariance * r.transpose();
+      const double m2 = res.dot(s.ldlt().solve(res));
+      if (m2 > worst_m2) {
+        worst_m2 = m2;
+        worst = i;
+      }
+    }
+    if (worst_m2 <= gate) break;
+    Feature& bad = *used[worst];
+    ++stats_.outliers;
+    if (!bad.lost) {
+      Lose(bad, "outlier of the pose fit", "");
+    }
+    bad.distance_at_observation = -1e9;  // never used again
+    collect();
+  }
+  const int n = static_cast<int>(corr.size());
+  e.inliers = n;
+  const bool enough = n >= po.min_tie_points || (n == 2 && po.degraded_with_two);
+  if (!enough || !fit.success) {
+    e.reason = !enough ? "too few tie-points: " + std::to_string(n) + " < " +
+                             std::to_string(po.min_tie_points)
+                       : "fit failed: " + fit.message;
+    if (has_fix_ && po.propagate) {
+      Eigen::Matrix3d cov;
+      e.world_from_rover = BestPose(in, &cov);
+      e.covariance = cov;
+      e.estimated = true;
+      e.degraded = true;
+      ++stats_.propagated;
+    }
+    return e;
+  }
+  world_from_odom_ = fit.dst_from_src;
+  fix_covariance_ = fit.covariance;
+  input_covariance_at_fix_ = in.covariance;
+  has_fix_ = true;
+  e.estimated = true;
+  e.degraded = n < po.min_tie_points;
+  e.world_from_rover = world_from_odom_ * in.world_from_rover;
+  e.covariance = fit.covariance;
+  e.score = fit.rms_m;
+  if (e.degraded) {
+    e.reason = "degraded: 2 tie-points";
+    ++stats_.degraded;
+  } else {
+    ++stats_.estimates;
+  }
+  return e;
+}
+
+void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) {
+  const CreationOptions& co = options_.creation;
+  const TrackerOptions& to = options_.tracker;
+  if (!co.enabled) return;
+  int active = 0;
+  for (const auto& f : features_) active += f->lost ? 0 : 1;
+  if (active >= co.max_features) return;
+  Eigen::Matrix3d pose_cov;
+  const Pose2 pose = BestPose(in, &pose_cov);
+  const double z_rover = RoverHeight(pose);
+  const Eigen::Vector3d eye = frame.level_from_camera.translation;
+  const CameraModel& cam = frame.camera;
+  const double margin = to.template_half_px + options_.measure.window_px / 2 + 2;
+
+  // Where a landmark at world (x, y) shows for a pose.
+  auto predict = [&](const Pose2& p, const Eigen::Vector2d& xy, double z_world,
+                     Eigen::Vector2d* px, double* depth) {
+    const Eigen::Vector2d l = p.Inverse() * xy;
+    return ProjectLevelPoint(frame, Eigen::Vector3d(l.x(), l.y(), z_world - z_rover), px, depth);
+  };
+
+  struct Candidate {
+    size_t landmark;
+    double range;
+    Eigen::Vector2d pixel;
+    double z_world;
+  };
+  std::vector<Candidate> candidates;
+  for (size_t i = 0; i < landmarks_.size(); ++i) {
+    if (landmarks_[i].paired) continue;
+    const Eigen::Vector2d xy = landmarks_[i].point.point_in_world;
+    const Eigen::Vector2d l = pose.Inverse() * xy;
+    const double range = (l - eye.head<2>()).norm();
+    if (range < co.min_range_m || range > co.max_range_m) continue;
+    float z = factory_.dtm().SampleBilinear(xy.x(), xy.y());
+    if (!std::isfinite(z)) z = static_cast<float>(z_rover);
+    const double z_world = z + co.landmark_height_m;
+    Eigen::Vector2d px;
+    double depth;
+    if (!predict(pose, xy, z_world, &px, &depth)) continue;
+    if (px.x() < margin || px.y() < margin || px.x() > cam.width - 1 - margin ||
+        px.y() > cam.height - 1 - margin)
+      continue;
+    candidates.push_back({i, range, px, z_world});
+  }
+  std::sort(candidates.begin(), candidates.end(),
+            [](const Candidate& a, const Candidate& b) { return a.range < b.range; });
+
+  int made = 0;
+  for (const Candidate& c : candidates) {
+    if (made >= co.max_new_per_frame || active >= co.max_features) break;
+    ++stats_.creation_attempts;
+    const TiePoint& lm = landmarks_[c.landmark].point;
+    // Pixel covariance of the prediction: pose and landmark uncertainty,
+    // and the unknown height of the landmark, by central differences.
+    Eigen::Matrix<double, 2, 6> j;
+    const double steps[6] = {1e-3, 1e-3, 1e-4, 1e-3, 1e-3, 1e-3};
+    bool ok = true;
+    for (int k = 0; k < 6 && ok; ++k) {
+      Pose2 pp = pose, pm = pose;
+      Eigen::Vector2d xp = lm.point_in_world, xm = lm.point_in_world;
+      double zp = c.z_world, zm = c.z_world;
+      const double s = steps[k];
+      if (k == 0) { pp.x += s; pm.x -= s; }
+      if (k == 1) { pp.y += s; pm.y -= s; }
+      if (k == 2) { pp.yaw += s; pm.yaw -= s; }
+      if (k == 3) { xp.x() += s; xm.x() -= s; }
+      if (k == 4) { xp.y() += s; xm.y() -= s; }
+      if (k == 5) { zp += s; zm -= s; }
+      Eigen::Vector2d a, b;
+      double d;
+      ok = predict(pp, xp, zp, &a, &d) && predict(pm, xm, zm, &b, &d);
+      j.col(k) = (a - b) / (2 * s);
+    }
+    if (!ok) continue;
+    Eigen::Matrix<double, 6, 6> cov6 = Eigen::Matrix<double, 6, 6>::Zero();
+    cov6.topLeftCorner<3, 3>() = pose_cov;
+    const double lm_var = lm.sigma_m * lm.sigma_m + co.created_sigma_m * co.created_sigma_m;
+    cov6(3, 3) = cov6(4, 4) = lm_var;
+    cov6(5, 5) = co.landmark_height_m * co.landmark_height_m;
+    const Eigen::Matrix2d pix_cov = j * cov6 * j.transpose();
+    const double au = co.window_sigmas * std::sqrt(pix_cov(0, 0));
+    const double av = co.window_sigmas * std::sqrt(pix_cov(1, 1));
+    if (au > co.max_window_px || av > co.max_window_px) {
+      ++stats_.creation_failures["pose too uncertain"];
+      continue;
+    }
+    const int hu = static_cast<int>(std::ceil(std::max(au, co.min_window_px)));
+    const int hv = static_cast<int>(std::ceil(std::max(av, co.min_window_px)));
+    // Contrast (grey-level σ over the template area) at every pixel of the
+    // window, from integral images.
+    const int th = to.template_half_px;
+    const int cu = static_cast<int>(std::lround(c.pixel.x()));
+    const int cv_ = static_cast<int>(std::lround(c.pixel.y()));
+    cv::Rect roi(cu - hu - th, cv_ - hv - th, 2 * (hu + th) + 1, 2 * (hv + th) + 1);
+    roi &= cv::Rect(0, 0, cam.width, cam.height);
+    if (roi.width <= 2 * th + 1 || roi.height <= 2 * th + 1) continue;
+    cv::Mat sum, sqsum;
+    cv::integral(frame.pyramid[0](roi), sum, sqsum, CV_64F, CV_64F);
+    const double area = (2 * th + 1) * (2 * th + 1);
+    // Mahalanobis window with a floor of min_window_px.
+    Eigen::Matrix2d shape = pix_cov / (co.window_sigmas * co.window_sigmas);
+    shape += (co.min_window_px * co.min_window_px / 4.0) * Eigen::Matrix2d::Identity();
+    const Eigen::Matrix2d shape_inv = shape.inverse();
+    struct Spot {
+      double contrast;
+      Eigen::Vector2d pixel;
+    };
+    std::vector<Spot> spots;
+    for (int y = th; y + th < roi.height; ++y)
+      for (int x = th; x + th < roi.width; ++x) {
+        const Eigen::Vector2d px(roi.x + x, roi.y + y);
+        const Eigen::Vector2d d = px - c.pixel;
+        if (d.dot(shape_inv * d) > 1.0) continue;
+        const int x0 = x - th, y0 = y - th, x1 = x + th + 1, y1 = y + th + 1;
+        const double s1 = sum.at<double>(y1, x1) - sum.at<double>(y0, x1) -
+                          sum.at<double>(y1, x0) + sum.at<double>(y0, x0);
+        const double s2 = sqsum.at<double>(y1, x1) - sqsum.at<double>(y0, x1) -
+                          sqsum.at<double>(y1, x0) + sqsum.at<double>(y0, x0);
+        const double mean = s1 / area;
+        const double var = std::max(0.0, s2 / area - mean * mean);
+        spots.push_back({std::sqrt(var), px});
+      }
+    std::sort(spots.begin(), spots.end(),
+              [](const Spot& a, const Spot& b) { return a.contrast > b.contrast; });
+    // The most contrasted spots (a few, apart from each other) whose
+    // back-projection is a rock near the landmark.
+    std::vector<Eigen::Vector2d> tried;
+    const Eigen::Matrix2d gate_cov =
+        loc::PointCovarianceInWorld(pose, pose_cov, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Zero()) +
+        (lm_var + options_.pose.landmark_extent_sigma_m * options_.pose.landmark_extent_sigma_m) *
+            Eigen::Matrix2d::Identity();
+    const Eigen::Matrix2d gate_inv = gate_cov.inverse();
+    const Eigen::Matrix2d r_in = in.world_from_rover.rotation();
+    bool created = false;
+    std::string failure = "no contrasted area";
+    for (const Spot& s : spots) {
+      if (tried.size() >= 5 || s.contrast < co.min_contrast) break;
+      bool near = false;
+      for (const auto& t : tried) near |= (t - s.pixel).norm() < th;
+      if (near) continue;
+      tried.push_back(s.pixel);
+      const LandmarkMeasurement m = MeasureLandmark(frame, s.pixel, options_.measure,
+                                                    to.tracking_sigma_px, to.min_range_m,
+                                                    to.max_range_m);
+      if (!m.valid) {
+        failure = "no disparity";
+        continue;
+      }
+      if (!m.on_rock) {
+        failure = "no rock at the contrasted areas";
+        continue;
+      }
+      const Eigen::Vector2d xy_w = pose * Eigen::Vector2d(m.point_in_level.head<2>());
+      const Eigen::Vector2d off = xy_w - lm.point_in_world;
+      if (off.dot(gate_inv * off) > co.max_offset_sigmas * co.max_offset_sigmas) {
+        failure = "rock too far from the landmark";
+        continue;
+      }
+      auto f = std::make_unique<Feature>();
+      f->landmark = c.landmark;
+      f->from_operator = false;
+      const Eigen::Vector2d pixel = SnapToRock(frame, m, s.pixel);
+      f->anchor = MakeTemplate(frame.pyramid, pixel, m.depth_m, frame.frame, to);
+      f->pixel = pixel;
+      f->last_frame = frame.frame;
+      f->zncc = 1;
+      f->point_in_odom.head<2>() = in.world_from_rover * Eigen::Vector2d(m.point_in_level.head<2>());
+      f->point_in_odom.z() = m.point_in_level.z() + z_rover;
+      f->measurement_cov = r_in * m.covariance_xy * r_in.transpose();
+      f->identity_cov = co.created_sigma_m * co.created_sigma_m * Eigen::Matrix2d::Identity();
+      f->distance_at_observation = in.distance_m;
+      // A new feature replaces the memory of an earlier one of the landmark.
+      features_.erase(std::remove_if(features_.begin(), features_.end(),
+                                     [&](const std::unique_ptr<Feature>& o) {
+                                       return o->lost && o->landmark == c.landmark;
+                                     }),
+                      features_.end());
+      features_.push_back(std::move(f));
+      landmarks_[c.landmark].paired = true;
+      ++stats_.created;
+      ++made;
+      ++active;
+      created = true;
+      break;
+    }
+    if (!created) ++stats_.creation_failures[failure];
+  }
+}
+
+loc::LocalizerEstimate TptLocalizer::Process(const loc::LocalizerInput& in) {
+  ++stats_.frames;
+  const std::shared_ptr<const TptFrame> frame = factory_.Frame(in.frame);
+  if (!started_) {
+    Start(in, *frame);
+    started_ = true;
+  } else {
+    Track(in, *frame);
+  }
+  ForgetOldMemories(in.distance_m);
+  loc::LocalizerEstimate e;
+  e.frame = in.frame;
+  if (!disabled_reason_.empty()) {
+    e.reason = disabled_reason_;
+    return e;
+  }
+  const int every = options_.pose.estimate_every_frames;
+  if ((in.frame - first_frame_) % every == 0) {
+    e = Estimate(in);
+  } else if (has_fix_ && options_.pose.propagate) {
+    Eigen::Matrix3d cov;
+    e.world_from_rover = BestPose(in, &cov);
+    e.covariance = cov;
+    e.estimated = true;
+    e.degraded = true;
+    e.reason = "propagated: no estimate due at this frame";
+    ++stats_.propagated;
+  } else {
+    e.reason = "no estimate due at this frame (every " + std::to_string(every) + " frames)";
+  }
+  Eigen::Matrix3d cov;
+  last_rover_height_ = RoverHeight(BestPose(in, &cov));
+  Create(in, *frame);
+  return e;
+}
+
+// ---------------------------------------------------------------------------
+
+TptFactory::TptFactory(const Dataset& dataset, const TptOptions& options)
+    : dataset_(dataset), options_(options) {
+  options_.Check();
+  dtm_ = dataset_.LoadDtm();
+  if (!options_.tie_points_file.empty()) {
+    file_tie_points_ = ReadTiePoints(options_.tie_points_file);
+    has_file_ = true;
+    const int f = file_tie_points_.Frame();
+    if (f >= dataset_.frame_count())
+      throw Error(options_.tie_points_file + ": tie-points of frame " + std::to_string(f) +
+                  ", but " + dataset_.dir() + " has " + std::to_string(dataset_.frame_count()) +
+                  " frames");
+  }
+  frames_.resize(dataset_.frame_count());
+  for (int i = 0; i < dataset_.frame_count(); ++i)
+    frame_mutexes_.push_back(std::make_unique<std::mutex>());
+}
+
+std::shared_ptr<const TptFrame> TptFactory::Frame(int frame) const {
+  if (frame < 0 || frame >= dataset_.frame_count())
+    throw Error(dataset_.dir() + ": frame " + std::to_string(frame) + " out of range 0.." +
+                std::to_string(dataset_.frame_count() - 1));
+  std::lock_guard<std::mutex> lock(*frame_mutexes_[frame]);
+  if (!frames_[frame])
+    frames_[frame] = std::make_shared<const TptFrame>(LoadTptFrame(dataset_, frame, options_));
+  return frames_[frame];
+}
+
+const OperatorCandidates& TptFactory::Candidates(int frame) const {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = candidates_.find(frame);
+    if (it != candidates_.end()) return *it->second;
+  }
+  auto c = std::make_shared<const OperatorCandidates>(
+      FindOperatorCandidates(dataset_, frame, options_.operator_sim));
+  std::lock_guard<std::mutex> lock(mutex_);
+  return *candidates_.emplace(frame, c).first->second;
+}
+
+TiePointSet TptFactory::SimulateTiePoints(int frame, Rng& rng, const OperatorNoise& noise) const {
+  return SimulateOperator(Candidates(frame), dataset_.ortho_info().georef.resolution_m,
+                          options_.operator_sim, noise, rng);
+}
+
+std::unique_ptr<loc::Localizer> TptFactory::NewRun(int first_frame, Rng& rng) const {
+  return NewTptRun(first_frame, rng,
+                   {options_.operator_sim.feature_noise_px, options_.operator_sim.orbital_noise_px});
+}
+
+std::unique_ptr<TptLocalizer> TptFactory::NewTptRun(int first_frame, Rng& rng,
+                                                    const OperatorNoise& noise) const {
+  if (has_file_) return NewRunWithTiePoints(first_frame, file_tie_points_);
+  return NewRunWithTiePoints(first_frame, SimulateTiePoints(first_frame, rng, noise));
+}
+
+std::unique_ptr<TptLocalizer> TptFactory::NewRunWithTiePoints(int first_frame,
+                                                              TiePointSet tie_points) const {
+  return std::make_unique<TptLocalizer>(*this, first_frame, std::move(tie_points));
+}
+
+std::unique_ptr<loc::LocalizerFactory> MakeTptFactory(const Dataset& dataset,
+                                                      const TptOptions& options) {
+  return std::make_unique<TptFactory>(dataset, options);
+}
+
+}  // namespace alper::tpt

@@ -1,0 +1,213 @@
+// Monte-Carlo measurement of TPT with the campaign engine's sub-segments and
+// streams (docs/tpt.md "Measured"): the initial-pose part (paper Figure 6)
+// and the trajectory part (Figure 7) of issue 7's targets.
+//
+// By default it runs on the test fixture (a 3 m drive), where only the
+// initial-pose targets are meaningful. With ALPER_TPT_DATASET=DIR (e.g.
+// datasets/tpt_traverse, tests/localizers/tpt/scenes/tpt_traverse.json) it
+// runs ALPER_TPT_RUNS (default 60) runs on 15-40 m sub-segments and checks the
+// trajectory targets too; ALPER_TPT_CSV=FILE writes one row per run.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "campaign/noise.h"
+#include "localizers/tpt/tpt.h"
+#include "tests/localizers/tpt/tpt_test_data.h"
+
+namespace alper::tpt {
+namespace {
+
+const char* Env(const char* name) { return std::getenv(name); }
+
+const Dataset& Data() {
+  static const Dataset d = Dataset::Open(Env("ALPER_TPT_DATASET") ? Env("ALPER_TPT_DATASET")
+                                                                   : testing::SmallDatasetDir());
+  return d;
+}
+
+Pose2 Truth(int f) { return Data().poses()[f].world_from_rover.ToPose2(); }
+double XyError(const Pose2& a, const Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
+
+// Dead reckoning of one run: the true increments with a scale error and a
+// heading drift per metre (the odometry of the paper's 2-9 % error range),
+// from a start pose with an initial error.
+struct Roll {
+  double scale = 0, heading_deg_per_m = 0, offset_m = 0, heading_deg = 0, direction = 0;
+};
+
+std::vector<loc::LocalizerInput> DeadReckoning(int first, int last, const Roll& r) {
+  const Pose2 t0 = Truth(first);
+  Pose2 in(t0.x + r.offset_m * std::cos(r.direction), t0.y + r.offset_m * std::sin(r.direction),
+           t0.yaw + DegToRad(r.heading_deg));
+  std::vector<loc::LocalizerInput> out;
+  double distance = 0;
+  for (int f = first; f <= last; ++f) {
+    if (f > first) {
+      Pose2 step = Truth(f - 1).Inverse() * Truth(f);
+      const double d = std::hypot(step.x, step.y);
+      distance += d;
+      step.x *= 1 + r.scale;
+      step.y *= 1 + r.scale;
+      step.yaw += DegToRad(r.heading_deg_per_m) * d;
+      in = in * step;
+    }
+    loc::LocalizerInput i;
+    i.frame = f;
+    i.t = Data().poses()[f].t;
+    i.world_from_rover = in;
+    const double sxy = std::max(r.offset_m, 0.05) + 0.09 * distance;
+    const double syaw = DegToRad(std::max(r.heading_deg, 0.5)) +
+                        DegToRad(std::abs(r.heading_deg_per_m) + 0.3) * distance;
+    i.covariance = Eigen::Vector3d(sxy * sxy, sxy * sxy, syaw * syaw).asDiagonal();
+    i.distance_m = distance;
+    out.push_back(i);
+  }
+  return out;
+}
+
+struct RunResult {
+  int first = 0, last = 0;
+  double distance_m = 0;
+  bool first_estimated = false, first_degraded = false;
+  int tie_points = 0;                 // the operator's, in the first image
+  double first_error_m = NAN, first_yaw_deg = NAN;
+  double final_error_m = NAN, final_dr_error_m = NAN;
+  int estimates = 0, frames = 0;
+  TptRunStats stats;
+};
+
+RunResult RunOne(const TptFactory& factory, uint64_t seed, uint64_t run, double min_m,
+                 double max_m, double feature_px, double offset_m, double heading_deg) {
+  Rng roll_rng = Rng::ForStream(seed, 2 * run);
+  Rng method_rng = Rng::ForStream(seed, 2 * run + 1);
+  RunResult res;
+  std::tie(res.first, res.last) = campaign::PickSubSegment(Data().poses(), min_m, max_m, roll_rng);
+  Roll r;
+  // The drift: a scale error and a heading drift sharing a total error
+  // drawn in [2, 9] % of the distance.
+  const double pct = roll_rng.Uniform(2.0, 9.0) / 100.0;
+  const double share = roll_rng.Uniform(0.2, 0.8);
+  r.scale = (roll_rng.Uniform() < 0.5 ? -1 : 1) * pct * share;
+  // A heading drift h deg/m gives a lateral error of about h·d²/2 (rad): h
+  // chosen for (1 - share) of the pct at the segment's length.
+  r.offset_m = offset_m;
+  r.heading_deg = (roll_rng.Uniform() < 0.5 ? -1 : 1) * heading_deg;
+  r.direction = roll_rng.Uniform(0, 2 * M_PI);
+  double length = 0;
+  for (int f = res.first + 1; f <= res.last; ++f) length += XyError(Truth(f), Truth(f - 1));
+  length = std::max(length, 1.0);
+  r.heading_deg_per_m = (roll_rng.Uniform() < 0.5 ? -1 : 1) *
+                        RadToDeg(2 * pct * (1 - share) / length);
+  const auto inputs = DeadReckoning(res.first, res.last, r);
+  auto loc = factory.NewTptRun(res.first, method_rng, {feature_px, 0.0});
+  bool have_fix = false;
+  Pose2 fix, input_at_fix;
+  for (size_t i = 0; i < inputs.size(); ++i) {
+    const loc::LocalizerEstimate e = loc->Process(inputs[i]);
+    const Pose2 truth = Truth(inputs[i].frame);
+    if (i == 0) {
+      res.tie_points = loc->tie_points().NumTiePoints();
+      res.first_estimated = e.estimated;
+      res.first_degraded = e.degraded;
+      if (e.estimated) {
+        res.first_error_m = XyError(e.world_from_rover, truth);
+        res.first_yaw_deg = std::abs(RadToDeg(WrapAngle(e.world_from_rover.yaw - truth.yaw)));
+      }
+    }
+    if (e.estimated && !e.degraded) {
+      ++res.estimates;
+      have_fix = true;
+      fix = e.world_from_rover;
+      input_at_fix = inputs[i].world_from_rover;
+    }
+  }
+  res.frames = static_cast<int>(inputs.size());
+  res.distance_m = inputs.back().distance_m;
+  // What the rover believes at the end: the last fix moved by odometry since.
+  const Pose2 end_input = inputs.back().world_from_rover;
+  const Pose2 nav = have_fix ? fix * (input_at_fix.Inverse() * end_input) : end_input;
+  res.final_error_m = XyError(nav, Truth(res.last));
+  res.final_dr_error_m = XyError(end_input, Truth(res.last));
+  res.stats = loc->stats();
+  return res;
+}
+
+double Mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? NAN : s / v.size();
+}
+
+TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
+  const bool long_dataset = Env("ALPER_TPT_DATASET") != nullptr;
+  const int runs = Env("ALPER_TPT_RUNS") ? std::atoi(Env("ALPER_TPT_RUNS")) : (long_dataset ? 60 : 12);
+  const double feature_px = Env("ALPER_TPT_FEATURE_PX") ? std::atof(Env("ALPER_TPT_FEATURE_PX")) : 10;
+  const TptFactory factory(Data(), TptOptions());
+  // The fixture: its whole 3 m drive; a long dataset: 15-40 m sub-segments.
+  const double min_m = long_dataset ? 15 : 1e3, max_m = long_dataset ? 40 : 1e3;
+
+  // Part 1 (Figure 6): first estimates, 5 m / 5 deg initial error; by the
+  // number of tie-points the operator found (>= 3, 2).
+  std::vector<double> first_xy, first_yaw, two_xy, two_yaw;
+  int too_few = 0, flagged_two = 0;
+  // Part 2 (Figure 7): no initial error, 2-9 % odometry drift.
+  std::vector<double> final_tpt, final_dr, final_pct, dr_pct;
+  int better = 0;
+  std::FILE* csv = Env("ALPER_TPT_CSV") ? std::fopen(Env("ALPER_TPT_CSV"), "w") : nullptr;
+  if (csv)
+    std::fprintf(csv, "run,part,first,last,distance_m,tie_points,first_error_m,first_yaw_deg,"
+                      "final_error_m,final_dr_error_m,estimates,frames,tracked,lost,created\n");
+  for (int run = 0; run < runs; ++run) {
+    const RunResult a = RunOne(factory, 7, run, min_m, max_m, feature_px, 5.0, 5.0);
+    if (a.tie_points >= 3) {
+      EXPECT_TRUE(a.first_estimated && !a.first_degraded) << "run " << run;
+      first_xy.push_back(a.first_error_m);
+      first_yaw.push_back(a.first_yaw_deg);
+    } else if (a.tie_points == 2) {
+      EXPECT_TRUE(a.first_estimated && a.first_degraded) << "run " << run;
+      flagged_two += a.first_degraded;
+      two_xy.push_back(a.first_error_m);
+      two_yaw.push_back(a.first_yaw_deg);
+    } else {
+      ++too_few;
+    }
+    const RunResult b = RunOne(factory, 8, run, min_m, max_m, feature_px, 0.0, 0.0);
+    final_tpt.push_back(b.final_error_m);
+    final_dr.push_back(b.final_dr_error_m);
+    final_pct.push_back(100 * b.final_error_m / std::max(b.distance_m, 1e-9));
+    dr_pct.push_back(100 * b.final_dr_error_m / std::max(b.distance_m, 1e-9));
+    better += b.final_error_m < b.final_dr_error_m;
+    for (const auto* r : {&a, &b})
+      if (csv)
+        std::fprintf(csv, "%d,%d,%d,%d,%.3f,%d,%.4f,%.3f,%.4f,%.4f,%d,%d,%d,%d,%d\n", run,
+                     r == &a ? 1 : 2, r->first, r->last, r->distance_m, r->tie_points,
+                     r->first_error_m, r->first_yaw_deg, r->final_error_m, r->final_dr_error_m,
+                     r->estimates, r->frames, r->stats.tracked, r->stats.lost, r->stats.created);
+  }
+  if (csv) std::fclose(csv);
+  std::printf("%s, %d runs, %.0f px clicks\n", Data().name().c_str(), runs, feature_px);
+  std::printf("  initial pose, >= 3 tie-points: %zu runs, mean error %.3f m, %.2f deg\n",
+              first_xy.size(), Mean(first_xy), Mean(first_yaw));
+  std::printf("  initial pose, 2 tie-points (degraded): %zu runs, mean error %.3f m, %.2f deg\n",
+              two_xy.size(), Mean(two_xy), Mean(two_yaw));
+  std::printf("  initial pose, < 2 tie-points in view: %d runs (no estimate)\n", too_few);
+  std::printf("  trajectory: final error %.3f m = %.2f %% of the distance (dead reckoning %.3f m "
+              "= %.2f %%), TPT better in %d/%d runs\n",
+              Mean(final_tpt), Mean(final_pct), Mean(final_dr), Mean(dr_pct), better, runs);
+  ASSERT_GE(first_xy.size(), runs / 2u) << "the scenes are made for >= 3 tie-points in view";
+  EXPECT_EQ(flagged_two, static_cast<int>(two_xy.size()));
+  EXPECT_LE(Mean(first_xy), 0.3);
+  EXPECT_LE(Mean(first_yaw), 1.0);
+  if (long_dataset) {
+    EXPECT_GE(better, 0.9 * runs);
+    EXPECT_LT(Mean(final_pct), 3.2);
+  }
+}
+
+}  // namespace
+}  // namespace alper::tpt

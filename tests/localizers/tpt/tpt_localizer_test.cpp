@@ -1,0 +1,202 @@
+// The TPT board segment on the rendered fixture (7 frames, 3 m drive):
+// initial pose from the operator's tie-points, tracking along the drive,
+// degraded and refused estimates, tie-point files, determinism.
+#include "localizers/tpt/tpt.h"
+
+#include <cmath>
+#include <cstdio>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "tests/core/test_dataset.h"
+#include "tests/localizers/tpt/tpt_test_data.h"
+
+namespace alper::tpt {
+namespace {
+
+const Dataset& Data() { return testing::SmallDataset(); }
+
+const TptFactory& Factory() {
+  static const TptFactory factory(Data(), TptOptions());
+  return factory;
+}
+
+Pose2 Truth(int frame) { return Data().poses()[frame].world_from_rover.ToPose2(); }
+double XyError(const Pose2& a, const Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
+double YawErrorDeg(const Pose2& a, const Pose2& b) { return std::abs(RadToDeg(WrapAngle(a.yaw - b.yaw))); }
+
+// The input of frame f: the truth moved by an initial error, then the true
+// increments scaled by (1 + drift) (dead reckoning with a scale error).
+loc::LocalizerInput Input(int f, double offset_m, double heading_deg, double drift) {
+  const Pose2 start = Truth(0);
+  Pose2 in(start.x + offset_m * 0.6, start.y - offset_m * 0.8, start.yaw + DegToRad(heading_deg));
+  double distance = 0;
+  for (int k = 1; k <= f; ++k) {
+    Pose2 step = Truth(k - 1).Inverse() * Truth(k);
+    distance += std::hypot(step.x, step.y);
+    step.x *= 1 + drift;
+    step.y *= 1 + drift;
+    in = in * step;
+  }
+  loc::LocalizerInput i;
+  i.frame = f;
+  i.t = Data().poses()[f].t;
+  i.world_from_rover = in;
+  const double var = offset_m * offset_m + std::pow(drift * distance, 2);
+  i.covariance = Eigen::Vector3d(var, var, std::pow(DegToRad(heading_deg), 2)).asDiagonal();
+  i.distance_m = distance;
+  return i;
+}
+
+TEST(TptLocalizer, InitialPoseFromThreeToFiveTiePointsAtTenPixels) {
+  // The paper's first campaign part (Figure 6): the first estimate with 10 px
+  // clicks. 40 operators; orbital clicks exact (orbital noise is another axis).
+  for (int n : {3, 5}) {
+    TptOptions o;
+    o.operator_sim.num_tie_points = n;
+    const TptFactory factory(Data(), o);
+    double sum_xy = 0, sum_yaw = 0;
+    const int runs = 40;
+    for (int run = 0; run < runs; ++run) {
+      Rng rng = Rng::ForStream(101, run);
+      auto loc = factory.NewTptRun(0, rng, {10.0, 0.0});
+      const loc::LocalizerEstimate e = loc->Process(Input(0, 5.0, 5.0, 0));
+      ASSERT_TRUE(e.estimated) << e.reason;
+      EXPECT_FALSE(e.degraded);
+      // All tie-points, or all but those the fit rejected as outliers (>= 3 kept).
+      EXPECT_GE(e.inliers, 3);
+      EXPECT_LE(e.inliers, n);
+      sum_xy += XyError(e.world_from_rover, Truth(0));
+      sum_yaw += YawErrorDeg(e.world_from_rover, Truth(0));
+    }
+    std::printf("%d tie-points, 10 px: mean error %.3f m, %.2f deg (input 5 m, 5 deg)\n", n,
+                sum_xy / runs, sum_yaw / runs);
+    // Targets of issue 7 (the paper: < 0.5 m, 1.5 deg).
+    EXPECT_LE(sum_xy / runs, 0.3) << n << " tie-points";
+    EXPECT_LE(sum_yaw / runs, 1.0) << n << " tie-points";
+  }
+}
+
+TEST(TptLocalizer, TwoTiePointsGiveAFlaggedDegradedEstimate) {
+  TptOptions o;
+  o.operator_sim.num_tie_points = 2;
+  const TptFactory factory(Data(), o);
+  double sum_xy = 0, sum_yaw = 0;
+  const int runs = 40;
+  for (int run = 0; run < runs; ++run) {
+    Rng rng = Rng::ForStream(202, run);
+    auto loc = factory.NewTptRun(0, rng, {10.0, 0.0});
+    const loc::LocalizerEstimate e = loc->Process(Input(0, 5.0, 5.0, 0));
+    ASSERT_TRUE(e.estimated) << e.reason;
+    EXPECT_TRUE(e.degraded);
+    EXPECT_EQ(e.reason, "degraded: 2 tie-points");
+    sum_xy += XyError(e.world_from_rover, Truth(0));
+    sum_yaw += YawErrorDeg(e.world_from_rover, Truth(0));
+  }
+  std::printf("2 tie-points, 10 px: mean error %.3f m, %.2f deg\n", sum_xy / runs, sum_yaw / runs);
+  // Still far better than the 5 m / 5 deg input, but weaker than with 3 (the
+  // paper: 1 m, 7.5 deg).
+  EXPECT_LT(sum_xy / runs, 1.5);
+  // Refused when degraded estimates are not wanted.
+  o.pose.degraded_with_two = false;
+  const TptFactory strict(Data(), o);
+  Rng rng(5);
+  const auto e = strict.NewTptRun(0, rng, {10.0, 0.0})->Process(Input(0, 5.0, 5.0, 0));
+  EXPECT_FALSE(e.estimated);
+  EXPECT_EQ(e.reason, "too few tie-points: 2 < 3");
+}
+
+TEST(TptLocalizer, OneTiePointGivesNoEstimateAndSaysWhy) {
+  TptOptions o;
+  o.operator_sim.num_tie_points = 1;
+  o.creation.enabled = false;
+  const TptFactory factory(Data(), o);
+  Rng rng(1);
+  auto loc = factory.NewTptRun(0, rng, {10.0, 0.0});
+  const loc::LocalizerEstimate e = loc->Process(Input(0, 5.0, 5.0, 0));
+  EXPECT_FALSE(e.estimated);
+  EXPECT_EQ(e.reason, "too few tie-points: 1 < 3");
+}
+
+TEST(TptLocalizer, TracksAlongTheDriveAndBeatsDeadReckoning) {
+  // 5 % odometry scale error and a 3 m / 3 deg initial error.
+  double sum_final = 0, sum_dr = 0;
+  int tracked = 0, lost = 0, created = 0, estimates = 0;
+  const int runs = 10, last = Data().frame_count() - 1;
+  for (int run = 0; run < runs; ++run) {
+    Rng rng = Rng::ForStream(303, run);
+    auto loc = Factory().NewTptRun(0, rng, {10.0, 0.0});
+    loc::LocalizerEstimate e;
+    for (int f = 0; f <= last; ++f) {
+      e = loc->Process(Input(f, 3.0, 3.0, 0.05));
+      estimates += e.estimated && !e.degraded;
+    }
+    ASSERT_TRUE(e.estimated) << e.reason;
+    sum_final += XyError(e.world_from_rover, Truth(last));
+    sum_dr += XyError(Input(last, 3.0, 3.0, 0.05).world_from_rover, Truth(last));
+    tracked += loc->stats().tracked;
+    lost += loc->stats().lost;
+    created += loc->stats().created;
+  }
+  const double track_rate = static_cast<double>(tracked) / (tracked + lost);
+  std::printf("along %d frames: final error %.3f m (dead reckoning %.3f m), %d/%d estimates, "
+              "track rate %.2f, %.1f features created per run\n",
+              last + 1, sum_final / runs, sum_dr / runs, estimates, runs * (last + 1), track_rate,
+              static_cast<double>(created) / runs);
+  EXPECT_EQ(estimates, runs * (last + 1)) << "an estimate at every acquisition";
+  EXPECT_LT(sum_final / runs, 0.3) << "m, the initial-pose target holds along the drive";
+  EXPECT_LT(sum_final / runs, 0.2 * sum_dr / runs);
+  // Features leave the field of view as the rover drives (it turns them
+  // into losses) but most relocations succeed.
+  EXPECT_GT(track_rate, 0.8);
+  EXPECT_GT(created, 0) << "orbital landmarks entering the view become features";
+}
+
+TEST(TptLocalizer, AHandWrittenTiePointFileIsTheOperator) {
+  Rng rng(9);
+  const TiePointSet set = Factory().SimulateTiePoints(0, rng, {10.0, 1.0});
+  const std::string path = alper::testing::FreshDir("tpt") + "/tie_points.csv";
+  WriteTiePoints(path, set);
+  TptOptions o;
+  o.tie_points_file = path;
+  const TptFactory from_file(Data(), o);
+  Rng unused(1234);  // a file's run draws nothing
+  auto a = from_file.NewRun(0, unused);
+  auto b = Factory().NewRunWithTiePoints(0, set);
+  for (int f = 0; f < Data().frame_count(); ++f) {
+    const auto ea = a->Process(Input(f, 2.0, 2.0, 0.03));
+    const auto eb = b->Process(Input(f, 2.0, 2.0, 0.03));
+    ASSERT_EQ(ea.estimated, eb.estimated);
+    EXPECT_EQ(ea.world_from_rover.x, eb.world_from_rover.x) << "frame " << f;
+    EXPECT_EQ(ea.world_from_rover.y, eb.world_from_rover.y);
+    EXPECT_EQ(ea.world_from_rover.yaw, eb.world_from_rover.yaw);
+  }
+  // A file made for another frame cannot start a run there.
+  auto late = from_file.NewRun(2, unused);
+  const auto e = late->Process(Input(2, 2.0, 2.0, 0.03));
+  EXPECT_FALSE(e.estimated);
+  EXPECT_EQ(e.reason, "the tie-points are of frame 0, the run starts at frame 2");
+  // A missing file is an error naming it.
+  o.tie_points_file = path + ".missing";
+  EXPECT_THROW(TptFactory(Data(), o), Error);
+}
+
+TEST(TptLocalizer, RunsAreDeterministic) {
+  auto run = [](uint64_t seed) {
+    Rng rng(seed);
+    auto loc = Factory().NewRun(0, rng);
+    std::vector<double> out;
+    for (int f = 0; f < Data().frame_count(); ++f) {
+      const auto e = loc->Process(Input(f, 4.0, 4.0, 0.04));
+      out.insert(out.end(), {e.world_from_rover.x, e.world_from_rover.y, e.world_from_rover.yaw,
+                             e.covariance(0, 0), static_cast<double>(e.inliers)});
+    }
+    return out;
+  };
+  EXPECT_EQ(run(77), run(77));
+  EXPECT_NE(run(77), run(78)) << "the operator's noise comes from the run's stream";
+}
+
+}  // namespace
+}  // namespace alper::tpt
