@@ -3,6 +3,8 @@
 #include "core/error.h"
 #include "localizers/dicor/dicor.h"
 #include "localizers/dicor/dicor_options_io.h"
+#include "localizers/tpt/options.h"
+#include "localizers/tpt/tpt.h"
 
 namespace alper::campaign {
 namespace {
@@ -42,6 +44,7 @@ std::vector<MethodInfo> KnownMethods() {
   return {
       {"dr", "dead reckoning: the noisy input pose itself (baseline)", false},
       {"dicor", "dense ZNCC co-registration of the local orthomosaic with the orbital orthoimage", true},
+      {"tpt", "operator tie-points tracked visually", false},
   };
 }
 
@@ -64,6 +67,7 @@ std::unique_ptr<loc::LocalizerFactory> MakeFactory(const std::string& method,
   }
   const std::string where = "method '" + method + "' options";
   if (method == "dicor") return dicor::MakeDicorFactory(dataset, dicor::DicorOptionsFromJson(options, where));
+  if (method == "tpt") return tpt::MakeTptFactory(dataset, tpt::TptOptionsFromJson(options, where));
   throw Error("localiser '" + method + "' has no factory");
 }
 
