@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   alper::apps::AddGeneratorCommands(app);
   alper::apps::AddCheckCommand(app);
   alper::apps::AddDicorBenchCommand(app);
+  alper::apps::AddTptBenchCommand(app);
   alper::apps::AddStereoCommands(app);
   alper::apps::AddCampaignCommands(app);
   alper::apps::AddLocalizeCommand(app);

@@ -18,6 +18,7 @@ void AddLocalizeCommand(CLI::App& app);
 void AddGeneratorCommands(CLI::App& app);  // generate, datasets build, bench generate
 void AddStereoCommands(CLI::App& app);  // stereo, stereo-pair, stereo-eval, bench stereo
 void AddDicorBenchCommand(CLI::App& app);  // bench dicor (apps/bench_dicor.cpp)
+void AddTptBenchCommand(CLI::App& app);  // bench tpt (apps/bench_tpt.cpp)
 
 // Registers a benchmark under `alper bench <name>`.
 CLI::App* BenchSubcommand(CLI::App& app, const std::string& name, const std::string& description);

@@ -75,6 +75,7 @@ void VisitMembers(Options& o, Visitor&& v) {
   v("creation.min_window_px", c.min_window_px);
   v("creation.max_window_px", c.max_window_px);
   v("creation.min_contrast", c.min_contrast);
+  v("creation.candidates", c.candidates);
   v("creation.landmark_height_m", c.landmark_height_m);
   v("creation.max_offset_sigmas", c.max_offset_sigmas);
   v("creation.created_sigma_m", c.created_sigma_m);
@@ -85,6 +86,7 @@ void VisitMembers(Options& o, Visitor&& v) {
   v("pose.min_tie_points", p.min_tie_points);
   v("pose.degraded_with_two", p.degraded_with_two);
   v("pose.outlier_probability", p.outlier_probability);
+  v("pose.pair_sigmas", p.pair_sigmas);
   v("pose.landmark_extent_sigma_m", p.landmark_extent_sigma_m);
   v("pose.click_hypotheses", p.click_hypotheses);
   v("pose.no_rock_cost", p.no_rock_cost);
@@ -167,6 +169,7 @@ void CreationOptions::Check() const {
   Require(max_window_px >= min_window_px, "creation.max_window_px", max_window_px,
           ">= creation.min_window_px");
   NonNegative("creation.min_contrast", min_contrast);
+  Require(candidates >= 1, "creation.candidates", candidates, ">= 1");
   Require(std::isfinite(landmark_height_m), "creation.landmark_height_m", landmark_height_m,
           "finite");
   Positive("creation.max_offset_sigmas", max_offset_sigmas);
@@ -182,6 +185,7 @@ void PoseOptions::Check() const {
           ">= 3 (2 tie-points give a degraded estimate, see pose.degraded_with_two)");
   Require(outlier_probability > 0.5 && outlier_probability < 1, "pose.outlier_probability",
           outlier_probability, "in (0.5, 1)");
+  Positive("pose.pair_sigmas", pair_sigmas);
   NonNegative("pose.landmark_extent_sigma_m", landmark_extent_sigma_m);
   Require(click_hypotheses >= 1, "pose.click_hypotheses", click_hypotheses, ">= 1");
   NonNegative("pose.no_rock_cost", no_rock_cost);

@@ -85,9 +85,11 @@ struct CreationOptions {
   double min_window_px = 10;         // search half-side at least (px)
   double max_window_px = 100;        // ... at most; a wider prediction is not searched (px)
   double min_contrast = 6;           // grey-level σ of the template area, at least (DN)
+  int candidates = 3;                // most contrasted spots measured; the rock nearest to the
+                                     // landmark among them is taken
   double landmark_height_m = 0.2;    // assumed height of a landmark's centre above the DTM (m)
-  double max_offset_sigmas = 3;      // back-projected point within this many σ of the landmark
-  double created_sigma_m = 0.3;      // σ per axis of a created landmark's identity (m)
+  double max_offset_sigmas = 2;      // back-projected point within this many σ of the landmark
+  double created_sigma_m = 0.15;     // σ per axis of a created landmark's identity (m)
   int max_features = 12;             // features tracked at once, at most
   int max_new_per_frame = 3;         // creations per acquisition, at most
   void Check() const;
@@ -100,6 +102,8 @@ struct PoseOptions {
   int min_tie_points = 3;            // for a full estimate
   bool degraded_with_two = true;     // 2 tie-points give a flagged (degraded) estimate
   double outlier_probability = 0.999;  // χ²(2) quantile rejecting a tie-point of the fit
+  double pair_sigmas = 4;            // a pair of landmarks whose local distance differs from the
+                                     // orbital one by more σ is broken (constellation check)
   double landmark_extent_sigma_m = 0.1;   // σ per axis between a rock's centre and its
                                           // measured top (m)
   int click_hypotheses = 5;          // rocks read around each click, to choose from by the
@@ -110,7 +114,7 @@ struct PoseOptions {
   bool use_lost_landmarks = true;    // keep landmarks no longer seen in the fit ...
   double lost_max_distance_m = 6;    // ... up to this distance driven since last seen (m)
   double drift_per_m = 0.06;         // ... with σ growing by this per metre driven (m/m)
-  bool propagate = true;             // between estimates, answer the last fix moved by odometry
+  bool propagate = false;            // between estimates, answer the last fix moved by odometry
                                      // (flagged degraded)
   void Check() const;
 };

@@ -55,6 +55,8 @@ struct TptLocalizer::Feature {
   int last_frame = -1;
   double zncc = 1;
   Eigen::Vector3d point_in_odom = Eigen::Vector3d::Zero();  // x, y in O; z height in W
+  Eigen::Vector2d first_in_odom = Eigen::Vector2d::Zero();  // x, y in O when created
+  double distance_at_creation = 0;
   Eigen::Matrix2d measurement_cov = Eigen::Matrix2d::Zero();  // in O, m²
   Eigen::Matrix2d identity_cov = Eigen::Matrix2d::Zero();     // tracked point vs landmark, m²
   double distance_at_observation = 0;
@@ -237,6 +239,8 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
                       po.landmark_extent_sigma_m * po.landmark_extent_sigma_m *
                           Eigen::Matrix2d::Identity();
     f->distance_at_observation = in.distance_m;
+    f->first_in_odom = f->point_in_odom.head<2>();
+    f->distance_at_creation = in.distance_m;
     landmarks_[i].paired = true;
     features_.push_back(std::move(f));
   }
@@ -299,6 +303,16 @@ void TptLocalizer::Track(const loc::LocalizerInput& in, const TptFrame& frame) {
       Lose(f, "3D jump", Fmt("3D jump %.2f m > %.2f m", jump, to.max_jump_m));
       continue;
     }
+    // A landmark does not move: against where it was first measured (in O,
+    // which drifts by odometry), a feature sliding onto a neighbour
+    // step by step is caught too.
+    const double slide = (p.head<2>() - f.first_in_odom).norm();
+    const double allowed = to.max_jump_m + options_.pose.drift_per_m *
+                                               (in.distance_m - f.distance_at_creation);
+    if (slide > allowed) {
+      Lose(f, "slid", Fmt("slid %.2f m > %.2f m from its first position", slide, allowed));
+      continue;
+    }
     f.point_in_odom = p;
     f.measurement_cov = r_in * m.covariance_xy * r_in.transpose();
     f.pixel = r.pixel;
@@ -347,6 +361,35 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
     }
   };
   collect();
+  // Constellation check: the distances between local landmarks are the
+  // orbital ones whatever the pose. A landmark that breaks most of its pairs
+  // (a feature that slid onto another rock, a wrong creation) is dropped,
+  // the worst first, while it breaks at least two and more than any other.
+  const double k2 = po.pair_sigmas * po.pair_sigmas;
+  while (corr.size() >= 3) {
+    std::vector<int> broken(corr.size(), 0);
+    for (size_t i = 0; i < corr.size(); ++i)
+      for (size_t j = i + 1; j < corr.size(); ++j) {
+        const double d_local = (corr[i].src - corr[j].src).norm();
+        const double d_orbital = (corr[i].dst - corr[j].dst).norm();
+        const double var = 0.5 * (corr[i].src_covariance.trace() + corr[i].dst_covariance.trace() +
+                                  corr[j].src_covariance.trace() + corr[j].dst_covariance.trace());
+        if ((d_local - d_orbital) * (d_local - d_orbital) > k2 * var) {
+          ++broken[i];
+          ++broken[j];
+        }
+      }
+    const size_t worst = std::max_element(broken.begin(), broken.end()) - broken.begin();
+    int second = 0;
+    for (size_t i = 0; i < broken.size(); ++i)
+      if (i != worst) second = std::max(second, broken[i]);
+    if (broken[worst] < 2 || broken[worst] <= second) break;
+    Feature& bad = *used[worst];
+    ++stats_.outliers;
+    if (!bad.lost) Lose(bad, "breaks the constellation", "");
+    bad.distance_at_observation = -1e9;  // never used again
+    collect();
+  }
   loc::Rigid2dFitOptions fo;
   fo.use_pivot = true;
   fo.pivot_in_src = in.world_from_rover.translation();
@@ -549,10 +592,17 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
             Eigen::Matrix2d::Identity();
     const Eigen::Matrix2d gate_inv = gate_cov.inverse();
     const Eigen::Matrix2d r_in = in.world_from_rover.rotation();
-    bool created = false;
+    // The most contrasted spots (salient areas, apart from each other) are
+    // the candidates; of those that are rocks within the gate, the nearest
+    // to the landmark (Mahalanobis) is taken: in a rock field the most
+    // contrasted rock of the window is often a neighbour.
     std::string failure = "no contrasted area";
+    double best_m2 = co.max_offset_sigmas * co.max_offset_sigmas;
+    LandmarkMeasurement best;
+    Eigen::Vector2d best_pixel;
+    bool found = false;
     for (const Spot& s : spots) {
-      if (tried.size() >= 5 || s.contrast < co.min_contrast) break;
+      if (static_cast<int>(tried.size()) >= co.candidates || s.contrast < co.min_contrast) break;
       bool near = false;
       for (const auto& t : tried) near |= (t - s.pixel).norm() < th;
       if (near) continue;
@@ -561,23 +611,32 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
                                                     to.tracking_sigma_px, to.min_range_m,
                                                     to.max_range_m);
       if (!m.valid) {
-        failure = "no disparity";
+        if (!found) failure = "no disparity";
         continue;
       }
       if (!m.on_rock) {
-        failure = "no rock at the contrasted areas";
+        if (!found) failure = "no rock at the contrasted areas";
         continue;
       }
       const Eigen::Vector2d xy_w = pose * Eigen::Vector2d(m.point_in_level.head<2>());
       const Eigen::Vector2d off = xy_w - lm.point_in_world;
-      if (off.dot(gate_inv * off) > co.max_offset_sigmas * co.max_offset_sigmas) {
-        failure = "rock too far from the landmark";
+      const double m2 = off.dot(gate_inv * off);
+      if (m2 > best_m2) {
+        if (!found) failure = "rock too far from the landmark";
         continue;
       }
+      best_m2 = m2;
+      best = m;
+      best_pixel = s.pixel;
+      found = true;
+    }
+    bool created = false;
+    if (found) {
+      const LandmarkMeasurement& m = best;
       auto f = std::make_unique<Feature>();
       f->landmark = c.landmark;
       f->from_operator = false;
-      const Eigen::Vector2d pixel = SnapToRock(frame, m, s.pixel);
+      const Eigen::Vector2d pixel = SnapToRock(frame, m, best_pixel);
       f->anchor = MakeTemplate(frame.pyramid, pixel, m.depth_m, frame.frame, to);
       f->pixel = pixel;
       f->last_frame = frame.frame;
@@ -587,6 +646,8 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
       f->measurement_cov = r_in * m.covariance_xy * r_in.transpose();
       f->identity_cov = co.created_sigma_m * co.created_sigma_m * Eigen::Matrix2d::Identity();
       f->distance_at_observation = in.distance_m;
+      f->first_in_odom = f->point_in_odom.head<2>();
+      f->distance_at_creation = in.distance_m;
       // A new feature replaces the memory of an earlier one of the landmark.
       features_.erase(std::remove_if(features_.begin(), features_.end(),
                                      [&](const std::unique_ptr<Feature>& o) {
@@ -599,7 +660,6 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
       ++made;
       ++active;
       created = true;
-      break;
     }
     if (!created) ++stats_.creation_failures[failure];
   }

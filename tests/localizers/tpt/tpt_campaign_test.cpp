@@ -6,7 +6,9 @@
 // initial-pose targets are meaningful. With ALPER_TPT_DATASET=DIR (e.g.
 // datasets/tpt_traverse, tests/localizers/tpt/scenes/tpt_traverse.json) it
 // runs ALPER_TPT_RUNS (default 60) runs on 15-40 m sub-segments and checks the
-// trajectory targets too; ALPER_TPT_CSV=FILE writes one row per run.
+// trajectory targets too; ALPER_TPT_CSV=FILE writes one row per run,
+// ALPER_TPT_TRACE=RUN prints the trajectory run RUN frame by frame,
+// ALPER_TPT_OPTIONS='{...}' sets TPT options, ALPER_TPT_SEED the seed (7).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -82,7 +84,8 @@ struct RunResult {
 };
 
 RunResult RunOne(const TptFactory& factory, uint64_t seed, uint64_t run, double min_m,
-                 double max_m, double feature_px, double offset_m, double heading_deg) {
+                 double max_m, double feature_px, double offset_m, double heading_deg,
+                 bool trace = false) {
   Rng roll_rng = Rng::ForStream(seed, 2 * run);
   Rng method_rng = Rng::ForStream(seed, 2 * run + 1);
   RunResult res;
@@ -119,6 +122,31 @@ RunResult RunOne(const TptFactory& factory, uint64_t seed, uint64_t run, double 
         res.first_yaw_deg = std::abs(RadToDeg(WrapAngle(e.world_from_rover.yaw - truth.yaw)));
       }
     }
+    if (trace) {
+      // Where each current landmark really is against its rock.
+      std::string offsets;
+      for (const FeatureView& f : loc->features()) {
+        if (f.lost || f.last_frame != inputs[i].frame) continue;
+        const Eigen::Vector2d p_l =
+            inputs[i].world_from_rover.Inverse() * Eigen::Vector2d(f.point_in_odometry.head<2>());
+        const Eigen::Vector2d p_w = truth * p_l;
+        for (const Rock& r : Data().rocks())
+          if (r.id == f.landmark_id) {
+            char b[48];
+            std::snprintf(b, sizeof b, " %s%lld:%.2f", f.from_operator ? "T" : "c", r.id,
+                          (p_w - Eigen::Vector2d(r.x, r.y)).norm());
+            offsets += b;
+          }
+      }
+      std::printf("  frame %d: offsets%s\n", inputs[i].frame, offsets.c_str());
+    }
+    if (trace)
+      std::printf("  frame %d: %s%s n=%d error %.3f m (input %.3f m), features %zu, %s\n",
+                  inputs[i].frame, e.estimated ? "estimate" : "none",
+                  e.degraded ? " (degraded)" : "", e.inliers,
+                  e.estimated ? XyError(e.world_from_rover, truth) : NAN,
+                  XyError(inputs[i].world_from_rover, truth), loc->features().size(),
+                  e.reason.empty() ? loc->stats().last_loss.c_str() : e.reason.c_str());
     if (e.estimated && !e.degraded) {
       ++res.estimates;
       have_fix = true;
@@ -147,14 +175,21 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
   const bool long_dataset = Env("ALPER_TPT_DATASET") != nullptr;
   const int runs = Env("ALPER_TPT_RUNS") ? std::atoi(Env("ALPER_TPT_RUNS")) : (long_dataset ? 60 : 12);
   const double feature_px = Env("ALPER_TPT_FEATURE_PX") ? std::atof(Env("ALPER_TPT_FEATURE_PX")) : 10;
-  const TptFactory factory(Data(), TptOptions());
+  // ALPER_TPT_OPTIONS='{"creation": {...}}' overrides options (JSON text).
+  const TptOptions options = Env("ALPER_TPT_OPTIONS")
+                                 ? TptOptionsFromJson(nlohmann::json::parse(Env("ALPER_TPT_OPTIONS")),
+                                                      "ALPER_TPT_OPTIONS")
+                                 : TptOptions();
+  const TptFactory factory(Data(), options);
+  // ALPER_TPT_SEED: master seed of part 1 (part 2 uses the next one).
+  const uint64_t seed = Env("ALPER_TPT_SEED") ? std::strtoull(Env("ALPER_TPT_SEED"), nullptr, 10) : 7;
   // The fixture: its whole 3 m drive; a long dataset: 15-40 m sub-segments.
   const double min_m = long_dataset ? 15 : 1e3, max_m = long_dataset ? 40 : 1e3;
 
   // Part 1 (Figure 6): first estimates, 5 m / 5 deg initial error; by the
   // number of tie-points the operator found (>= 3, 2).
   std::vector<double> first_xy, first_yaw, two_xy, two_yaw;
-  int too_few = 0, flagged_two = 0;
+  int too_few = 0, flagged_two = 0, rejected = 0;
   // Part 2 (Figure 7): no initial error, 2-9 % odometry drift.
   std::vector<double> final_tpt, final_dr, final_pct, dr_pct;
   int better = 0;
@@ -163,9 +198,11 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
     std::fprintf(csv, "run,part,first,last,distance_m,tie_points,first_error_m,first_yaw_deg,"
                       "final_error_m,final_dr_error_m,estimates,frames,tracked,lost,created\n");
   for (int run = 0; run < runs; ++run) {
-    const RunResult a = RunOne(factory, 7, run, min_m, max_m, feature_px, 5.0, 5.0);
+    const RunResult a = RunOne(factory, seed, run, min_m, max_m, feature_px, 5.0, 5.0);
     if (a.tie_points >= 3) {
-      EXPECT_TRUE(a.first_estimated && !a.first_degraded) << "run " << run;
+      // Degraded only when a tie-point broke the constellation (2 left).
+      EXPECT_TRUE(a.first_estimated) << "run " << run;
+      rejected += a.first_degraded;
       first_xy.push_back(a.first_error_m);
       first_yaw.push_back(a.first_yaw_deg);
     } else if (a.tie_points == 2) {
@@ -176,7 +213,8 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
     } else {
       ++too_few;
     }
-    const RunResult b = RunOne(factory, 8, run, min_m, max_m, feature_px, 0.0, 0.0);
+    const bool trace = Env("ALPER_TPT_TRACE") && std::atoi(Env("ALPER_TPT_TRACE")) == run;
+    const RunResult b = RunOne(factory, seed + 1, run, min_m, max_m, feature_px, 0.0, 0.0, trace);
     final_tpt.push_back(b.final_error_m);
     final_dr.push_back(b.final_dr_error_m);
     final_pct.push_back(100 * b.final_error_m / std::max(b.distance_m, 1e-9));
@@ -191,8 +229,9 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
   }
   if (csv) std::fclose(csv);
   std::printf("%s, %d runs, %.0f px clicks\n", Data().name().c_str(), runs, feature_px);
-  std::printf("  initial pose, >= 3 tie-points: %zu runs, mean error %.3f m, %.2f deg\n",
-              first_xy.size(), Mean(first_xy), Mean(first_yaw));
+  std::printf("  initial pose, >= 3 tie-points: %zu runs, mean error %.3f m, %.2f deg (%d degraded "
+              "by a rejected tie-point)\n",
+              first_xy.size(), Mean(first_xy), Mean(first_yaw), rejected);
   std::printf("  initial pose, 2 tie-points (degraded): %zu runs, mean error %.3f m, %.2f deg\n",
               two_xy.size(), Mean(two_xy), Mean(two_yaw));
   std::printf("  initial pose, < 2 tie-points in view: %d runs (no estimate)\n", too_few);

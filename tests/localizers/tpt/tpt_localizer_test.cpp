@@ -57,21 +57,25 @@ TEST(TptLocalizer, InitialPoseFromThreeToFiveTiePointsAtTenPixels) {
     o.operator_sim.num_tie_points = n;
     const TptFactory factory(Data(), o);
     double sum_xy = 0, sum_yaw = 0;
+    int degraded = 0;
     const int runs = 40;
     for (int run = 0; run < runs; ++run) {
       Rng rng = Rng::ForStream(101, run);
       auto loc = factory.NewTptRun(0, rng, {10.0, 0.0});
       const loc::LocalizerEstimate e = loc->Process(Input(0, 5.0, 5.0, 0));
       ASSERT_TRUE(e.estimated) << e.reason;
-      EXPECT_FALSE(e.degraded);
-      // All tie-points, or all but those the fit rejected as outliers (>= 3 kept).
-      EXPECT_GE(e.inliers, 3);
+      // All tie-points, or all but those rejected as breaking the
+      // constellation or as outliers of the fit (then degraded below 3).
       EXPECT_LE(e.inliers, n);
+      EXPECT_EQ(e.degraded, e.inliers < 3);
+      degraded += e.degraded;
       sum_xy += XyError(e.world_from_rover, Truth(0));
       sum_yaw += YawErrorDeg(e.world_from_rover, Truth(0));
     }
-    std::printf("%d tie-points, 10 px: mean error %.3f m, %.2f deg (input 5 m, 5 deg)\n", n,
-                sum_xy / runs, sum_yaw / runs);
+    std::printf("%d tie-points, 10 px: mean error %.3f m, %.2f deg (input 5 m, 5 deg), %d/%d "
+                "degraded by a rejected tie-point\n",
+                n, sum_xy / runs, sum_yaw / runs, degraded, runs);
+    EXPECT_LE(degraded, runs / 10) << "rejections are rare";
     // Targets of issue 7 (the paper: < 0.5 m, 1.5 deg).
     EXPECT_LE(sum_xy / runs, 0.3) << n << " tie-points";
     EXPECT_LE(sum_yaw / runs, 1.0) << n << " tie-points";
