@@ -172,22 +172,70 @@ void RunTiming(const BenchDicorArgs& a) {
               best, 1e3 * peer_s, peer_s / estimate_s);
 }
 
+// Monte-Carlo runs of one factory over the noise configurations, the way
+// the campaign engine does them (random 15-40 m sub-segments, the noisy
+// input of campaign::MakeNoisyTrajectory, stop at the first estimate).
+void MeasureConfigs(const BenchDicorArgs& a, const dicor::DicorFactory& factory,
+                    const std::vector<FramePose>& gt, const std::string& label, CsvWriter* csv) {
+  for (double off : a.offsets_m)
+    for (double step : a.steps_m) {
+      campaign::NoiseConfig noise;
+      noise.initial_offset_m = off;
+      noise.step_error_m = step;
+      dicor::MonteCarloStats stats;
+      std::vector<double> nees;
+      const auto t = Clock::now();
+      for (int i = 0; i < a.monte_carlo; ++i) {
+        Rng rng = Rng::ForStream(a.seed, i);
+        const auto [first, last] = campaign::PickSubSegment(gt, 15, 40, rng);
+        const auto traj = campaign::MakeNoisyTrajectory(gt, first, last, noise, rng);
+        const dicor::RunOutcome r = dicor::RunToFirstEstimate(factory, traj.inputs, traj.truth);
+        stats.Add(r);
+        const double n2 = r.estimated ? r.error_xy.dot(r.covariance.inverse() * r.error_xy) : NAN;
+        if (r.estimated) nees.push_back(n2);
+        if (csv)
+          csv->WriteRow({label, CsvWriter::Format(off), CsvWriter::Format(step), std::to_string(i),
+                         std::to_string(r.raw_estimated), CsvWriter::Format(r.raw_error_m),
+                         std::to_string(r.estimated), CsvWriter::Format(r.error_m),
+                         CsvWriter::Format(r.sigma_m), CsvWriter::Format(n2),
+                         std::to_string(r.attempts),
+                         CsvWriter::Format(r.distance_m), r.reason});
+      }
+      double nees_median = NAN;
+      if (!nees.empty()) {
+        std::nth_element(nees.begin(), nees.begin() + nees.size() / 2, nees.end());
+        nees_median = nees[nees.size() / 2];
+      }
+      std::printf("%s, offset %4.1f m, step %.2f m: %s | NEES median %.2f (chi2_2: 1.39) | "
+                  "%.1f ms/run\n", label.c_str(), off, step, stats.Summary().c_str(), nees_median,
+                  1e3 * Since(t) / std::max(a.monte_carlo, 1));
+      std::fflush(stdout);
+    }
+}
+
 void RunMonteCarlo(const BenchDicorArgs& a) {
   dicor::DicorOptions o = LoadOptions(a.config);
-  o.reject_uncertain = false;  // both policies from one pass
+  o.reject_uncertain = false;  // both policies from one pass (monte_carlo.h)
   std::unique_ptr<CsvWriter> csv;
   if (!a.out_csv.empty())
     csv = std::make_unique<CsvWriter>(
-        a.out_csv, std::vector<std::string>{"sun_deg", "offset_m", "step_error_m", "run",
+        a.out_csv, std::vector<std::string>{"input", "offset_m", "step_error_m", "run",
                                             "raw_estimated", "raw_error_m", "estimated", "error_m",
-                                            "sigma_m", "attempts", "distance_m", "reason"});
-  if (!a.dataset.empty()) throw Error("bench dicor --dataset: needs the stereo products (see docs/dicor.md)");
+                                            "sigma_m", "nees", "attempts", "distance_m", "reason"});
+  const auto t0 = Clock::now();
+  if (!a.dataset.empty()) {
+    const Dataset d = Dataset::Open(a.dataset);
+    const auto factory = dicor::MakeDicorFactory(d, o);
+    std::printf("alper bench dicor --monte-carlo %d --dataset %s: %d frames, factory in %.1f s\n",
+                a.monte_carlo, a.dataset.c_str(), d.frame_count(), Since(t0));
+    MeasureConfigs(a, *factory, d.poses(), d.name(), csv.get());
+    return;
+  }
   synth::TerrainOptions to;
   to.seed = a.seed;
   to.albedo_contrast = a.albedo_contrast;
   to.rock_spacing_m = a.rock_spacing_m;
   to.river_bed = a.river;
-  const auto t0 = Clock::now();
   const synth::StudyScene scene = synth::MakeStudyScene(to, synth::OrbitalOptions(), {45, 135});
   const std::vector<FramePose> gt = dicor::ToFramePoses(scene.trajectory);
   std::printf("alper bench dicor --monte-carlo %d: synthetic study scene (%.0f m, %zu frames, "
@@ -198,37 +246,9 @@ void RunMonteCarlo(const BenchDicorArgs& a) {
     const auto frames = synth::MakeLocalOrthos(scene, {sun, 135}, synth::RoverCameraOptions(), 1000);
     const dicor::DicorFactory factory(scene.orbital.image, scene.orbital.georef,
                                       scene.orbital.noise_sigma_dn, frames, o);
-    for (double off : a.offsets_m)
-      for (double step : a.steps_m) {
-        campaign::NoiseConfig noise;
-        noise.initial_offset_m = off;
-        noise.step_error_m = step;
-        dicor::MonteCarloStats stats;
-        std::vector<double> nees;
-        const auto t = Clock::now();
-        for (int i = 0; i < a.monte_carlo; ++i) {
-          Rng rng = Rng::ForStream(a.seed, i);
-          const auto [first, last] = campaign::PickSubSegment(gt, 15, 40, rng);
-          const auto traj = campaign::MakeNoisyTrajectory(gt, first, last, noise, rng);
-          const dicor::RunOutcome r = dicor::RunToFirstEstimate(factory, traj.inputs, traj.truth);
-          stats.Add(r);
-          if (r.estimated) nees.push_back(r.error_xy.dot(r.covariance.inverse() * r.error_xy));
-          if (csv)
-            csv->WriteRow({CsvWriter::Format(sun), CsvWriter::Format(off), CsvWriter::Format(step),
-                           std::to_string(i), std::to_string(r.raw_estimated),
-                           CsvWriter::Format(r.raw_error_m), std::to_string(r.estimated),
-                           CsvWriter::Format(r.error_m), CsvWriter::Format(r.sigma_m),
-                           std::to_string(r.attempts), CsvWriter::Format(r.distance_m), r.reason});
-        }
-        double nees_median = NAN;
-        if (!nees.empty()) {
-          std::nth_element(nees.begin(), nees.begin() + nees.size() / 2, nees.end());
-          nees_median = nees[nees.size() / 2];
-        }
-        std::printf("sun %2.0f deg, offset %4.1f m, step %.2f m: %s | NEES median %.2f (chi2_2: "
-                    "1.39) | %.1f ms/run\n", sun, off, step, stats.Summary().c_str(), nees_median,
-                    1e3 * Since(t) / std::max(a.monte_carlo, 1));
-      }
+    char label[64];
+    std::snprintf(label, sizeof label, "sun %2.0f deg", sun);
+    MeasureConfigs(a, factory, gt, label, csv.get());
   }
 }
 

@@ -30,10 +30,10 @@ std::string DicorReport::BriefReport() const {
   }
   const ScoreAnalysis& a = match.analysis;
   std::snprintf(buf, sizeof buf,
-                "%s: shift (%.2f, %.2f) m, ZNCC %.3f, distinctness %.2f, lobe %.1f m^2, "
+                "%s: shift (%.2f, %.2f) m, ZNCC %.3f, distinctness %.2f, margin t %.1f, lobe %.1f m^2, "
                 "sigma %.2f m, %d samples, window +-%.1f x +-%.1f m%s%s%s",
                 estimated ? "estimate" : "rejected", match.shift_m.x(), match.shift_m.y(),
-                a.peak_score, a.distinctness, a.lobe_area_m2, a.max_sigma_m, match.fine_samples,
+                a.peak_score, a.distinctness, a.margin_t, a.lobe_area_m2, a.max_sigma_m, match.fine_samples,
                 match.window_x_m, match.window_y_m, match.window_clipped ? " (clipped)" : "",
                 a.reject_reason.empty() ? "" : ": ", a.reject_reason.c_str());
   return buf;

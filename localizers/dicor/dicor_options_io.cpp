@@ -77,6 +77,7 @@ struct Binders {
     search.Bind("refine_radius_px", &o.search.refine_radius_px);
     analysis.Bind("min_peak_score", &o.analysis.min_peak_score);
     analysis.Bind("min_distinctness", &o.analysis.min_distinctness);
+    analysis.Bind("min_margin_t", &o.analysis.min_margin_t);
     analysis.Bind("lobe_level", &o.analysis.lobe_level);
     analysis.Bind("max_lobe_area_m2", &o.analysis.max_lobe_area_m2);
     analysis.Bind("max_sigma_m", &o.analysis.max_sigma_m);

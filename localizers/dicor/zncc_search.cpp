@@ -20,9 +20,10 @@ double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
 }
 
-std::string Fmt(const char* format, double a, double b = 0, double c = 0, double d = 0) {
+std::string Fmt(const char* format, double a, double b = 0, double c = 0, double d = 0,
+                double e = 0) {
   char buf[256];
-  std::snprintf(buf, sizeof buf, format, a, b, c, d);
+  std::snprintf(buf, sizeof buf, format, a, b, c, d, e);
   return buf;
 }
 
@@ -144,7 +145,9 @@ class Scorer {
       : level_(level), s_(samples), oc_(origin_col), or_(origin_row),
         min_var_(min_orbital_std * min_orbital_std), min_count_(min_count) {}
 
-  float Score(int dc, int dr, int* used = nullptr) const {
+  // With `per_sample`, each sample's ZNCC (NaN where skipped) is returned too.
+  float Score(int dc, int dr, int* used = nullptr, std::vector<float>* per_sample = nullptr) const {
+    if (per_sample) per_sample->assign(s_.count(), kNaN);
     const int size = s_.size, n_pix = size * size;
     const double inv_n = 1.0 / n_pix;
     const size_t stride = level_.image.step1();
@@ -167,7 +170,9 @@ class Scorer {
       float acc = 0.f;
       for (int i = 0; i < size; ++i, o += stride, v += size)
         for (int j = 0; j < size; ++j) acc += v[j] * o[j];
-      total += acc * s_.inv_norm[k] / std::sqrt(var);
+      const double z = acc * s_.inv_norm[k] / std::sqrt(var);
+      if (per_sample) (*per_sample)[k] = static_cast<float>(z);
+      total += z;
       ++count;
     }
     if (used) *used = count;
@@ -227,6 +232,7 @@ std::string AnalysisOptions::Check() const {
   if (!(min_distinctness >= 0 && min_distinctness <= 1))
     return "analysis.min_distinctness must be in [0, 1]";
   if (!(lobe_level > 0 && lobe_level < 1)) return "analysis.lobe_level must be in (0, 1)";
+  if (!(min_margin_t >= 0)) return "analysis.min_margin_t must be >= 0";
   if (!(max_lobe_area_m2 > 0)) return "analysis.max_lobe_area_m2 must be > 0";
   if (!(max_sigma_m > 0)) return "analysis.max_sigma_m must be > 0";
   if (!(covariance_scale > 0)) return "analysis.covariance_scale must be > 0";
@@ -362,6 +368,7 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
   const int rad = so.refine_radius_px + f / 2;
   float best = -std::numeric_limits<float>::infinity();
   int best_c = 0, best_r = 0;
+  std::vector<Cell> refined;  // each candidate's full-resolution optimum (fine px)
   for (const Cell& k : candidates) {
     const int cc = (cr.c_min + k.c) * f, rc = (cr.r_min + k.r) * f;
     float cb = -std::numeric_limits<float>::infinity();
@@ -391,6 +398,7 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
       bc = nc2;
       br = nr2;
     }
+    refined.push_back({cb, bc, br});
     if (cb > best) {
       best = cb;
       best_c = bc;
@@ -494,18 +502,59 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(m2);
     an.lobe_elongation = std::sqrt(std::max(es.eigenvalues()(1), 1e-12) /
                                    std::max(es.eigenvalues()(0), 1e-12));
-    // Second peak: best local maximum outside the main lobe (dilated by a cell).
+    // Second peak on the coarse map: best local maximum outside the main
+    // lobe (dilated by a cell). Reported; the low frequencies that dominate
+    // the coarse level make it a noisy measure of ambiguity.
     cv::Mat1b grown;
     cv::dilate(lobe, grown, cv::Mat());
-    an.second_peak = an.median;
+    an.coarse_second_peak = an.median;
     for (const Cell& m : maxima)
       if (!grown(m.r, m.c)) {
-        an.second_peak = m.score;
-        an.second_offset_m = {(m.c - pc) * cell, -(m.r - pr) * cell};
+        an.coarse_second_peak = m.score;
         break;
       }
-    const double prominence = an.coarse_peak - an.median;
-    an.distinctness = prominence > 0 ? (an.coarse_peak - an.second_peak) / prominence : 0.0;
+  }
+  // Second peak at full resolution: the best other refined candidate away
+  // from the winner. Distinctness compares it with the winner, relative to
+  // the background (the coarse map's median).
+  an.second_peak = an.median;
+  for (const Cell& k : refined) {
+    const double d = std::hypot(k.c - best_c, k.r - best_r) * res;
+    if (d > so.candidate_separation_m && k.score > an.second_peak) {
+      an.second_peak = k.score;
+      an.second_offset_m = {(k.c - best_c) * res, -(k.r - best_r) * res};
+    }
+  }
+  {
+    const double prominence = best - an.median;
+    an.distinctness = prominence > 0 ? (best - an.second_peak) / prominence : 0.0;
+  }
+  // Margin over the runner-up, sample by sample: paired t statistic of the
+  // per-sample ZNCC differences (winner - runner-up) over the samples scored
+  // at both. Large when most samples prefer the winner, whatever the level
+  // of the scores.
+  an.margin_t = std::numeric_limits<double>::infinity();
+  if (an.second_offset_m.norm() > 0) {
+    std::vector<float> zw, zs;
+    fine_scorer.Score(best_c, best_r, nullptr, &zw);
+    fine_scorer.Score(best_c + static_cast<int>(std::lround(an.second_offset_m.x() / res)),
+                      best_r - static_cast<int>(std::lround(an.second_offset_m.y() / res)), nullptr,
+                      &zs);
+    double sd = 0, sdd = 0;
+    int n = 0;
+    for (size_t k = 0; k < zw.size(); ++k)
+      if (std::isfinite(zw[k]) && std::isfinite(zs[k])) {
+        const double d = zw[k] - zs[k];
+        sd += d;
+        sdd += d * d;
+        ++n;
+      }
+    if (n >= 2) {
+      const double mean = sd / n, var = std::max((sdd - n * mean * mean) / (n - 1), 1e-12);
+      an.margin_t = mean / std::sqrt(var / n);
+    } else {
+      an.margin_t = 0;
+    }
   }
   // Covariance from the peak's shape (docs/dicor.md): the curvature A of a
   // quadratic fit of the fine scores over +-2 px, Cov = scale (1 - s) /
@@ -551,10 +600,15 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
     an.reject_reason = Fmt("weak optimum: mean ZNCC %.3f < %.3f", an.peak_score, ao.min_peak_score);
   else if (an.at_border)
     an.reject_reason = "optimum on the border of the search window";
+  else if (an.margin_t < ao.min_margin_t)
+    an.reject_reason = Fmt("ambiguous optimum: a second peak %.1f m away scores %.3f against %.3f "
+                           "(margin t %.1f < %.1f)",
+                           an.second_offset_m.norm(), an.second_peak, an.peak_score, an.margin_t,
+                           ao.min_margin_t);
   else if (an.distinctness < ao.min_distinctness)
     an.reject_reason = Fmt("ambiguous optimum: a second peak %.1f m away scores %.3f against %.3f "
                            "(distinctness %.2f)",
-                           an.second_offset_m.norm(), an.second_peak, an.coarse_peak,
+                           an.second_offset_m.norm(), an.second_peak, an.peak_score,
                            an.distinctness);
   else if (an.lobe_area_m2 > ao.max_lobe_area_m2)
     an.reject_reason = Fmt("spread optimum: near-optimal region %.1f m^2 > %.1f m^2",

@@ -58,13 +58,15 @@ struct SearchOptions {
 // distinct the optimum is, and a covariance from its shape.
 struct AnalysisOptions {
   double min_peak_score = 0.15;        // mean ZNCC at the fine optimum
-  double min_distinctness = 0.25;      // (peak - second peak) / (peak - median) on the coarse map
+  double min_distinctness = 0.1;       // (peak - second peak) / (peak - median), full resolution
+  double min_margin_t = 2.0;           // paired t statistic of the per-sample ZNCC of the winner
+                                       // over the runner-up
   double lobe_level = 0.5;             // the main lobe: cells above median + level (peak - median)
   double max_lobe_area_m2 = 4.0;       // m^2, area of the main lobe (a spread optimum is larger)
   double max_sigma_m = 0.75;           // m, largest std of the covariance
-  double covariance_scale = 1.0;       // calibration factor of the curvature term (docs/dicor.md)
-  double lobe_covariance_scale = 0.1;  // share of the main lobe's second moments in the covariance
-  double min_sigma_m = 0.08;           // m, floor of the stds (mosaic distortion, grid)
+  double covariance_scale = 0.1;       // calibration factor of the curvature term (docs/dicor.md)
+  double lobe_covariance_scale = 0.02; // share of the main lobe's second moments in the covariance
+  double min_sigma_m = 0.05;           // m, floor of the stds (mosaic distortion, grid)
 
   std::string Check() const;  // empty when valid
 };
@@ -72,10 +74,13 @@ struct AnalysisOptions {
 struct ScoreAnalysis {
   double peak_score = 0;          // fine level, mean ZNCC
   double coarse_peak = 0;         // coarse level, at the winner
-  double second_peak = 0;         // coarse level, best local maximum outside the main lobe
+  double second_peak = 0;         // fine level, best other refined candidate (> candidate
+                                  // separation away); the median when there is none
   Eigen::Vector2d second_offset_m = Eigen::Vector2d::Zero();  // from the winner
+  double coarse_second_peak = 0;  // coarse level, best local maximum outside the main lobe
   double median = 0;              // coarse map
-  double distinctness = 0;        // (coarse_peak - second_peak) / (coarse_peak - median)
+  double distinctness = 0;        // (peak_score - second_peak) / (peak_score - median)
+  double margin_t = 0;            // paired t of per-sample ZNCC, winner - runner-up (inf: none)
   double lobe_area_m2 = 0;        // main lobe
   double lobe_elongation = 1;     // sqrt of the ratio of its second moments' eigenvalues
   Eigen::Matrix2d lobe_moments = Eigen::Matrix2d::Zero();  // m^2, its second moments (x, y)

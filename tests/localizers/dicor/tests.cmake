@@ -2,6 +2,8 @@
 set(_dicor ${CMAKE_CURRENT_SOURCE_DIR}/dicor)
 alper_add_test(localizers dicor_preprocess_test SOURCES ${_dicor}/preprocess_test.cpp
                LIBS alper_dicor_synthetic)
+alper_add_test(localizers dicor_options_test SOURCES ${_dicor}/options_test.cpp
+               LIBS alper_dicor)
 alper_add_test(localizers dicor_mosaic_test SOURCES ${_dicor}/mosaic_test.cpp
                LIBS alper_dicor_synthetic)
 alper_add_test(localizers dicor_match_test SOURCES ${_dicor}/match_test.cpp
