@@ -5,6 +5,7 @@ add_executable(alper
   cmd_generate.cpp
   cmd_stereo.cpp
   cmd_localize.cpp
+  cmd_regress.cpp
   util.cpp
 )
 target_include_directories(alper PRIVATE ${CMAKE_SOURCE_DIR})

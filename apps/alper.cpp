@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   alper::apps::AddStereoCommands(app);
   alper::apps::AddCampaignCommands(app);
   alper::apps::AddLocalizeCommand(app);
+  alper::apps::AddRegressCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -65,6 +65,7 @@ void AddRegressCommand(CLI::App& app) {
     opt.threads = a->threads;
     fs::remove_all(opt.out_dir);
     std::printf("regress: campaign of %zu runs\n", config.TotalRuns());
+    std::fflush(stdout);
     campaign::RunCampaign(config, opt);
     const nlohmann::json summary = LoadJsonFile(opt.out_dir + "/summary.json");
     // 3. Compare or update.

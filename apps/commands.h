@@ -15,6 +15,7 @@ namespace alper::apps {
 void AddCheckCommand(CLI::App& app);
 void AddCampaignCommands(CLI::App& app);  // campaign, campaign merge, report
 void AddLocalizeCommand(CLI::App& app);
+void AddRegressCommand(CLI::App& app);
 void AddGeneratorCommands(CLI::App& app);  // generate, datasets build, bench generate
 void AddStereoCommands(CLI::App& app);  // stereo, stereo-pair, stereo-eval, bench stereo
 void AddDicorBenchCommand(CLI::App& app);  // bench dicor (apps/bench_dicor.cpp)
