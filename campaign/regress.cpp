@@ -27,6 +27,9 @@ constexpr MetricSpec kMetrics[] = {
     {"median_runtime_ms", false, true, 2.0},
 };
 
+// Timings below this (ms) are scheduler noise, not a measurement.
+constexpr double kMinTimedMs = 1.0;
+
 double Get(const nlohmann::json& m, const char* key) {
   const auto it = m.find(key);
   return it != m.end() && it->is_number() ? it->get<double>() : NAN;
@@ -61,6 +64,8 @@ std::vector<RegressRow> CompareWithBaseline(const nlohmann::json& summary,
       } else if (std::isnan(r.current) || std::isnan(r.baseline)) {
         // An error metric that vanished means no estimates any more.
         r.status = std::isnan(r.current) ? "WORSE" : "new";
+      } else if (r.ratio && r.baseline < kMinTimedMs) {
+        r.status = "ok";  // too short to time on a shared machine
       } else if (r.ratio) {
         const double factor = r.baseline > 0 ? r.current / r.baseline : 1.0;
         r.status = factor > r.tolerance ? "WORSE" : factor < 1.0 / r.tolerance ? "better" : "ok";
