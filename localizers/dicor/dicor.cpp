@@ -18,6 +18,8 @@ std::string DicorOptions::Check() const {
   if (!(min_window_m > 0) || !(max_window_m >= min_window_m))
     return "need 0 < min_window_m <= max_window_m";
   if (!(local_noise_dn >= 0)) return "local_noise_dn must be >= 0";
+  if (confirmations < 0) return "confirmations must be >= 0";
+  if (!(confirm_tolerance_m > 0)) return "confirm_tolerance_m must be > 0";
   return "";
 }
 
@@ -130,10 +132,34 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
   est.covariance(2, 2) = in.covariance(2, 2);  // yaw is not estimated: the input's
   est.score = a.peak_score;
   est.inliers = report_.match.fine_samples;
-  if (!a.reject_reason.empty()) {
-    if (o.reject_uncertain) return fail(a.reject_reason);
+  std::string reject = a.reject_reason;
+  if (reject.empty() && o.confirmations > 0) {
+    // Confirmation: a spurious optimum rarely comes back at the same shift
+    // once the mosaic has a new layer; the true one does.
+    const int newest = buffer_.entries().empty() ? -1 : buffer_.entries().back().frame;
+    const Eigen::Vector2d shift = report_.match.shift_m;
+    if (has_pending_ && (shift - pending_.shift_m).norm() <= o.confirm_tolerance_m) {
+      if (newest != pending_.newest_entry_frame) {
+        ++pending_.confirmed;
+        pending_.newest_entry_frame = newest;
+      }
+    } else {
+      has_pending_ = true;
+      pending_ = {shift, newest, 0};
+    }
+    report_.confirmations = pending_.confirmed;
+    if (pending_.confirmed < o.confirmations) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf,
+                    "unconfirmed optimum: %d of %d confirmations (shift (%.2f, %.2f) m)",
+                    pending_.confirmed, o.confirmations, shift.x(), shift.y());
+      reject = buf;
+    }
+  }
+  if (!reject.empty()) {
+    if (o.reject_uncertain) return fail(reject);
     est.degraded = true;
-    est.reason = a.reject_reason;
+    est.reason = reject;
   }
   est.estimated = true;
   report_.estimated = true;

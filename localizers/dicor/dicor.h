@@ -27,6 +27,9 @@ struct DicorOptions {
   double window_margin_m = 2.0;  // m, + this margin (the campaign's std is the offset level)
   double min_window_m = 1.0;     // m, smallest half-size
   double max_window_m = 30.0;    // m, largest half-size
+  int confirmations = 1;         // accepted estimates must be confirmed by this many later ones
+                                 // (each after a new buffer entry) whose shift agrees
+  double confirm_tolerance_m = 1.0;  // m, agreement of the shifts (estimate - input)
   bool reject_uncertain = true;  // false: estimates the analysis rejects are returned `degraded`
   double local_noise_dn = 1.5;   // DN, noise std of the local orthoimages (contrast floor)
 
@@ -43,6 +46,7 @@ struct DicorReport {
   Eigen::Vector2d input_position = Eigen::Vector2d::Zero();  // m
   Eigen::Vector2d position = Eigen::Vector2d::Zero();        // m, estimate (also when rejected)
   MatchReport match;
+  int confirmations = 0;        // agreeing estimates so far (DicorOptions::confirmations)
   double mosaic_s = 0;          // s, wall time of the mosaic
   std::string BriefReport() const;
 };
@@ -86,6 +90,14 @@ class DicorLocalizer : public loc::Localizer {
   AcquisitionBuffer buffer_;
   DicorReport report_;
   Mosaic mosaic_;
+  // An accepted estimate waiting for its confirmations.
+  struct Pending {
+    Eigen::Vector2d shift_m = Eigen::Vector2d::Zero();
+    int newest_entry_frame = -1;  // the buffer's newest entry when it was made
+    int confirmed = 0;
+  };
+  bool has_pending_ = false;
+  Pending pending_;
 };
 
 // The DICOR factory of a dataset: the orbital orthoimage (orbital/ortho.png,

@@ -71,6 +71,7 @@ struct Binders {
     search.Bind("min_sample_std", &o.search.min_sample_std);
     search.Bind("min_orbital_std", &o.search.min_orbital_std);
     search.Bind("min_samples", &o.search.min_samples);
+    search.Bind("min_mosaic_samples", &o.search.min_mosaic_samples);
     search.Bind("min_sample_fraction", &o.search.min_sample_fraction);
     search.Bind("num_candidates", &o.search.num_candidates);
     search.Bind("candidate_separation_m", &o.search.candidate_separation_m);
@@ -89,6 +90,8 @@ struct Binders {
     top.Bind("min_window_m", &o.min_window_m);
     top.Bind("max_window_m", &o.max_window_m);
     top.Bind("reject_uncertain", &o.reject_uncertain);
+    top.Bind("confirmations", &o.confirmations);
+    top.Bind("confirm_tolerance_m", &o.confirm_tolerance_m);
     top.Bind("local_noise_dn", &o.local_noise_dn);
   }
 };

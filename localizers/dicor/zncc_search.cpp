@@ -220,6 +220,7 @@ std::string SearchOptions::Check() const {
   if (!(min_sample_std >= 0) || !(min_orbital_std >= 0))
     return "search.min_sample_std and min_orbital_std must be >= 0";
   if (min_samples < 1) return "search.min_samples must be >= 1";
+  if (min_mosaic_samples < 0) return "search.min_mosaic_samples must be >= 0";
   if (!(min_sample_fraction >= 0 && min_sample_fraction <= 1))
     return "search.min_sample_fraction must be in [0, 1]";
   if (num_candidates < 1) return "search.num_candidates must be >= 1";
@@ -274,11 +275,13 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
   const SampleSet coarse = MakeSamples(cimg, cvalid, so.coarse_sample_px, so);
   rep->fine_samples = fine.count();
   rep->coarse_samples = coarse.count();
-  if (fine.count() < so.min_samples || coarse.count() < so.min_samples) {
+  if (fine.count() < std::max(so.min_samples, so.min_mosaic_samples) ||
+      coarse.count() < so.min_samples) {
     rep->reason = "too few textured samples in the mosaic: " + std::to_string(fine.count()) +
-                  " fine, " + std::to_string(coarse.count()) + " coarse < " +
-                  std::to_string(so.min_samples) + " (" + std::to_string(mosaic.valid_count) +
-                  " valid px)";
+                  " (need " + std::to_string(std::max(so.min_samples, so.min_mosaic_samples)) +
+                  "), " + std::to_string(coarse.count()) + " coarse (need " +
+                  std::to_string(so.min_samples) + "); " + std::to_string(mosaic.valid_count) +
+                  " valid px";
     return false;
   }
 

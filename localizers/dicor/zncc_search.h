@@ -46,6 +46,8 @@ struct SearchOptions {
   double min_orbital_std = 0.45;       // the same for the orbital patch under a sample (a patch
                                        // of pure noise reads 1 / preprocess.noise_floor = 0.4)
   int min_samples = 6;                 // samples needed for a score
+  int min_mosaic_samples = 20;         // textured full-resolution samples the mosaic needs before
+                                       // a match is tried (80 m^2, about one acquisition)
   double min_sample_fraction = 0.6;    // of the samples, textured in the orbital map at a shift
   int num_candidates = 5;              // coarse peaks searched at full resolution
   double candidate_separation_m = 1.5; // m, between two coarse candidates

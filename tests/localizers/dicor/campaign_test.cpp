@@ -89,5 +89,49 @@ TEST(DicorCampaign, ZenithSun) {
   EXPECT_LE(s.above_3m, 1);
 }
 
+TEST(DicorLocalizer, AnOptimumIsReturnedOnlyOnceConfirmed) {
+  // Along the truth + 7 m: the buffer fills, the first accepted optimum waits
+  // for a new buffer entry that agrees, then the estimate comes.
+  DicorOptions o;  // reject_uncertain, confirmations = 1
+  const auto frames = synth::MakeLocalOrthos(Scene(), {45, 135}, {}, 1000);
+  const DicorFactory f(Scene().orbital.image, Scene().orbital.georef,
+                       Scene().orbital.noise_sigma_dn, frames, o);
+  auto run = f.NewDicorRun(0);
+  std::vector<std::string> reasons;
+  double distance = 0;
+  int estimate_frame = -1;
+  for (int i = 0; i < 60 && estimate_frame < 0; ++i) {
+    const Pose2 t = Scene().trajectory[i];
+    if (i > 0) distance += (t.translation() - Scene().trajectory[i - 1].translation()).norm();
+    loc::LocalizerInput in;
+    in.frame = i;
+    in.world_from_rover = Pose2(t.x + 7.0, t.y, t.yaw);
+    in.covariance = Eigen::Vector3d(49, 49, 1e-4).asDiagonal();
+    in.distance_m = distance;
+    const loc::LocalizerEstimate e = run->Process(in);
+    if (e.estimated) {
+      estimate_frame = i;
+      EXPECT_LT((e.world_from_rover.translation() - t.translation()).norm(), 0.25);
+      EXPECT_EQ(run->last_report().confirmations, 1);
+    } else {
+      reasons.push_back(e.reason);
+    }
+  }
+  ASSERT_GE(estimate_frame, 0) << (reasons.empty() ? "" : reasons.back());
+  ASSERT_FALSE(reasons.empty());
+  EXPECT_NE(reasons.front().find("buffer filling"), std::string::npos) << reasons.front();
+  EXPECT_NE(reasons.back().find("unconfirmed optimum"), std::string::npos) << reasons.back();
+}
+
+TEST(DicorLocalizer, AFrameWithoutOrthoimageGivesNoEstimate) {
+  const DicorFactory& f = Factory(45);
+  auto run = f.NewDicorRun(0);
+  loc::LocalizerInput in;
+  in.frame = f.frame_count() + 3;
+  const loc::LocalizerEstimate e = run->Process(in);
+  EXPECT_FALSE(e.estimated);
+  EXPECT_NE(e.reason.find("no local orthoimage"), std::string::npos) << e.reason;
+}
+
 }  // namespace
 }  // namespace alper::dicor

@@ -147,6 +147,7 @@ TEST(DicorMatch, ATexturelessOrbitalPatchGivesNoEstimate) {
   const PreparedFrame f = PrepareFrame(0, maker.Make(s.drive[20], 1), o.preprocess, o.local_noise_dn);
   const Mosaic m = BuildMosaic({{&f, s.drive[20]}}, s.orbital.georef, 2);
   MatchReport r;
+  o.search.min_mosaic_samples = 0;  // one acquisition is enough to look
   EXPECT_FALSE(MatchMosaic(o.search, o.analysis, orbital, m, 6, 6, &r));
   EXPECT_NE(r.reason.find("textureless"), std::string::npos) << r.reason;
 }
