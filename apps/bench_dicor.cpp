@@ -61,6 +61,7 @@ void RunTiming(const BenchDicorArgs& a) {
   o.window_margin_m = 0.0;
   o.max_window_m = std::max(o.max_window_m, a.window_m);
   o.reject_uncertain = false;
+  o.confirmations = 0;  // the same acquisition is estimated `repeat` times
   const double sun = a.sun_deg.front();
 
   // Standard input: a synthetic site (sun 45 deg for the orbiter), a 13 m
@@ -168,7 +169,7 @@ void RunTiming(const BenchDicorArgs& a) {
   const Eigen::Vector2d shift((c0 + loc.x - m.col0) * 0.25, -(r0 + loc.y - m.row0) * 0.25);
   const double peer_error = (in.world_from_rover.translation() + shift - truth.back().translation()).norm();
   std::printf("  peer cv::matchTemplate TM_CCOEFF_NORMED (masked, %d x %d shifts): error %.3f m, "
-              "score %.3f, %.1f ms (%.0fx DICOR's total)\n", result.cols, result.rows, peer_error,
+              "score %.3f, %.1f ms (%.1fx DICOR's total)\n", result.cols, result.rows, peer_error,
               best, 1e3 * peer_s, peer_s / estimate_s);
 }
 

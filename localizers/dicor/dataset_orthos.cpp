@@ -26,6 +26,7 @@ std::string OrthoSourceOptions::Check() const {
   }
   if (min_plane_cells < 3) return "ortho.min_plane_cells must be >= 3";
   if (!(plane_outlier_m > 0)) return "ortho.plane_outlier_m must be > 0";
+  if (!(max_plane_rms_m > 0)) return "ortho.max_plane_rms_m must be > 0";
   if (threads < 0) return "ortho.threads must be >= 0";
   return "";
 }
@@ -35,7 +36,8 @@ std::string OrthoSourceOptions::Key() const {
                             {"stereo", stereo.Key()},
                             {"flat_ground_fallback", flat_ground_fallback},
                             {"min_plane_cells", min_plane_cells},
-                            {"plane_outlier_m", plane_outlier_m}};
+                            {"plane_outlier_m", plane_outlier_m},
+                            {"max_plane_rms_m", max_plane_rms_m}};
   return Sha256(j.dump()).substr(0, 12);
 }
 
@@ -48,12 +50,14 @@ namespace {
 // Least-squares plane z = a + b x + c y of the DEM cells with a height, with
 // one refit without the cells far from the first (rocks). Returns false when
 // too few cells.
-bool FitGroundPlane(const stereo::LocalDem& dem, const OrthoSourceOptions& o, Eigen::Vector3d* abc) {
+bool FitGroundPlane(const stereo::LocalDem& dem, const OrthoSourceOptions& o, Eigen::Vector3d* abc,
+                    double* rms_m) {
   const Georef& g = dem.georef;
   Eigen::Vector3d q = Eigen::Vector3d::Zero();
   for (int pass = 0; pass < 2; ++pass) {
     Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
     Eigen::Vector3d atz = Eigen::Vector3d::Zero();
+    double zz = 0;
     int n = 0;
     for (int r = 0; r < g.height; ++r)
       for (int c = 0; c < g.width; ++c) {
@@ -64,10 +68,13 @@ bool FitGroundPlane(const stereo::LocalDem& dem, const OrthoSourceOptions& o, Ei
         if (pass == 1 && std::abs(phi.dot(q) - z) > o.plane_outlier_m) continue;
         ata += phi * phi.transpose();
         atz += phi * z;
+        zz += double(z) * z;
         ++n;
       }
     if (n < o.min_plane_cells) return false;
     q = ata.ldlt().solve(atz);
+    // Residual sum of squares of the fit: z'z - q'A'z.
+    *rms_m = std::sqrt(std::max(zz - q.dot(atz), 0.0) / n);
   }
   *abc = q;
   return true;
@@ -89,15 +96,19 @@ LocalOrtho MakeDatasetOrtho(const Dataset& dataset, int frame, const OrthoSource
   const stereo::FrameProducts p = stereo::LoadOrCompute(dataset, frame, o.stereo);
   const auto t0 = std::chrono::steady_clock::now();
   LocalOrtho out;
-  if (!o.flat_ground_fallback) {
+  // The ground plane of the frame; the fallback only where the ground is a
+  // plane (on hills, the plane extrapolated beyond the stereo range puts the
+  // far texture in the wrong place: measured in docs/dicor.md).
+  Eigen::Vector3d abc(0, 0, 0);  // z_L = 0: the ground under the rover
+  double rms = 0;
+  const bool fitted = FitGroundPlane(p.level.dem, o, &abc, &rms);
+  if (!o.flat_ground_fallback || (fitted && rms > o.max_plane_rms_m)) {
     out = ToLocal(p.level.ortho_orbital);
   } else {
     // Fill the cells that neither the fine nor the coarse DEM covers with the
     // ground plane, then orthorectify as stereo does (visibility included).
     stereo::LocalDem dem = p.level.dem;
     dem.mean = dem.mean.clone();
-    Eigen::Vector3d abc(0, 0, 0);  // z_L = 0: the ground under the rover
-    FitGroundPlane(dem, o, &abc);
     const stereo::LocalDem& coarse = p.level.dem_orbital;
     const int f = o.stereo.CoarseFactor();
     for (int r = 0; r < dem.mean.rows; ++r)
@@ -137,7 +148,8 @@ std::vector<LocalOrtho> LoadOrMakeDatasetOrthos(const Dataset& dataset,
                            {"stereo", o.stereo.ToJson()},
                            {"flat_ground_fallback", o.flat_ground_fallback},
                            {"min_plane_cells", o.min_plane_cells},
-                           {"plane_outlier_m", o.plane_outlier_m}};
+                           {"plane_outlier_m", o.plane_outlier_m},
+                           {"max_plane_rms_m", o.max_plane_rms_m}};
     SaveJsonFileAtomic((fs::path(dir) / "options.json").string(), info);
     stereo::ComputeDataset(dataset, 0, n, o.stereo, o.threads, o.progress);
   }

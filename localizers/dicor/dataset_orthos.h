@@ -22,6 +22,8 @@ struct OrthoSourceOptions {
   int min_plane_cells = 400;          // fine DEM cells needed to fit that plane; fewer: z_L = 0
   double plane_outlier_m = 0.15;      // m, cells this far above/below the first fit (rocks) are
                                       // left out of the second
+  double max_plane_rms_m = 0.05;      // m, no fallback when the DEM departs from its plane by more
+                                      // (r.m.s. of the second fit): the ground is not flat
   int threads = 0;                    // for stereo products still missing (0 = all cores)
   bool progress = true;               // progress bar on stderr while computing
 

@@ -51,6 +51,7 @@ struct Binders {
     ortho.Bind("flat_ground_fallback", &o.ortho.flat_ground_fallback);
     ortho.Bind("min_plane_cells", &o.ortho.min_plane_cells);
     ortho.Bind("plane_outlier_m", &o.ortho.plane_outlier_m);
+    ortho.Bind("max_plane_rms_m", &o.ortho.max_plane_rms_m);
     ortho.Bind("threads", &o.ortho.threads);
     ortho.Bind("progress", &o.ortho.progress);
     pre.Bind("method", &o.preprocess.method);

@@ -74,6 +74,20 @@ TEST(DicorDataset, FlatGroundFallbackOnlyAddsCells) {
   }
 }
 
+TEST(DicorDataset, NoFallbackWhereTheGroundIsNotAPlane) {
+  // The gate: with a 1 mm tolerance no measured DEM is a plane (micro-relief
+  // alone is 1.5 cm r.m.s.), so the orthoimage is stereo's own.
+  const std::string dir = TinyCopy();
+  if (dir.empty()) GTEST_SKIP() << "fixture test-data/tiny missing";
+  const Dataset d = Dataset::Open(dir);
+  OrthoSourceOptions strict = QuietOptions().ortho, without = strict;
+  strict.max_plane_rms_m = 0.001;
+  without.flat_ground_fallback = false;
+  for (int f = 0; f < d.frame_count(); ++f)
+    EXPECT_EQ(MakeDatasetOrtho(d, f, strict).CountValid(), MakeDatasetOrtho(d, f, without).CountValid())
+        << "frame " << f;
+}
+
 TEST(DicorDataset, NoWrongEstimateOnPoorImages) {
   // 2 render samples and 160 px images: the mosaic barely correlates with the
   // orbital map. An estimate, if any, must be right; otherwise the reason.
