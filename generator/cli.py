@@ -135,7 +135,8 @@ def is_complete(out: str, spec) -> bool:
             m = json.load(f)
     except (OSError, json.JSONDecodeError):
         return False
-    return m.get("complete") is True and m.get("scene") == spec
+    from alper_gen import pipeline
+    return m.get("complete") is True and pipeline.same_scene(m, spec) is None
 
 
 def cmd_datasets(a) -> None:

@@ -11,6 +11,7 @@ from typing import Any, Dict, List, Optional
 import numpy as np
 
 from . import __version__, camera, drift, exr, images, mesh, rocks, trajectory, writer
+from . import spec as spec_mod
 from .rng import stream
 from .terrain import Terrain
 
@@ -75,8 +76,20 @@ def ortho_json(spec: Dict[str, Any], w: int, h: int) -> Dict[str, Any]:
     return g
 
 
-def _same_scene(prev: Dict[str, Any], spec: Dict[str, Any]) -> Optional[str]:
-    ps = dict(prev.get("scene", {}))
+def _with_defaults(scene: Dict[str, Any], defaults: Dict[str, Any]) -> Dict[str, Any]:
+    """scene with the keys it lacks taken from defaults (recursively): a key
+    added to the schema later, at its default, describes the same scene."""
+    out = dict(scene)
+    for k, v in defaults.items():
+        if k not in out:
+            out[k] = v
+        elif isinstance(v, dict) and isinstance(out[k], dict):
+            out[k] = _with_defaults(out[k], v)
+    return out
+
+
+def same_scene(prev: Dict[str, Any], spec: Dict[str, Any]) -> Optional[str]:
+    ps = _with_defaults(prev.get("scene", {}), spec_mod.defaults())
     cur = dict(spec)
     if ps != cur:
         keys = [k for k in set(ps) | set(cur) if ps.get(k) != cur.get(k)]
@@ -129,7 +142,7 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
     os.makedirs(root, exist_ok=True)
     prev = writer.Manifest.load_previous(root)
     if prev is not None:
-        why = _same_scene(prev, spec)
+        why = same_scene(prev, spec)
         if why and prev.get("format") != writer.FORMAT:
             raise RuntimeError("%s holds a manifest.json that is not an ALPER dataset: choose another --out" % root)
         if why:

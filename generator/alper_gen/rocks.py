@@ -9,10 +9,11 @@ so the number of rocks per m^2 with diameter in [D, D + dD] is
 
     n(D) dD = -dF/dD / (pi D^2 / 4) dD = (4 k q / pi) exp(-q D) / D^2 dD.
 
-The main population (paper: 20 cm - 1 m) is set by its mean nearest-neighbour
-distance d. For a planar Poisson process of density lambda the mean
-nearest-neighbour distance is 1 / (2 sqrt(lambda)), so lambda = 1 / (4 d^2)
-rocks per m^2; k is the rock abundance whose n(D) integrates to lambda over
+The main population (paper: 20 cm - 1 m) is set by its mean rock-to-rock
+distance d, by default read as the mean nearest-neighbour distance: for a
+planar Poisson process of density lambda that is 1 / (2 sqrt(lambda)), so
+lambda = 1 / (4 d^2) rocks per m^2 (rocks.distance_meaning "spacing" reads it
+as one rock per d^2 instead); k is the rock abundance whose n(D) integrates to lambda over
 [D_min, D_max], and sizes are drawn from n(D) on that range. Gravel and
 boulders use the same law (same q) on their own ranges with their own counts.
 """
@@ -136,7 +137,8 @@ def populations(spec: Dict[str, Any], terrain, path: np.ndarray) -> Dict[str, An
     path_pts = path[::25]
     stats: Dict[str, Any] = {}
 
-    lam = 1.0 / (4.0 * r["mean_distance_m"] ** 2)
+    d = r["mean_distance_m"]
+    lam = 1.0 / (4.0 * d ** 2) if r["distance_meaning"] == "nearest_neighbour" else 1.0 / d ** 2
     k = abundance_for_density(lam, r["diameter_min_m"], r["diameter_max_m"])
     q = golombek_q(k)
     stats.update({"main_density_per_m2": lam, "rock_abundance_k": k, "golombek_q": q})
@@ -146,7 +148,10 @@ def populations(spec: Dict[str, Any], terrain, path: np.ndarray) -> Dict[str, An
     db = sample_diameters(rng_b, nb, q, r["boulders"]["diameter_min_m"], r["boulders"]["diameter_max_m"])
     rng_m = stream(seed, "rocks")
     nm = int(round(lam * area))
-    dm = sample_diameters(rng_m, nm, q, r["diameter_min_m"], r["diameter_max_m"])
+    if r["size_law"] == "uniform":
+        dm = rng_m.uniform(r["diameter_min_m"], r["diameter_max_m"], nm)
+    else:
+        dm = sample_diameters(rng_m, nm, q, r["diameter_min_m"], r["diameter_max_m"])
     rng_g = stream(seed, "gravel")
     corridor = spec["terrain"]["mesh"]["mid_radius_m"]
     # gravel region: bounding box of the corridor, filtered by distance

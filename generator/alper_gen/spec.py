@@ -122,7 +122,11 @@ SCHEMA: Dict[str, Any] = {
         "bump_strength": F("number", 0.35, "", 0, 1, doc="strength of the mm-scale shading bump"),
     },
     "rocks": {
-        "mean_distance_m": F("number", 4.0, "m", 0.5, 50, doc="mean nearest-neighbour distance of the rocks of the main population (paper: 2, 4, 6 m)"),
+        "mean_distance_m": F("number", 4.0, "m", 0.5, 50, doc="mean rock-to-rock distance d of the main population (paper: 2, 4, 6 m); its meaning is set by rocks.distance_meaning"),
+        "distance_meaning": F("enum", "nearest_neighbour", choices=["nearest_neighbour", "spacing"],
+                              doc="how mean_distance_m sets the density: \"nearest_neighbour\" = mean nearest-neighbour distance of a Poisson field (1 / (4 d^2) rocks per m^2), \"spacing\" = one rock per d x d square (1 / d^2 per m^2, 4 times denser; the reading under which the paper's CM works)"),
+        "size_law": F("enum", "golombek", choices=["golombek", "uniform"],
+                      doc="diameter distribution of the main population on [diameter_min_m, diameter_max_m]: \"golombek\" = the Mars size-frequency law (most rocks near the minimum), \"uniform\" = uniform"),
         "diameter_min_m": F("number", 0.2, "m", 0.05, 5, doc="smallest diameter of the main population (paper: 20 cm)"),
         "diameter_max_m": F("number", 1.0, "m", 0.05, 5, doc="largest diameter of the main population (paper: 1 m)"),
         "height_ratio_min": F("number", 0.3, "", 0.05, 1.5, doc="smallest height above ground / diameter"),

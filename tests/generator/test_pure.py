@@ -129,6 +129,22 @@ class RockTest(unittest.TestCase):
             self.assertGreaterEqual(dm.min(), 0.2)
             self.assertLessEqual(dm.max(), 1.0)
 
+    def test_spacing_reading_and_uniform_sizes(self):
+        # "spacing": one rock per d^2, i.e. 4 times the nearest-neighbour reading's count,
+        # so the mean nearest-neighbour distance halves; "uniform": mean diameter mid-range
+        base = {"terrain": {"size_x_m": 120, "size_y_m": 120}, "rocks": {"mean_distance_m": 4.0},
+                "trajectory": {"length_m": 20}}
+        nn_pop, nn_mean, nn_m = self._nn(spec.resolve(base))
+        sp = spec.resolve({**base, "rocks": {"mean_distance_m": 4.0, "distance_meaning": "spacing",
+                                             "size_law": "uniform"}})
+        sp_pop, sp_mean, sp_m = self._nn(sp)
+        self.assertLess(abs(sp_m.sum() / nn_m.sum() / 4 - 1), 0.05)
+        self.assertLess(abs(sp_mean / 2.0 - 1), 0.15, "measured %.2f m" % sp_mean)
+        d = sp_pop["diameter"][sp_m]
+        self.assertLess(abs(d.mean() - 0.6), 0.03)
+        self.assertGreater(np.mean(d >= 0.3), 0.8)
+        self.assertLess(np.mean(nn_pop["diameter"][nn_m] >= 0.3), 0.3)  # Golombek: mostly near 20 cm
+
     def test_no_overlap_and_path_clearance(self):
         s = resolved()
         T = Terrain(s)
