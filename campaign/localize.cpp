@@ -17,7 +17,7 @@ std::vector<FrameResult> LocalizeAlong(const Dataset& dataset, const std::string
   Rng method_rng = Rng::ForStream(seed, 1);
   const NoisyTrajectory traj =
       MakeNoisyTrajectory(dataset.poses(), 0, dataset.frame_count() - 1, noise, roll_rng,
-                          use_odometry ? &dataset.odometry() : nullptr);
+                          use_odometry ? &dataset.odometry() : nullptr, OdometryBeliefOf(dataset));
   const auto start = std::chrono::steady_clock::now();
   auto localizer = factory->NewRun(0, method_rng);
   std::vector<FrameResult> out;

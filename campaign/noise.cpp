@@ -46,9 +46,20 @@ NoiseConfig NoiseConfig::FromJson(const nlohmann::json& j, const std::string& wh
   return n;
 }
 
+OdometryBelief OdometryBeliefOf(const Dataset& dataset) {
+  OdometryBelief b;
+  const nlohmann::json& m = dataset.manifest();
+  const std::string src = dataset.Path("manifest.json");
+  b.scale_error_pct = JsonGetOr<double>(m, "scene.odometry.scale_error_pct", src, 0.0);
+  b.heading_drift_deg_per_m = JsonGetOr<double>(m, "scene.odometry.heading_drift_deg_per_m", src, 0.0);
+  b.position_noise_m_per_sqrt_m = JsonGetOr<double>(m, "scene.odometry.position_noise_m_per_sqrt_m", src, 0.0);
+  b.heading_noise_deg_per_sqrt_m = JsonGetOr<double>(m, "scene.odometry.heading_noise_deg_per_sqrt_m", src, 0.0);
+  return b;
+}
+
 NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& gt, int first, int last,
                                     const NoiseConfig& noise, Rng& rng,
-                                    const std::vector<FramePose>* odometry) {
+                                    const std::vector<FramePose>* odometry, const OdometryBelief& belief) {
   if (odometry && odometry->size() != gt.size())
     throw Error("MakeNoisyTrajectory: odometry has " + std::to_string(odometry->size()) +
                 " frames, ground truth " + std::to_string(gt.size()));
@@ -92,7 +103,15 @@ NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& gt, int first,
     in.frame = f;
     in.t = gt[f].t;
     in.world_from_rover = input;
-    in.covariance = Eigen::Vector3d(var_xy, var_xy, var_yaw).asDiagonal();
+    double odo_xy = 0, odo_yaw = 0;
+    if (odometry) {
+      const double drift = DegToRad(belief.heading_drift_deg_per_m);
+      const double sys_xy = belief.scale_error_pct / 100 * distance + 0.5 * drift * distance * distance;
+      const double sys_yaw = drift * distance;
+      odo_xy = sys_xy * sys_xy + std::pow(belief.position_noise_m_per_sqrt_m, 2) * distance;
+      odo_yaw = sys_yaw * sys_yaw + std::pow(DegToRad(belief.heading_noise_deg_per_sqrt_m), 2) * distance;
+    }
+    in.covariance = Eigen::Vector3d(var_xy + odo_xy, var_xy + odo_xy, var_yaw + odo_yaw).asDiagonal();
     in.distance_m = distance;
     out.inputs.push_back(in);
     out.truth.push_back(truth);

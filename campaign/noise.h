@@ -34,12 +34,29 @@ struct NoisyTrajectory {
   std::vector<Pose2> truth;        // ground truth (x, y, yaw) per frame
 };
 
+// The odometry's drift model as the rover believes it (the generator's
+// scene.odometry keys): the input covariance grows with it when the
+// increments are the odometry's, so that a localiser's search window and
+// relative uncertainties cover the drift actually applied.
+struct OdometryBelief {
+  double scale_error_pct = 0;              // systematic scale error, % of the distance
+  double heading_drift_deg_per_m = 0;      // systematic heading drift
+  double position_noise_m_per_sqrt_m = 0;  // random walk per axis
+  double heading_noise_deg_per_sqrt_m = 0; // random walk
+};
+// From a dataset manifest's scene.odometry (zeros for the keys it lacks).
+OdometryBelief OdometryBeliefOf(const Dataset& dataset);
+
 // With `odometry` (a dataset's odometry.csv), the increments are the
 // odometry's instead of the truth's: the generator's drift model (scale
-// error, heading drift) then drives the input, plus any step error.
+// error, heading drift) then drives the input, plus any step error; the
+// input covariance adds `belief` (systematic terms as 1-sigma at the
+// distance driven: scale x d + drift x d^2 / 2 in position, drift x d in
+// heading).
 NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& ground_truth, int first,
                                     int last, const NoiseConfig& noise, Rng& rng,
-                                    const std::vector<FramePose>* odometry = nullptr);
+                                    const std::vector<FramePose>* odometry = nullptr,
+                                    const OdometryBelief& belief = {});
 
 // Frames of a random sub-segment whose driven length is drawn in
 // [min_length_m, max_length_m]; the whole trajectory when it is shorter.
