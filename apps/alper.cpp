@@ -15,6 +15,8 @@ int main(int argc, char** argv) {
   alper::apps::AddGeneratorCommands(app);
   alper::apps::AddCheckCommand(app);
   alper::apps::AddDicorBenchCommand(app);
+  alper::apps::AddCmBenchCommand(app);
+  alper::apps::AddCmLandmarksCommand(app);
   alper::apps::AddTptBenchCommand(app);
   alper::apps::AddStereoCommands(app);
   alper::apps::AddCampaignCommands(app);

@@ -13,6 +13,8 @@ namespace alper::apps {
 // callbacks. Callbacks report errors by throwing alper::Error; main() prints
 // them as one line and exits 1.
 void AddCheckCommand(CLI::App& app);
+void AddCmBenchCommand(CLI::App& app);  // bench cm (apps/bench_cm.cpp)
+void AddCmLandmarksCommand(CLI::App& app);  // cm-landmarks (apps/cmd_cm.cpp)
 void AddCampaignCommands(CLI::App& app);  // campaign, campaign merge, report
 void AddLocalizeCommand(CLI::App& app);
 void AddRegressCommand(CLI::App& app);

@@ -1,6 +1,8 @@
 #include "campaign/methods.h"
 
 #include "core/error.h"
+#include "localizers/cm/cm_localizer.h"
+#include "localizers/cm/cm_options_io.h"
 #include "localizers/dicor/dicor.h"
 #include "localizers/dicor/dicor_options_io.h"
 #include "localizers/tpt/options.h"
@@ -43,6 +45,7 @@ void RequireNoOptions(const std::string& method, const nlohmann::json& options) 
 std::vector<MethodInfo> KnownMethods() {
   return {
       {"dr", "dead reckoning: the noisy input pose itself (baseline)", false},
+      {"cm", "constellation matching of rocks from the local DEMs with the orbital landmark network", true},
       {"dicor", "dense ZNCC co-registration of the local orthomosaic with the orbital orthoimage", true},
       {"tpt", "operator tie-points tracked visually", false},
   };
@@ -66,6 +69,7 @@ std::unique_ptr<loc::LocalizerFactory> MakeFactory(const std::string& method,
     return std::make_unique<DeadReckoningFactory>();
   }
   const std::string where = "method '" + method + "' options";
+  if (method == "cm") return cm::MakeCmFactory(dataset, cm::CmOptionsFromJson(options, where));
   if (method == "dicor") return dicor::MakeDicorFactory(dataset, dicor::DicorOptionsFromJson(options, where));
   if (method == "tpt") return tpt::MakeTptFactory(dataset, tpt::TptOptionsFromJson(options, where));
   throw Error("localiser '" + method + "' has no factory");

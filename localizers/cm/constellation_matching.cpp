@@ -1,0 +1,431 @@
+#include "localizers/cm/constellation_matching.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+
+#include <Eigen/LU>
+
+#include "core/error.h"
+#include "localizers/common/uncertainty.h"
+
+namespace alper::cm {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string Fmt(const char* f, double a) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, a);
+  return b;
+}
+
+struct LocalTriangle {
+  std::array<int, 3> v;      // counter-clockwise local indices
+  std::array<double, 3> s;   // |v0v1|, |v1v2|, |v2v0|
+  std::array<double, 3> tol; // side tolerances (m)
+  double priority;
+};
+
+struct Hypothesis {
+  Pose2 world_from_odom;
+  Eigen::Vector2d rover = Eigen::Vector2d::Zero();
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();  // of the local network, in the world
+  double yaw = 0;
+  double score = -1;
+  int extra = 0;
+  std::array<int, 3> tri_local{}, tri_orbital{};
+};
+
+}  // namespace
+
+void ConstellationMatchingOptions::Check() const {
+  auto req = [](bool ok, const std::string& what) {
+    if (!ok) throw Error("ConstellationMatchingOptions: " + what);
+  };
+  req(min_landmarks >= 3, "min_landmarks must be >= 3");
+  index.Check();
+  req(max_local_triangles >= 1, "max_local_triangles must be >= 1");
+  req(max_hypotheses >= 1, "max_hypotheses must be >= 1");
+  req(side_tolerance_sigmas > 0, "side_tolerance_sigmas must be > 0");
+  req(window_sigmas > 0, "window_sigmas must be > 0");
+  req(min_window_radius_m > 0, "min_window_radius_m must be > 0");
+  req(min_window_yaw_deg > 0, "min_window_yaw_deg must be > 0");
+  req(gate_sigmas > 0, "gate_sigmas must be > 0");
+  req(inlier_prior > 0 && inlier_prior < 1, "inlier_prior must be in (0, 1)");
+  req(min_score >= 0, "min_score must be >= 0");
+  req(min_extra_inliers >= 0, "min_extra_inliers must be >= 0");
+  req(ambiguity_margin >= 0, "ambiguity_margin must be >= 0");
+  req(ambiguity_margin_per_log_hypothesis >= 0, "ambiguity_margin_per_log_hypothesis must be >= 0");
+  req(index_margin_m >= 0, "index_margin_m must be >= 0");
+  req(distinct_m > 0, "distinct_m must be > 0");
+  req(distinct_yaw_deg > 0, "distinct_yaw_deg must be > 0");
+  req(early_stop_score > 0, "early_stop_score must be > 0");
+  fit.Check();
+}
+
+bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
+                        const Eigen::Matrix3d& input_cov, const ConstellationMatchingOptions& o,
+                        ConstellationMatchingReport* report_out) {
+  o.Check();
+  if (!input_cov.allFinite()) throw Error("MatchConstellation: the input covariance is not finite");
+  if (index == nullptr) throw Error("MatchConstellation: index must not be null");
+  const auto t0 = Clock::now();
+  ConstellationMatchingReport rep;
+  const int n = static_cast<int>(local.size());
+  rep.num_local = n;
+  auto finish = [&](bool ok, const std::string& message) {
+    rep.success = ok;
+    rep.message = message;
+    rep.ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    if (report_out) *report_out = rep;
+    return ok;
+  };
+  if (orbital.empty()) return finish(false, "empty orbital network");
+  if (n < o.min_landmarks)
+    return finish(false, "too few landmarks: " + std::to_string(n) + " < " + std::to_string(o.min_landmarks));
+
+  // -- search window from the input pose covariance (pivot: the rover).
+  const Eigen::Vector2d c = local.odom_from_rover.translation();
+  Eigen::Matrix3d prior = 0.5 * (input_cov + input_cov.transpose());
+  const double floor_xy = o.min_window_radius_m / o.window_sigmas;
+  prior.topLeftCorner<2, 2>() += floor_xy * floor_xy * Eigen::Matrix2d::Identity();
+  const double floor_yaw = DegToRad(o.min_window_yaw_deg) / o.window_sigmas;
+  prior(2, 2) = std::max(prior(2, 2), floor_yaw * floor_yaw);
+  const double sigma_yaw = std::sqrt(prior(2, 2));
+  double orb_sigma = 0;
+  for (const auto& l : orbital.landmarks()) orb_sigma = std::max(orb_sigma, l.sigma_m);
+  const double orb_var = orb_sigma * orb_sigma;
+
+  std::vector<double> rover_var(n), window_r(n);
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  for (int m = 0; m < n; ++m) {
+    rover_var[m] = local.RoverVariance(m);
+    const Eigen::Vector2d e = local.points[m] - c;
+    Eigen::Matrix<double, 2, 3> j;
+    j << 1, 0, -e.y(), 0, 1, e.x();
+    const Eigen::Matrix2d w = j * prior * j.transpose() + (rover_var[m] + orb_var) * Eigen::Matrix2d::Identity();
+    window_r[m] = o.window_sigmas * loc::MaxSigma(w);
+    centre += local.points[m];
+  }
+  centre /= n;
+  double roi_r = 0;
+  for (int m = 0; m < n; ++m) roi_r = std::max(roi_r, (local.points[m] - centre).norm() + window_r[m]);
+  {
+    std::vector<int> near, all;
+    for (int m = 0; m < n; ++m) {
+      near.clear();
+      orbital.Near(local.points[m], window_r[m], &near);
+      all.insert(all.end(), near.begin(), near.end());
+    }
+    std::sort(all.begin(), all.end());
+    rep.num_orbital_in_window = static_cast<int>(std::unique(all.begin(), all.end()) - all.begin());
+  }
+  if (rep.num_orbital_in_window == 0) return finish(false, "no orbital landmark in the search window");
+
+  if (!index->Covers(centre, roi_r)) {
+    const auto ti = Clock::now();
+    std::string msg;
+    const bool ok = index->Build(orbital, centre, roi_r + o.index_margin_m, o.index, &msg);
+    rep.index_ms = std::chrono::duration<double, std::milli>(Clock::now() - ti).count();
+    if (!ok) return finish(false, msg);
+  }
+  const double density =
+      std::max(static_cast<double>(index->num_landmarks()), 1.0) / (M_PI * index->roi_radius_m() * index->roi_radius_m());
+
+  // -- local triangles, most promising first.
+  std::vector<double> pair_var(static_cast<size_t>(n) * n, 0.0);
+  for (int i = 0; i < n; ++i)
+    for (int k = i + 1; k < n; ++k) pair_var[i * n + k] = pair_var[k * n + i] = local.PairVariance(i, k);
+  // Confidence that a local landmark is a rock of the orbital network (not
+  // gravel or a DEM artefact), from its measured size; its inlier prior.
+  std::vector<double> conf(n), p_in(n), log_miss(n);
+  for (int m = 0; m < n; ++m) {
+    const auto& l = local.landmarks[m];
+    const double ch = std::clamp((l.height_m - o.min_confident_height_m) /
+                                     std::max(1e-6, o.confident_height_m - o.min_confident_height_m), 0.0, 1.0);
+    const double cd = std::clamp((l.diameter_m - o.min_confident_diameter_m) /
+                                     std::max(1e-6, o.confident_diameter_m - o.min_confident_diameter_m), 0.0, 1.0);
+    conf[m] = std::max(0.05, ch * cd);
+    p_in[m] = o.inlier_prior * conf[m];
+    log_miss[m] = std::log(1 - p_in[m]);
+  }
+  const double cos_min = std::cos(DegToRad(o.index.min_angle_deg));
+  const double min_side = o.index.min_side_m, max_side = o.index.max_side_m;
+  std::vector<LocalTriangle> tris;
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j) {
+      const double dij = (local.points[i] - local.points[j]).norm();
+      if (dij < min_side || dij > max_side) continue;
+      for (int k = j + 1; k < n; ++k) {
+        const double djk = (local.points[j] - local.points[k]).norm();
+        const double dki = (local.points[k] - local.points[i]).norm();
+        if (djk < min_side || djk > max_side || dki < min_side || dki > max_side) continue;
+        const Eigen::Vector2d &pi = local.points[i], &pj = local.points[j], &pk = local.points[k];
+        auto ok = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& cc) {
+          const Eigen::Vector2d u = b - a, v = cc - a;
+          return u.dot(v) <= cos_min * u.norm() * v.norm();
+        };
+        if (!ok(pi, pj, pk) || !ok(pj, pk, pi) || !ok(pk, pi, pj)) continue;
+        const double cross = (pj - pi).x() * (pk - pi).y() - (pj - pi).y() * (pk - pi).x();
+        LocalTriangle t;
+        t.v = cross > 0 ? std::array<int, 3>{i, j, k} : std::array<int, 3>{i, k, j};
+        double logtol = 0;
+        for (int e = 0; e < 3; ++e) {
+          const int a = t.v[e], b = t.v[(e + 1) % 3];
+          t.s[e] = (local.points[a] - local.points[b]).norm();
+          t.tol[e] = o.side_tolerance_sigmas * std::sqrt(pair_var[a * n + b] + 2 * orb_var);
+          logtol += std::log(t.tol[e]);
+        }
+        t.priority = std::log(conf[i] * conf[j] * conf[k]) - logtol;
+        tris.push_back(t);
+      }
+    }
+  rep.local_triangles = static_cast<int>(tris.size());
+  if (tris.empty())
+    return finish(false, "no well-shaped local triangle (landmarks collinear, coincident or closer than " +
+                             Fmt("%.1f", min_side) + " m)");
+  std::stable_sort(tris.begin(), tris.end(),
+                   [](const LocalTriangle& a, const LocalTriangle& b) { return a.priority > b.priority; });
+  if (tris.size() > static_cast<size_t>(o.max_local_triangles)) tris.resize(o.max_local_triangles);
+
+  // -- hypotheses.
+  std::vector<Hypothesis> top;  // mutually distinct, best first
+  const size_t kTop = 6;
+  // Two hypotheses are distinct when they place the local network
+  // differently: a bound on the largest displacement of a local landmark
+  // (centroid shift + heading change x the network's radius) above
+  // distinct_m. Comparing rover poses instead would call two noisy
+  // triangles of the same correspondences distinct: a few degrees of
+  // heading move the rover, metres from the network, more than the
+  // landmarks.
+  double spread = 0;
+  for (int m = 0; m < n; ++m) spread = std::max(spread, (local.points[m] - centre).norm());
+  const double distinct_yaw = DegToRad(o.distinct_yaw_deg);
+  auto distinct = [&](const Hypothesis& a, const Hypothesis& b) {
+    const double dyaw = std::abs(WrapAngle(a.yaw - b.yaw));
+    return (a.centroid - b.centroid).norm() + dyaw * spread > o.distinct_m || dyaw > distinct_yaw;
+  };
+  auto insert = [&](const Hypothesis& h) {
+    for (const auto& t : top)
+      if (!distinct(t, h) && t.score >= h.score) return;
+    top.erase(std::remove_if(top.begin(), top.end(), [&](const Hypothesis& t) { return !distinct(t, h); }),
+              top.end());
+    top.push_back(h);
+    std::stable_sort(top.begin(), top.end(), [](const Hypothesis& a, const Hypothesis& b) { return a.score > b.score; });
+    if (top.size() > kTop) top.resize(kTop);
+  };
+
+  // Per triangle (the variances depend on it, not on the orbital triplet):
+  // each local landmark's residual variance, gate radius and best possible
+  // score term, for scoring and pruning the triangle's hypotheses.
+  struct Gates {
+    std::vector<double> var, radius, upper;  // upper: the term at distance 0
+    std::vector<double> tail;                // tail[m] = sum of upper[m..n-1]
+    std::array<int, 3> skip{-1, -1, -1};
+  };
+  auto make_gates = [&](const std::array<int, 3>& tri_l, double tri_var, const Eigen::Vector2d& tri_c, double tri_r2,
+                        Gates* g) {
+    g->var.assign(n, 0.0);
+    g->radius.assign(n, 0.0);
+    g->upper.assign(n, 0.0);
+    g->tail.assign(n + 1, 0.0);
+    g->skip = tri_l;
+    for (int m = 0; m < n; ++m) {
+      if (m == tri_l[0] || m == tri_l[1] || m == tri_l[2]) continue;
+      double var;
+      if (tri_l[0] < 0) {
+        var = rover_var[m] + orb_var;  // against a pose fixed by all the matches
+      } else {
+        const double pv =
+            std::min({pair_var[m * n + tri_l[0]], pair_var[m * n + tri_l[1]], pair_var[m * n + tri_l[2]]});
+        const double lever2 = (local.points[m] - tri_c).squaredNorm() / tri_r2;
+        var = pv + orb_var + tri_var * (1.0 + lever2) / 3.0;
+      }
+      g->var[m] = var;
+      g->radius[m] = o.gate_sigmas * std::sqrt(var);
+      g->upper[m] = std::log(1 - p_in[m] + p_in[m] / (2 * M_PI * var * density));
+    }
+    for (int m = n - 1; m >= 0; --m) g->tail[m] = g->tail[m + 1] + std::max(g->upper[m], 0.0);
+  };
+
+  // Mixture likelihood ratio against "placed at random": a landmark is in
+  // the orbital network with probability P (its inlier prior), then its
+  // counterpart is Gaussian around the prediction, else it explains nothing:
+  // log(1 - P + P N(d; var) / density). A wrong hypothesis scores negative on
+  // average, a right one positive. Scoring stops (returns -inf) as soon as
+  // even perfect matches of the remaining landmarks could not reach `cutoff`.
+  std::vector<int> used;
+  auto score = [&](const Pose2& t, const std::array<int, 3>& tri_o, const Gates& g, double cutoff, int* extra,
+                   std::vector<std::pair<int, int>>* matches) {
+    used.assign(tri_o.begin(), tri_o.end());
+    const double ct = std::cos(t.yaw), st = std::sin(t.yaw);
+    double s = 0;
+    *extra = 0;
+    for (int m = 0; m < n; ++m) {
+      if (m == g.skip[0] || m == g.skip[1] || m == g.skip[2]) continue;
+      if (s + g.tail[m] < cutoff) return -std::numeric_limits<double>::infinity();
+      const Eigen::Vector2d& p = local.points[m];
+      const Eigen::Vector2d q(ct * p.x() - st * p.y() + t.x, st * p.x() + ct * p.y() + t.y);
+      double d2 = 0;
+      const int k = orbital.Nearest(q, g.radius[m], &d2);
+      if (k < 0 || std::find(used.begin(), used.end(), k) != used.end()) {
+        s += log_miss[m];
+        continue;
+      }
+      const double ratio = std::exp(-0.5 * d2 / g.var[m]) / (2 * M_PI * g.var[m] * density);
+      s += std::log(1 - p_in[m] + p_in[m] * ratio);
+      if (ratio <= 1) continue;  // no better than chance: not a match
+      ++*extra;
+      used.push_back(k);
+      if (matches) matches->push_back({m, k});
+    }
+    return s;
+  };
+  // Hypotheses below the best by more than any margin the decision could
+  // use do not matter: prune them.
+  const double prune_margin = o.ambiguity_margin + o.ambiguity_margin_per_log_hypothesis * std::log1p(o.max_hypotheses) + 1.0;
+  Gates gates;
+
+  std::vector<Eigen::Vector2d> src(3), dst(3);
+  std::vector<Pose2> models;
+  bool budget_spent = false;
+  for (const auto& tri : tris) {
+    if (budget_spent || (!top.empty() && top[0].score >= o.early_stop_score)) break;
+    ++rep.triangles_tried;
+    const double tri_var = (pair_var[tri.v[0] * n + tri.v[1]] + pair_var[tri.v[1] * n + tri.v[2]] +
+                            pair_var[tri.v[2] * n + tri.v[0]]) / 3.0 + orb_var;
+    const Eigen::Vector2d tri_c = (local.points[tri.v[0]] + local.points[tri.v[1]] + local.points[tri.v[2]]) / 3.0;
+    double tri_r2 = 0;
+    for (int e = 0; e < 3; ++e) tri_r2 = std::max(tri_r2, (local.points[tri.v[e]] - tri_c).squaredNorm());
+    for (int e = 0; e < 3; ++e) src[e] = local.points[tri.v[e]];
+    make_gates(tri.v, tri_var, tri_c, tri_r2, &gates);
+    index->Query(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2],
+                 [&](const TripletIndex::Entry& en) {
+                   if (budget_spent) return;
+                   const int ov[3] = {en.v0, en.v1, en.v2};
+                   for (int e = 0; e < 3; ++e)
+                     if ((orbital.point(ov[e]) - src[e]).squaredNorm() > window_r[tri.v[e]] * window_r[tri.v[e]])
+                       return;
+                   for (int e = 0; e < 3; ++e) dst[e] = orbital.point(ov[e]);
+                   models.clear();
+                   loc::Rigid2dEstimator::Estimate(src, dst, &models);
+                   if (models.empty()) return;
+                   const Pose2& t = models[0];
+                   const Eigen::Vector2d dt = t * c - c;
+                   // The prior widened by the triangle transform's own
+                   // uncertainty (yaw: point error over the triangle size;
+                   // position: point error carried to the rover).
+                   const double yaw_var = tri_var / (1.5 * tri_r2);
+                   const double pos_var = tri_var * (1.0 / 3.0 + (c - tri_c).squaredNorm() / (3.0 * tri_r2));
+                   if (WrapAngle(t.yaw) * WrapAngle(t.yaw) >
+                       o.window_sigmas * o.window_sigmas * (sigma_yaw * sigma_yaw + yaw_var))
+                     return;
+                   Eigen::Matrix3d hp = prior;
+                   hp.topLeftCorner<2, 2>() += pos_var * Eigen::Matrix2d::Identity();
+                   hp(2, 2) += yaw_var;
+                   const Eigen::Matrix2d hp_xy_inv = hp.topLeftCorner<2, 2>().inverse();
+                   if (dt.dot(hp_xy_inv * dt) > o.window_sigmas * o.window_sigmas) return;
+                   if (++rep.hypotheses >= o.max_hypotheses) budget_spent = true;
+                   Hypothesis h;
+                   h.world_from_odom = t;
+                   h.rover = t * c;
+                   h.centroid = t * centre;
+                   h.yaw = WrapAngle(t.yaw + local.odom_from_rover.yaw);
+                   h.tri_local = tri.v;
+                   h.tri_orbital = {ov[0], ov[1], ov[2]};
+                   // Bayesian weighting by the input pose prior (relative to
+                   // its peak): far hypotheses need more evidence.
+                   double prior_nll = 0;
+                   if (o.use_prior) {
+                     const Eigen::Vector3d d(dt.x(), dt.y(), WrapAngle(t.yaw));
+                     prior_nll = 0.5 * d.dot(hp.inverse() * d);
+                   }
+                   const double cutoff = top.empty() ? -std::numeric_limits<double>::infinity()
+                                                     : top[0].score - prune_margin + prior_nll;
+                   h.score = score(t, h.tri_orbital, gates, cutoff, &h.extra, nullptr) - prior_nll;
+                   if (!std::isfinite(h.score)) {
+                     ++rep.pruned;
+                     return;
+                   }
+                   insert(h);
+                 });
+  }
+  if (top.empty())
+    return finish(false, "no consistent match: no orbital triplet agrees with " + std::to_string(rep.triangles_tried) +
+                             " local triangles inside the search window");
+  const Hypothesis& best = top[0];
+  rep.best_score = best.score;
+  rep.second_score = top.size() > 1 ? top[1].score : 0.0;
+  rep.best_extra = best.extra;
+  rep.second_distance_m = top.size() > 1 ? (top[1].rover - best.rover).norm() : 0.0;
+  rep.best_world_from_rover = best.world_from_odom * local.odom_from_rover;
+  rep.best_world_from_odom = best.world_from_odom;
+  if (best.score < o.min_score || best.extra < o.min_extra_inliers)
+    return finish(false, "no consistent match: best score " + Fmt("%.1f", best.score) + " with " +
+                             std::to_string(best.extra) + " matches beyond the triangle (need " +
+                             Fmt("%.1f", o.min_score) + " and " + std::to_string(o.min_extra_inliers) + ")");
+  const double margin = o.ambiguity_margin + o.ambiguity_margin_per_log_hypothesis * std::log1p(rep.hypotheses);
+  if (top.size() > 1 && top[1].score > best.score - margin)
+    return finish(false, "ambiguous: best score " + Fmt("%.1f", best.score) + ", a pose " +
+                             Fmt("%.1f", (top[1].rover - best.rover).norm()) + " m away scores " +
+                             Fmt("%.1f", top[1].score));
+
+  // -- refinement: weighted least squares on all matches, twice.
+  Pose2 t = best.world_from_odom;
+  loc::Rigid2dFit fit;
+  std::vector<std::pair<int, int>> matches;
+  loc::Rigid2dFitOptions fo = o.fit;
+  fo.use_pivot = true;
+  fo.pivot_in_src = c;
+  for (int pass = 0; pass < 2; ++pass) {
+    matches.clear();
+    int extra = 0;
+    if (pass == 0) {
+      // The triangle and the matches that scored the hypothesis.
+      for (int e = 0; e < 3; ++e) matches.push_back({best.tri_local[e], best.tri_orbital[e]});
+      const Hypothesis& h = best;
+      const double tri_var = (pair_var[h.tri_local[0] * n + h.tri_local[1]] +
+                              pair_var[h.tri_local[1] * n + h.tri_local[2]] +
+                              pair_var[h.tri_local[2] * n + h.tri_local[0]]) / 3.0 + orb_var;
+      const Eigen::Vector2d tri_c =
+          (local.points[h.tri_local[0]] + local.points[h.tri_local[1]] + local.points[h.tri_local[2]]) / 3.0;
+      double tri_r2 = 0;
+      for (int e = 0; e < 3; ++e) tri_r2 = std::max(tri_r2, (local.points[h.tri_local[e]] - tri_c).squaredNorm());
+      make_gates(h.tri_local, tri_var, tri_c, tri_r2, &gates);
+      score(t, h.tri_orbital, gates, -std::numeric_limits<double>::infinity(), &extra, &matches);
+    } else {
+      // Every landmark re-gated against the refined pose, triangle included.
+      make_gates({-1, -1, -1}, 0.0, c, 1.0, &gates);
+      score(t, {-1, -1, -1}, gates, -std::numeric_limits<double>::infinity(), &extra, &matches);
+    }
+    std::vector<loc::Correspondence2d> corr;
+    for (const auto& [m, k] : matches) {
+      loc::Correspondence2d cc;
+      cc.src = local.points[m];
+      cc.dst = orbital.point(k);
+      cc.src_covariance = rover_var[m] * Eigen::Matrix2d::Identity();
+      const double s = orbital.landmarks()[k].sigma_m;
+      cc.dst_covariance = s * s * Eigen::Matrix2d::Identity();
+      corr.push_back(cc);
+    }
+    if (static_cast<int>(corr.size()) < 3) return finish(false, "refinement lost its matches");
+    fit = loc::FitRigid2d(corr, fo);
+    if (!fit.success) return finish(false, "refinement failed: " + fit.message);
+    t = fit.dst_from_src;
+  }
+  rep.world_from_odom = t;
+  rep.world_from_rover = t * local.odom_from_rover;
+  rep.covariance = fit.covariance;
+  rep.inliers = static_cast<int>(matches.size());
+  rep.rms_m = fit.rms_m;
+  rep.matches = matches;
+  if (rep.inliers < 3 + o.min_extra_inliers)
+    return finish(false, "no consistent match: the refined pose keeps " + std::to_string(rep.inliers) + " matches");
+  return finish(true, "");
+}
+
+}  // namespace alper::cm

@@ -1,0 +1,97 @@
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/pose.h"
+#include "localizers/cm/local_network.h"
+#include "localizers/cm/orbital_network.h"
+#include "localizers/common/rigid2d.h"
+
+namespace alper::cm {
+
+// Pose estimation by constellation matching (paper section 3.2, a modified
+// DARCES): a triangle of local landmarks is matched with the orbital triplets
+// whose side lengths agree within the landmarks' uncertainties (looked up in a
+// TripletIndex) and whose vertices lie in the search window that the input
+// pose uncertainty implies; each match gives a 2D rigid transform world_from_odom;
+// the whole local network, transformed, is scored against the orbital network;
+// the next triangle is tried until the budget is spent or a hypothesis is
+// overwhelming. The best hypothesis is accepted when its score passes the
+// threshold and no distinct hypothesis comes close (ambiguity); it is then
+// refined by weighted least squares on all its matches.
+
+struct ConstellationMatchingOptions {
+  int min_landmarks = 4;              // confirmed local landmarks needed to try
+  TripletIndexOptions index;          // orbital triangles; also the shape rules of local triangles
+  double index_margin_m = 8.0;        // the index covers the search window plus this (m): rebuilt rarely
+  int max_local_triangles = 250;      // local triangles tried at most (RANSAC-like bound)
+  int max_hypotheses = 20000;         // transforms scored at most
+  double side_tolerance_sigmas = 3.0; // side lengths agree within this many sigmas
+  // Search window: the input pose covariance, floored.
+  double window_sigmas = 3.0;         // extent of the window in sigmas of the input pose
+  double min_window_radius_m = 2.0;   // at least this radius (m)
+  double min_window_yaw_deg = 3.0;    // and this heading uncertainty (deg)
+  // Scoring: log-likelihood ratio of the hypothesis against "the local
+  // landmarks fall at random on the orbital network", summed over the local
+  // landmarks outside the triangle: log(1 - P + P N(d; var) / density) with P
+  // the inlier prior, d the distance to the nearest orbital landmark within
+  // the gate (none: log(1 - P)), var the relative variance.
+  double gate_sigmas = 3.0;           // a match is within this many sigmas
+  // Subtract the hypothesis' distance to the input pose in the prior's
+  // metric (0.5 Mahalanobis^2, nats) from its score.
+  bool use_prior = true;
+  double inlier_prior = 0.8;          // prior probability that a confident local landmark is in the orbital network
+  // Confidence of a local landmark (its inlier prior is inlier_prior x
+  // confidence): the product of two ramps on its measured height and
+  // diameter, 0 at the first value, 1 at the second; gravel and DEM
+  // artefacts are low and small.
+  double min_confident_height_m = 0.05, confident_height_m = 0.15;
+  double min_confident_diameter_m = 0.1, confident_diameter_m = 0.3;
+  double min_score = 6.0;             // accept from this score (nats; bench cm --monte-carlo replay: docs/cm.md)
+  int min_extra_inliers = 3;          // and at least this many matches beyond the triangle
+  double ambiguity_margin = 6.0;      // the best beats every distinct hypothesis by this (nats)
+  // ... plus this times ln(1 + hypotheses scored): the more hypotheses, the
+  // higher the best wrong one scores by chance.
+  double ambiguity_margin_per_log_hypothesis = 0.5;
+  double distinct_m = 1.5;            // hypotheses that place a local landmark this far apart are distinct (m)
+  double distinct_yaw_deg = 10.0;     // or whose headings differ more (deg)
+  double early_stop_score = 40.0;     // stop searching once the best reaches this score (nats)
+  loc::Rigid2dFitOptions fit;         // final least-squares refinement
+  void Check() const;
+};
+
+struct ConstellationMatchingReport {
+  bool success = false;
+  std::string message;                // why not, when !success
+  Pose2 world_from_odom;              // the transform found
+  Pose2 world_from_rover;             // the rover pose: world_from_odom * odom_from_rover
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  // of the rover (x, y, yaw)
+  int num_local = 0;                  // confirmed local landmarks
+  int num_orbital_in_window = 0;      // orbital landmarks in the search window
+  int local_triangles = 0;            // well-shaped local triangles
+  int triangles_tried = 0, hypotheses = 0;
+  int pruned = 0;                     // hypotheses whose scoring stopped early (could not compete)
+  double best_score = 0, second_score = 0;  // nats
+  int best_extra = 0;                 // matches of the best hypothesis beyond its triangle
+  double second_distance_m = 0;       // rover distance between the best and the second hypotheses (m)
+  Pose2 best_world_from_rover;        // the best hypothesis' rover pose, accepted or not
+  Pose2 best_world_from_odom;         // and its transform
+  int inliers = 0;                    // local landmarks matched by the final pose
+  double rms_m = 0;                   // residual of the final fit (m)
+  std::vector<std::pair<int, int>> matches;  // (local index, orbital index)
+  double index_ms = 0, ms = 0;        // wall-clock: index (re)build, whole estimation
+};
+
+// `index` is a cache: rebuilt when it does not cover the search window.
+// Never throws on content (no landmark, empty orbital network, degenerate
+// geometry): reports. Throws alper::Error on invalid options or a non-finite
+// input covariance.
+bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
+                        const Eigen::Matrix3d& input_covariance, const ConstellationMatchingOptions& options,
+                        ConstellationMatchingReport* report);
+
+}  // namespace alper::cm

@@ -1,0 +1,217 @@
+#include "localizers/cm/local_network.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "core/error.h"
+
+namespace alper::cm {
+
+void OdometryDriftModel::Check() const {
+  if (!(position_sigma_per_sqrt_m >= 0))
+    throw Error("OdometryDriftModel: position_sigma_per_sqrt_m must be >= 0");
+  if (!(systematic_per_m >= 0)) throw Error("OdometryDriftModel: systematic_per_m must be >= 0");
+  if (!(heading_sigma_per_sqrt_m >= 0))
+    throw Error("OdometryDriftModel: heading_sigma_per_sqrt_m must be >= 0");
+}
+
+void LocalNetworkOptions::Check() const {
+  drift.Check();
+  if (!(merge_gate_sigmas > 0)) throw Error("LocalNetworkOptions: merge_gate_sigmas must be > 0");
+  if (!(merge_min_radius_m >= 0)) throw Error("LocalNetworkOptions: merge_min_radius_m must be >= 0");
+  if (!(merge_max_radius_m >= merge_min_radius_m))
+    throw Error("LocalNetworkOptions: merge_max_radius_m must be >= merge_min_radius_m");
+  if (min_observations < 1) throw Error("LocalNetworkOptions: min_observations must be >= 1");
+  if (!(unconfirmed_timeout_m > 0)) throw Error("LocalNetworkOptions: unconfirmed_timeout_m must be > 0");
+  if (!(max_relative_sigma_m > 0)) throw Error("LocalNetworkOptions: max_relative_sigma_m must be > 0");
+  if (max_landmarks < 3) throw Error("LocalNetworkOptions: max_landmarks must be >= 3");
+}
+
+double LocalConstellation::PairVariance(int i, int j) const {
+  const LocalLandmark &a = landmarks[i], &b = landmarks[j];
+  const LocalLandmark& later = a.odometer_m >= b.odometer_m ? a : b;
+  const double ds = std::abs(a.odometer_m - b.odometer_m);
+  const double sys = systematic_per_m * ds;
+  return a.measurement_var + b.measurement_var + std::abs(a.clock_var - b.clock_var) + sys * sys +
+         std::abs(a.clock_heading_var - b.clock_heading_var) * later.lever_m * later.lever_m;
+}
+
+double LocalConstellation::RoverVariance(int i) const {
+  const LocalLandmark& l = landmarks[i];
+  const double sys = systematic_per_m * (odometer_m - l.odometer_m);
+  const double lever2 = (l.point_in_odom - odom_from_rover.translation()).squaredNorm();
+  return l.measurement_var + (clock_var - l.clock_var) + sys * sys +
+         (clock_heading_var - l.clock_heading_var) * lever2;
+}
+
+LocalNetwork::LocalNetwork(const LocalNetworkOptions& options) : options_(options) { options_.Check(); }
+
+void LocalNetwork::Clear() {
+  landmarks_.clear();
+  started_ = false;
+  clock_var_ = clock_heading_var_ = odometer_m_ = 0;
+}
+
+double LocalNetwork::RoverVariance(const LocalLandmark& l) const {
+  const double sys = options_.drift.systematic_per_m * (odometer_m_ - l.odometer_m);
+  const double lever2 = (l.point_in_odom - odom_from_rover_.translation()).squaredNorm();
+  return l.measurement_var + (clock_var_ - l.clock_var) + sys * sys +
+         (clock_heading_var_ - l.clock_heading_var) * lever2;
+}
+
+void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& input_cov, double odometer_m,
+                          const std::vector<RockCandidate>& candidates, LocalNetworkUpdateReport* report) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!std::isfinite(odometer_m) || !std::isfinite(odom_from_rover.x) || !std::isfinite(odom_from_rover.y) ||
+      !std::isfinite(odom_from_rover.yaw))
+    throw Error("LocalNetwork::Update: non-finite input pose or odometer");
+  LocalNetworkUpdateReport rep;
+  rep.candidates = static_cast<int>(candidates.size());
+  const auto& d = options_.drift;
+  if (started_) {
+    const double ds = std::max(0.0, odometer_m - odometer_m_);
+    double dv = d.position_sigma_per_sqrt_m * d.position_sigma_per_sqrt_m * ds;
+    double dw = d.heading_sigma_per_sqrt_m * d.heading_sigma_per_sqrt_m * ds;
+    if (d.use_input_covariance && input_cov.allFinite()) {
+      // The growth of the input position covariance, less what the heading
+      // uncertainty explains (a rotation of the whole odometry frame, which
+      // matching estimates, not a relative error): what propagating the
+      // previous covariance through this step adds. When the provider does not
+      // propagate the heading (growth below half that part, e.g.
+      // campaign/noise.cpp's diagonal random walk), its growth is taken as it is.
+      const Eigen::Vector2d step = odom_from_rover.translation() - odom_from_rover_.translation();
+      Eigen::Matrix3d j = Eigen::Matrix3d::Identity();
+      j(0, 2) = -step.y();
+      j(1, 2) = step.x();
+      const Eigen::Matrix3d propagated = j * last_input_cov_ * j.transpose();
+      const double grown = 0.5 * ((input_cov(0, 0) + input_cov(1, 1)) - (last_input_cov_(0, 0) + last_input_cov_(1, 1)));
+      const double lever = 0.5 * ((propagated(0, 0) + propagated(1, 1)) - (last_input_cov_(0, 0) + last_input_cov_(1, 1)));
+      dv = std::max(dv, grown >= 0.5 * lever ? grown - lever : grown);
+      dw = std::max(dw, input_cov(2, 2) - last_input_cov_(2, 2));
+    }
+    clock_var_ += dv;
+    clock_heading_var_ += dw;
+  }
+  started_ = true;
+  odometer_m_ = std::max(odometer_m_, odometer_m);
+  if (input_cov.allFinite()) last_input_cov_ = input_cov;
+  odom_from_rover_ = odom_from_rover;
+
+  // Candidates in O; gate against the existing landmarks; greedy one-to-one
+  // by Mahalanobis distance.
+  struct Pair {
+    double m2;
+    int cand, lm;
+  };
+  std::vector<Pair> pairs;
+  std::vector<Eigen::Vector2d> cand_pts(candidates.size());
+  for (size_t c = 0; c < candidates.size(); ++c) {
+    if (!candidates[c].point_in_level.allFinite() || !(candidates[c].sigma_m > 0))
+      throw Error("LocalNetwork::Update: candidate " + std::to_string(c) + " has a non-finite position or sigma");
+    cand_pts[c] = odom_from_rover * candidates[c].point_in_level;
+    for (size_t l = 0; l < landmarks_.size(); ++l) {
+      const double var = RoverVariance(landmarks_[l]) + candidates[c].sigma_m * candidates[c].sigma_m;
+      const double dist2 = (cand_pts[c] - landmarks_[l].point_in_odom).squaredNorm();
+      const double gate = std::clamp(options_.merge_gate_sigmas * std::sqrt(var), options_.merge_min_radius_m,
+                                     options_.merge_max_radius_m);
+      if (dist2 <= gate * gate) pairs.push_back({dist2 / var, static_cast<int>(c), static_cast<int>(l)});
+    }
+  }
+  std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) {
+    return a.m2 < b.m2 || (a.m2 == b.m2 && (a.cand < b.cand || (a.cand == b.cand && a.lm < b.lm)));
+  });
+  std::vector<char> cand_used(candidates.size(), 0), lm_used(landmarks_.size(), 0);
+  for (const auto& p : pairs) {
+    if (cand_used[p.cand] || lm_used[p.lm]) continue;
+    cand_used[p.cand] = lm_used[p.lm] = 1;
+    LocalLandmark& l = landmarks_[p.lm];
+    const RockCandidate& c = candidates[p.cand];
+    const double v_old = RoverVariance(l), v_new = c.sigma_m * c.sigma_m;
+    const double w_old = 1.0 / v_old, w_new = 1.0 / v_new;
+    l.point_in_odom = (w_old * l.point_in_odom + w_new * cand_pts[p.cand]) / (w_old + w_new);
+    l.measurement_var = 1.0 / (w_old + w_new);
+    l.clock_var = clock_var_;
+    l.clock_heading_var = clock_heading_var_;
+    l.odometer_m = odometer_m_;
+    l.lever_m = c.range_m;
+    l.diameter_m = (l.diameter_m * l.observations + c.diameter_m) / (l.observations + 1);
+    l.height_m = (l.height_m * l.observations + c.height_m) / (l.observations + 1);
+    ++l.observations;
+    ++rep.merged;
+  }
+  for (size_t c = 0; c < candidates.size(); ++c) {
+    if (cand_used[c]) continue;
+    LocalLandmark l;
+    l.id = next_id_++;
+    l.point_in_odom = cand_pts[c];
+    l.measurement_var = candidates[c].sigma_m * candidates[c].sigma_m;
+    l.clock_var = clock_var_;
+    l.clock_heading_var = clock_heading_var_;
+    l.odometer_m = l.first_odometer_m = odometer_m_;
+    l.lever_m = candidates[c].range_m;
+    l.observations = 1;
+    l.diameter_m = candidates[c].diameter_m;
+    l.height_m = candidates[c].height_m;
+    landmarks_.push_back(l);
+    ++rep.created;
+  }
+
+  // Removal: unconfirmed and not seen again; too uncertain; too many.
+  const double max_var = options_.max_relative_sigma_m * options_.max_relative_sigma_m;
+  const size_t before = landmarks_.size();
+  landmarks_.erase(std::remove_if(landmarks_.begin(), landmarks_.end(),
+                                  [&](const LocalLandmark& l) {
+                                    if (l.observations < options_.min_observations &&
+                                        odometer_m_ - l.odometer_m > options_.unconfirmed_timeout_m)
+                                      return true;
+                                    return RoverVariance(l) > max_var;
+                                  }),
+                   landmarks_.end());
+  if (landmarks_.size() > static_cast<size_t>(options_.max_landmarks)) {
+    std::stable_sort(landmarks_.begin(), landmarks_.end(),
+                     [](const LocalLandmark& a, const LocalLandmark& b) { return a.odometer_m > b.odometer_m; });
+    landmarks_.resize(options_.max_landmarks);
+    std::sort(landmarks_.begin(), landmarks_.end(),
+              [](const LocalLandmark& a, const LocalLandmark& b) { return a.id < b.id; });
+  }
+  rep.removed = static_cast<int>(before - landmarks_.size());
+  rep.landmarks = static_cast<int>(landmarks_.size());
+  rep.confirmed = NumConfirmed();
+  rep.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  if (report) *report = rep;
+}
+
+int LocalNetwork::NumConfirmed() const {
+  int n = 0;
+  for (const auto& l : landmarks_) n += l.observations >= options_.min_observations;
+  return n;
+}
+
+int LocalNetwork::NumNewConfirmed() const {
+  int n = 0;
+  for (const auto& l : landmarks_) n += l.observations >= options_.min_observations && !l.counted;
+  return n;
+}
+
+void LocalNetwork::MarkUsed() {
+  for (auto& l : landmarks_)
+    if (l.observations >= options_.min_observations) l.counted = true;
+}
+
+LocalConstellation LocalNetwork::Constellation() const {
+  LocalConstellation c;
+  c.odom_from_rover = odom_from_rover_;
+  c.clock_var = clock_var_;
+  c.clock_heading_var = clock_heading_var_;
+  c.odometer_m = odometer_m_;
+  c.systematic_per_m = options_.drift.systematic_per_m;
+  for (const auto& l : landmarks_)
+    if (l.observations >= options_.min_observations) {
+      c.points.push_back(l.point_in_odom);
+      c.landmarks.push_back(l);
+    }
+  return c;
+}
+
+}  // namespace alper::cm

@@ -1,0 +1,113 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/pose.h"
+#include "localizers/cm/rock_extraction.h"
+
+namespace alper::cm {
+
+// The local landmark network (paper section 3.2, "Local network update"):
+// rocks extracted from the rover DEMs, placed in the odometry frame O (the
+// frame of the noisy input poses), with uncertainties that grow with the
+// distance driven since each was last seen. Re-observations are merged;
+// landmarks too uncertain relative to the rover are removed.
+//
+// Uncertainty bookkeeping: the odometry error accumulated between two
+// instants is modelled by two "variance clocks" that only grow, V (position,
+// m^2 per axis) and W (heading, rad^2), plus a systematic part b * distance.
+// A landmark remembers the clocks when it was last seen, so that the relative
+// variance of two landmarks, or of a landmark and the current rover, is the
+// difference of their clocks (a random walk) plus the systematic term.
+
+struct OdometryDriftModel {
+  double position_sigma_per_sqrt_m = 0.03;  // random-walk position error per axis (m per sqrt(m))
+  double systematic_per_m = 0.005;          // systematic position error (m per m driven)
+  double heading_sigma_per_sqrt_m = 0.003;  // random-walk heading error (rad per sqrt(m))
+  // Also let the clocks follow the growth of the input pose covariance
+  // (whichever grows faster), less the part its heading uncertainty explains.
+  bool use_input_covariance = true;
+  void Check() const;
+};
+
+struct LocalNetworkOptions {
+  OdometryDriftModel drift;
+  double merge_gate_sigmas = 3.0;     // a re-observation is within this many sigmas (per axis)
+  double merge_min_radius_m = 0.25;   // and always accepted within this distance (m)
+  double merge_max_radius_m = 1.0;    // and never beyond (m)
+  int min_observations = 3;           // observations before a landmark is used for matching
+  double unconfirmed_timeout_m = 1.5; // an unconfirmed landmark not seen again within this distance is dropped
+  double max_relative_sigma_m = 1.2;  // landmarks more uncertain than this relative to the rover are dropped
+  int max_landmarks = 80;             // beyond, the least recently seen are dropped
+  void Check() const;
+};
+
+struct LocalLandmark {
+  int id = 0;                              // unique within the run
+  Eigen::Vector2d point_in_odom = Eigen::Vector2d::Zero();  // m
+  double measurement_var = 0;              // m^2 per axis, at the last observation
+  double clock_var = 0;                    // position clock V at the last observation (m^2)
+  double clock_heading_var = 0;            // heading clock W at the last observation (rad^2)
+  double odometer_m = 0;                   // distance driven at the last observation (m)
+  double first_odometer_m = 0;             // ... at the first observation (m)
+  double lever_m = 0;                      // range from the rover at the last observation (m)
+  int observations = 0;
+  double diameter_m = 0, height_m = 0;     // running means
+  bool counted = false;                    // already counted by LocalNetwork::MarkUsed
+};
+
+struct LocalNetworkUpdateReport {
+  int candidates = 0, merged = 0, created = 0, removed = 0;
+  int landmarks = 0, confirmed = 0;
+  double ms = 0;  // wall-clock time of the update (ms)
+};
+
+// A consistent view of the confirmed landmarks for matching: positions in O
+// and the variances matching needs.
+struct LocalConstellation {
+  std::vector<Eigen::Vector2d> points;     // in O (m)
+  std::vector<LocalLandmark> landmarks;    // same order
+  Pose2 odom_from_rover;                   // current input pose
+  double clock_var = 0, clock_heading_var = 0, odometer_m = 0;  // now
+  double systematic_per_m = 0;
+  size_t size() const { return points.size(); }
+  // Variance (m^2 per axis) of the vector between landmarks i and j.
+  double PairVariance(int i, int j) const;
+  // Variance (m^2 per axis) of landmark i relative to the current rover pose.
+  double RoverVariance(int i) const;
+};
+
+class LocalNetwork {
+ public:
+  explicit LocalNetwork(const LocalNetworkOptions& options = {});
+
+  // One acquisition: advance the clocks to `odometer_m`, place the candidates
+  // (in the level rover frame L of the pose `odom_from_rover`) in O, merge,
+  // create, remove. `input_covariance` is the input pose covariance (x, y,
+  // yaw), used when drift.use_input_covariance.
+  void Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& input_covariance, double odometer_m,
+              const std::vector<RockCandidate>& candidates, LocalNetworkUpdateReport* report = nullptr);
+
+  const std::vector<LocalLandmark>& landmarks() const { return landmarks_; }
+  int NumConfirmed() const;
+  // Confirmed landmarks created since the last call of MarkUsed().
+  int NumNewConfirmed() const;
+  void MarkUsed();
+  LocalConstellation Constellation() const;
+  void Clear();
+
+ private:
+  double RoverVariance(const LocalLandmark& l) const;
+  LocalNetworkOptions options_;
+  std::vector<LocalLandmark> landmarks_;
+  int next_id_ = 0;
+  bool started_ = false;
+  double clock_var_ = 0, clock_heading_var_ = 0, odometer_m_ = 0;
+  Eigen::Matrix3d last_input_cov_ = Eigen::Matrix3d::Zero();
+  Pose2 odom_from_rover_;
+};
+
+}  // namespace alper::cm

@@ -1,0 +1,175 @@
+#include "localizers/cm/orbital_network.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/error.h"
+
+namespace alper::cm {
+
+OrbitalNetwork::OrbitalNetwork(std::vector<loc::OrbitalLandmark> landmarks, double cell_m)
+    : landmarks_(std::move(landmarks)), cell_(cell_m) {
+  if (!(cell_m > 0)) throw Error("OrbitalNetwork: cell_m must be > 0, got " + std::to_string(cell_m));
+  if (landmarks_.empty()) return;
+  Eigen::Vector2d mn = landmarks_[0].point_in_world, mx = mn;
+  for (const auto& l : landmarks_) {
+    if (!l.point_in_world.allFinite())
+      throw Error("OrbitalNetwork: landmark " + std::to_string(l.id) + " has a non-finite position");
+    if (!(l.sigma_m > 0))
+      throw Error("OrbitalNetwork: landmark " + std::to_string(l.id) + " has sigma_m <= 0");
+    mn = mn.cwiseMin(l.point_in_world);
+    mx = mx.cwiseMax(l.point_in_world);
+  }
+  x0_ = mn.x();
+  y0_ = mn.y();
+  nx_ = static_cast<int>((mx.x() - x0_) / cell_) + 1;
+  ny_ = static_cast<int>((mx.y() - y0_) / cell_) + 1;
+  if (static_cast<double>(nx_) * ny_ > 5e7)
+    throw Error("OrbitalNetwork: the network spans too large an area for a " + std::to_string(cell_m) +
+                " m grid");
+  const double area = std::max(1.0, (mx.x() - mn.x()) * (mx.y() - mn.y()));
+  density_ = landmarks_.size() / area;
+  cell_start_.assign(static_cast<size_t>(nx_) * ny_ + 1, 0);
+  std::vector<int> cell_of(landmarks_.size());
+  for (size_t k = 0; k < landmarks_.size(); ++k) {
+    const int i = static_cast<int>((landmarks_[k].point_in_world.x() - x0_) / cell_);
+    const int j = static_cast<int>((landmarks_[k].point_in_world.y() - y0_) / cell_);
+    cell_of[k] = CellIndex(std::min(i, nx_ - 1), std::min(j, ny_ - 1));
+    ++cell_start_[cell_of[k] + 1];
+  }
+  for (size_t c = 1; c < cell_start_.size(); ++c) cell_start_[c] += cell_start_[c - 1];
+  cell_items_.resize(landmarks_.size());
+  std::vector<int> fill(cell_start_.begin(), cell_start_.end() - 1);
+  for (size_t k = 0; k < landmarks_.size(); ++k) cell_items_[fill[cell_of[k]]++] = static_cast<int>(k);
+}
+
+void OrbitalNetwork::Near(const Eigen::Vector2d& p, double radius, std::vector<int>* out) const {
+  if (landmarks_.empty()) return;
+  const int i0 = std::max(0, static_cast<int>(std::floor((p.x() - radius - x0_) / cell_)));
+  const int i1 = std::min(nx_ - 1, static_cast<int>(std::floor((p.x() + radius - x0_) / cell_)));
+  const int j0 = std::max(0, static_cast<int>(std::floor((p.y() - radius - y0_) / cell_)));
+  const int j1 = std::min(ny_ - 1, static_cast<int>(std::floor((p.y() + radius - y0_) / cell_)));
+  const double r2 = radius * radius;
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i)
+      for (int c = cell_start_[CellIndex(i, j)]; c < cell_start_[CellIndex(i, j) + 1]; ++c) {
+        const int k = cell_items_[c];
+        if ((landmarks_[k].point_in_world - p).squaredNorm() <= r2) out->push_back(k);
+      }
+}
+
+int OrbitalNetwork::Nearest(const Eigen::Vector2d& p, double radius, double* d2) const {
+  int best = -1;
+  double best_d2 = radius * radius;
+  if (landmarks_.empty()) return -1;
+  const int i0 = std::max(0, static_cast<int>(std::floor((p.x() - radius - x0_) / cell_)));
+  const int i1 = std::min(nx_ - 1, static_cast<int>(std::floor((p.x() + radius - x0_) / cell_)));
+  const int j0 = std::max(0, static_cast<int>(std::floor((p.y() - radius - y0_) / cell_)));
+  const int j1 = std::min(ny_ - 1, static_cast<int>(std::floor((p.y() + radius - y0_) / cell_)));
+  for (int j = j0; j <= j1; ++j)
+    for (int i = i0; i <= i1; ++i)
+      for (int c = cell_start_[CellIndex(i, j)]; c < cell_start_[CellIndex(i, j) + 1]; ++c) {
+        const int k = cell_items_[c];
+        const double d = (landmarks_[k].point_in_world - p).squaredNorm();
+        if (d <= best_d2) {
+          best_d2 = d;
+          best = k;
+        }
+      }
+  if (d2) *d2 = best_d2;
+  return best;
+}
+
+void TripletIndexOptions::Check() const {
+  if (!(min_side_m >= 0)) throw Error("TripletIndexOptions: min_side_m must be >= 0");
+  if (!(max_side_m > min_side_m)) throw Error("TripletIndexOptions: max_side_m must be > min_side_m");
+  if (!(min_angle_deg >= 0 && min_angle_deg < 60))
+    throw Error("TripletIndexOptions: min_angle_deg must be in [0, 60)");
+  if (!(bin_m > 0)) throw Error("TripletIndexOptions: bin_m must be > 0");
+  if (max_entries < 3) throw Error("TripletIndexOptions: max_entries must be >= 3");
+}
+
+bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_centre, double roi_radius,
+                         const TripletIndexOptions& o, std::string* message) {
+  o.Check();
+  entries_.clear();
+  bin_start_.clear();
+  built_ = false;
+  roi_centre_ = roi_centre;
+  roi_radius_m_ = roi_radius;
+  bin_ = o.bin_m;
+  nb_ = static_cast<int>(std::ceil(o.max_side_m / o.bin_m)) + 1;
+  std::vector<int> in_roi;
+  net.Near(roi_centre, roi_radius, &in_roi);
+  std::sort(in_roi.begin(), in_roi.end());
+  num_landmarks_ = static_cast<int>(in_roi.size());
+  const double cos_min = std::cos(o.min_angle_deg * M_PI / 180.0);
+  const double min2 = o.min_side_m * o.min_side_m, max2 = o.max_side_m * o.max_side_m;
+  std::vector<int> nb;
+  std::vector<Entry> raw;
+  auto angle_ok = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
+    // Angle at a between ab and ac.
+    const Eigen::Vector2d u = b - a, v = c - a;
+    return u.dot(v) <= cos_min * u.norm() * v.norm();
+  };
+  for (int i : in_roi) {
+    nb.clear();
+    net.Near(net.point(i), o.max_side_m, &nb);
+    // Neighbours with a larger index, inside the ROI, far enough.
+    std::vector<int> cand;
+    for (int j : nb)
+      if (j > i && (net.point(j) - roi_centre).norm() <= roi_radius &&
+          (net.point(j) - net.point(i)).squaredNorm() >= min2)
+        cand.push_back(j);
+    std::sort(cand.begin(), cand.end());
+    for (size_t a = 0; a < cand.size(); ++a)
+      for (size_t b = a + 1; b < cand.size(); ++b) {
+        const int j = cand[a], k = cand[b];
+        const double djk2 = (net.point(j) - net.point(k)).squaredNorm();
+        if (djk2 < min2 || djk2 > max2) continue;
+        const Eigen::Vector2d &pi = net.point(i), &pj = net.point(j), &pk = net.point(k);
+        if (!angle_ok(pi, pj, pk) || !angle_ok(pj, pk, pi) || !angle_ok(pk, pi, pj)) continue;
+        const double cross = (pj - pi).x() * (pk - pi).y() - (pj - pi).y() * (pk - pi).x();
+        int v[3] = {i, j, k};
+        if (cross < 0) std::swap(v[1], v[2]);
+        for (int r = 0; r < 3; ++r) {
+          const int a0 = v[r], a1 = v[(r + 1) % 3], a2 = v[(r + 2) % 3];
+          raw.push_back({static_cast<float>((net.point(a0) - net.point(a1)).norm()),
+                         static_cast<float>((net.point(a1) - net.point(a2)).norm()),
+                         static_cast<float>((net.point(a2) - net.point(a0)).norm()), a0, a1, a2});
+        }
+        if (raw.size() > o.max_entries) {
+          if (message)
+            *message = "triplet index: more than " + std::to_string(o.max_entries) +
+                       " entries for " + std::to_string(in_roi.size()) +
+                       " landmarks; reduce the search window or max_side_m";
+          raw.clear();
+          return false;
+        }
+      }
+  }
+  // Counting sort on the (s01, s12) bin.
+  auto key = [&](const Entry& e) {
+    const int ia = std::min(nb_ - 1, static_cast<int>(e.s01 / bin_));
+    const int ib = std::min(nb_ - 1, static_cast<int>(e.s12 / bin_));
+    return ia * nb_ + ib;
+  };
+  bin_start_.assign(static_cast<size_t>(nb_) * nb_ + 1, 0);
+  for (const auto& e : raw) ++bin_start_[key(e) + 1];
+  for (size_t c = 1; c < bin_start_.size(); ++c) bin_start_[c] += bin_start_[c - 1];
+  entries_.resize(raw.size());
+  std::vector<uint32_t> fill(bin_start_.begin(), bin_start_.end() - 1);
+  for (const auto& e : raw) entries_[fill[key(e)]++] = e;
+  // Within a bin, by the third side: a query binary-searches its range.
+  for (size_t b = 0; b + 1 < bin_start_.size(); ++b)
+    std::sort(entries_.begin() + bin_start_[b], entries_.begin() + bin_start_[b + 1],
+              [](const Entry& x, const Entry& y) {
+                return x.s20 < y.s20 || (x.s20 == y.s20 && (x.v0 < y.v0 || (x.v0 == y.v0 && x.v1 < y.v1)));
+              });
+  built_ = true;
+  if (message) message->clear();
+  return true;
+}
+
+}  // namespace alper::cm

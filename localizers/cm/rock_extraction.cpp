@@ -1,0 +1,565 @@
+#include "localizers/cm/rock_extraction.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <opencv2/imgproc.hpp>
+
+#include "core/error.h"
+#include "core/rng.h"
+
+namespace alper::cm {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Ms(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+void Require(bool ok, const std::string& what, double value) {
+  if (!ok) throw Error(what + ", got " + std::to_string(value));
+}
+
+struct CellPoint {
+  float dx, dy, z;  // m, relative to the cell centre (dx, dy) and DEM height
+};
+
+// z = a * dx + b * dy + c in the cell's centred coordinates.
+struct Plane {
+  double a = 0, b = 0, c = 0;
+  double sigma = 0;  // robust spread of the residuals (m): noise + unmodelled relief
+  bool valid = false;
+  double Eval(double dx, double dy) const { return a * dx + b * dy + c; }
+};
+
+bool PlaneFrom3(const CellPoint& p0, const CellPoint& p1, const CellPoint& p2, Plane* plane) {
+  const double ux = p1.dx - p0.dx, uy = p1.dy - p0.dy, uz = p1.z - p0.z;
+  const double vx = p2.dx - p0.dx, vy = p2.dy - p0.dy, vz = p2.z - p0.z;
+  const double nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
+  // nz is twice the triangle's area in the horizontal plane: reject thin ones.
+  if (std::abs(nz) < 1e-4) return false;
+  plane->a = -nx / nz;
+  plane->b = -ny / nz;
+  plane->c = p0.z - plane->a * p0.dx - plane->b * p0.dy;
+  return true;
+}
+
+// Least-squares plane through the points within tau of `ref` (every
+// `stride`-th point), by the normal equations in centred coordinates.
+bool LeastSquaresPlane(const CellPoint* pts, int n, int stride, const Plane& ref, double tau, Plane* out) {
+  double sxx = 0, sxy = 0, syy = 0, sx = 0, sy = 0, sz = 0, sxz = 0, syz = 0;
+  int used = 0;
+  const float fa = static_cast<float>(ref.a), fb = static_cast<float>(ref.b), fc = static_cast<float>(ref.c);
+  const float ftau = static_cast<float>(tau);
+  for (int i = 0; i < n; i += stride) {
+    const CellPoint& p = pts[i];
+    if (std::abs(p.z - (fa * p.dx + fb * p.dy + fc)) > ftau) continue;
+    sxx += p.dx * p.dx;
+    sxy += p.dx * p.dy;
+    syy += p.dy * p.dy;
+    sx += p.dx;
+    sy += p.dy;
+    sz += p.z;
+    sxz += p.dx * p.z;
+    syz += p.dy * p.z;
+    ++used;
+  }
+  if (used < 3) return false;
+  Eigen::Matrix3d ata;
+  ata << sxx, sxy, sx, sxy, syy, sy, sx, sy, used;
+  const Eigen::Vector3d atb(sxz, syz, sz);
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(ata);
+  if (ldlt.info() != Eigen::Success) return false;
+  const Eigen::Vector3d x = ldlt.solve(atb);
+  if (!x.allFinite()) return false;
+  out->a = x(0);
+  out->b = x(1);
+  out->c = x(2);
+  out->valid = true;
+  return true;
+}
+
+Plane FitCellPlane(const CellPoint* pts, int n, double tau, const PlaneFitOptions& o, uint64_t seed,
+                   std::vector<float>* scratch) {
+  Plane best;
+  int best_score = std::numeric_limits<int>::min();
+  Rng rng(seed);
+  const int stride = std::max(1, n / std::max(1, o.score_points));
+  const double max_slope2 = o.max_slope * o.max_slope;
+  const float ftau = static_cast<float>(tau);
+  // Scores in integer units of 1/4 inlier.
+  const int below = static_cast<int>(std::lround(4 * o.below_penalty));
+  for (int it = 0; it < o.ransac_iterations; ++it) {
+    const int i0 = static_cast<int>(rng.UniformInt(n));
+    const int i1 = static_cast<int>(rng.UniformInt(n));
+    const int i2 = static_cast<int>(rng.UniformInt(n));
+    if (i0 == i1 || i1 == i2 || i0 == i2) continue;
+    Plane h;
+    if (!PlaneFrom3(pts[i0], pts[i1], pts[i2], &h)) continue;
+    if (h.a * h.a + h.b * h.b > max_slope2) continue;
+    const float fa = static_cast<float>(h.a), fb = static_cast<float>(h.b), fc = static_cast<float>(h.c);
+    int score = 0;
+    for (int i = 0; i < n; i += stride) {
+      const float r = pts[i].z - (fa * pts[i].dx + fb * pts[i].dy + fc);
+      score += std::abs(r) <= ftau ? 4 : (r < -ftau ? -below : 0);
+    }
+    if (score > best_score) {
+      best_score = score;
+      best = h;
+      best.valid = true;
+    }
+  }
+  if (!best.valid) return best;
+  const int ls_stride = std::max(1, n / (2 * std::max(1, o.score_points)));
+  for (int k = 0; k < o.refinement_iterations; ++k) {
+    Plane refined;
+    if (!LeastSquaresPlane(pts, n, ls_stride, best, tau, &refined)) break;
+    if (refined.a * refined.a + refined.b * refined.b > max_slope2) break;
+    best = refined;
+  }
+  // Robust residual spread (1.4826 MAD) on the scoring subsample.
+  scratch->clear();
+  const float fa = static_cast<float>(best.a), fb = static_cast<float>(best.b), fc = static_cast<float>(best.c);
+  for (int i = 0; i < n; i += stride) scratch->push_back(std::abs(pts[i].z - (fa * pts[i].dx + fb * pts[i].dy + fc)));
+  std::nth_element(scratch->begin(), scratch->begin() + scratch->size() / 2, scratch->end());
+  best.sigma = 1.4826 * (*scratch)[scratch->size() / 2];
+  return best;
+}
+
+}  // namespace
+
+void DemNoiseModel::Check() const {
+  Require(sigma0_m >= 0 && std::isfinite(sigma0_m), "DemNoiseModel: sigma0_m must be >= 0", sigma0_m);
+  Require(per_m2 >= 0 && std::isfinite(per_m2), "DemNoiseModel: per_m2 must be >= 0", per_m2);
+}
+
+void PlaneFitOptions::Check() const {
+  Require(ransac_iterations >= 1, "PlaneFitOptions: ransac_iterations must be >= 1", ransac_iterations);
+  Require(score_points >= 3, "PlaneFitOptions: score_points must be >= 3", score_points);
+  Require(inlier_threshold_m > 0, "PlaneFitOptions: inlier_threshold_m must be > 0", inlier_threshold_m);
+  Require(inlier_threshold_sigmas >= 0, "PlaneFitOptions: inlier_threshold_sigmas must be >= 0",
+          inlier_threshold_sigmas);
+  Require(max_slope > 0, "PlaneFitOptions: max_slope must be > 0", max_slope);
+  Require(below_penalty >= 0, "PlaneFitOptions: below_penalty must be >= 0", below_penalty);
+  Require(refinement_iterations >= 0, "PlaneFitOptions: refinement_iterations must be >= 0",
+          refinement_iterations);
+}
+
+void RockExtractionOptions::Check() const {
+  Require(cell_size_m > 0 && std::isfinite(cell_size_m), "RockExtractionOptions: cell_size_m must be > 0",
+          cell_size_m);
+  Require(min_cell_valid_fraction >= 0 && min_cell_valid_fraction <= 1,
+          "RockExtractionOptions: min_cell_valid_fraction must be in [0, 1]", min_cell_valid_fraction);
+  Require(min_cell_points >= 3, "RockExtractionOptions: min_cell_points must be >= 3", min_cell_points);
+  plane.Check();
+  noise.Check();
+  Require(height_threshold_m > 0, "RockExtractionOptions: height_threshold_m must be > 0", height_threshold_m);
+  Require(height_threshold_sigmas >= 0, "RockExtractionOptions: height_threshold_sigmas must be >= 0",
+          height_threshold_sigmas);
+  Require(ground_window_m >= 0, "RockExtractionOptions: ground_window_m must be >= 0", ground_window_m);
+  Require(opening_size_px >= 0 && opening_size_px <= 15,
+          "RockExtractionOptions: opening_size_px must be in [0, 15]", opening_size_px);
+  Require(min_diameter_m >= 0, "RockExtractionOptions: min_diameter_m must be >= 0", min_diameter_m);
+  Require(max_diameter_m > min_diameter_m, "RockExtractionOptions: max_diameter_m must be > min_diameter_m",
+          max_diameter_m);
+  Require(min_height_m >= 0, "RockExtractionOptions: min_height_m must be >= 0", min_height_m);
+  Require(max_height_m > min_height_m, "RockExtractionOptions: max_height_m must be > min_height_m",
+          max_height_m);
+  Require(min_height_ratio >= 0, "RockExtractionOptions: min_height_ratio must be >= 0", min_height_ratio);
+  Require(min_peak_sigmas >= 0, "RockExtractionOptions: min_peak_sigmas must be >= 0", min_peak_sigmas);
+  Require(max_elongation >= 1, "RockExtractionOptions: max_elongation must be >= 1", max_elongation);
+  Require(min_range_m >= 0, "RockExtractionOptions: min_range_m must be >= 0", min_range_m);
+  Require(max_range_m > min_range_m, "RockExtractionOptions: max_range_m must be > min_range_m", max_range_m);
+  if (!sensor_in_level.allFinite()) throw Error("RockExtractionOptions: sensor_in_level must be finite");
+  Require(position_sigma0_m > 0, "RockExtractionOptions: position_sigma0_m must be > 0", position_sigma0_m);
+  Require(position_sigma_per_m2 >= 0, "RockExtractionOptions: position_sigma_per_m2 must be >= 0",
+          position_sigma_per_m2);
+}
+
+std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionOptions& o,
+                                        RockExtractionReport* report_out, RockExtractionDebug* debug) {
+  o.Check();
+  dem.georef.Validate("local DEM");
+  if (dem.data.rows != dem.georef.height || dem.data.cols != dem.georef.width)
+    throw Error("ExtractRocks: DEM data is " + std::to_string(dem.data.cols) + "x" +
+                std::to_string(dem.data.rows) + " but its georef says " +
+                std::to_string(dem.georef.width) + "x" + std::to_string(dem.georef.height));
+  RockExtractionReport report;
+  std::vector<RockCandidate> out;
+  const auto t0 = Clock::now();
+  const int width = dem.data.cols, height = dem.data.rows;
+  const double res = dem.georef.resolution_m;
+  const double x0 = dem.georef.x0 + 0.5 * res;  // x of column 0's centre
+  const double y0 = dem.georef.y0 - 0.5 * res;  // y of row 0's centre
+  const int cs = std::max(2, static_cast<int>(std::lround(o.cell_size_m / res)));
+  const int gc = (width + cs - 1) / cs, gr = (height + cs - 1) / cs;
+  const int ncell = gc * gr;
+  report.cells = ncell;
+  auto cell_cx = [&](int i) { return x0 + ((i + 0.5) * cs - 0.5) * res; };
+  auto cell_cy = [&](int j) { return y0 - ((j + 0.5) * cs - 0.5) * res; };
+  const double sx = o.sensor_in_level.x(), sy = o.sensor_in_level.y();
+  const float model0 = static_cast<float>(o.noise.sigma0_m), model2 = static_cast<float>(o.noise.per_m2);
+  auto finish = [&]() {
+    report.candidates = static_cast<int>(out.size());
+    if (report.valid_pixels == 0)
+      report.message = "no valid DEM pixel";
+    else if (report.fitted_cells == 0)
+      report.message = "no cell with enough valid pixels for a ground plane";
+    else if (out.empty())
+      report.message = "no blob meets the rock requirements (" + std::to_string(report.blobs) + " blobs)";
+    report.total_ms = Ms(t0, Clock::now());
+    if (report_out) *report_out = report;
+    return out;
+  };
+
+  // Per column / row: offset to the cell centre, squared offset to the sensor.
+  std::vector<float> col_dx(width), col_ex2(width), row_dy(height), row_ey2(height);
+  std::vector<int> col_cell(width);
+  for (int c = 0; c < width; ++c) {
+    col_cell[c] = c / cs;
+    col_dx[c] = static_cast<float>(x0 + c * res - cell_cx(c / cs));
+    col_ex2[c] = static_cast<float>((x0 + c * res - sx) * (x0 + c * res - sx));
+  }
+  for (int r = 0; r < height; ++r) {
+    row_dy[r] = static_cast<float>(y0 - r * res - cell_cy(r / cs));
+    row_ey2[r] = static_cast<float>((y0 - r * res - sy) * (y0 - r * res - sy));
+  }
+
+  // -- grid creation: the valid points of each cell, contiguous per cell; the
+  // bounding box of the valid pixels.
+  std::vector<int> offsets(ncell + 1, 0);
+  int rmin = height, rmax = -1, cmin = width, cmax = -1;
+  for (int r = 0; r < height; ++r) {
+    const float* z = dem.data.ptr<float>(r);
+    int* row_cells = offsets.data() + 1 + (r / cs) * gc;
+    int nrow = 0;
+    for (int c = 0; c < width; ++c)
+      if (std::isfinite(z[c])) {
+        ++row_cells[col_cell[c]];
+        ++nrow;
+        cmin = std::min(cmin, c);
+        cmax = std::max(cmax, c);
+      }
+    if (nrow) {
+      rmin = std::min(rmin, r);
+      rmax = r;
+    }
+  }
+  for (int k = 0; k < ncell; ++k) offsets[k + 1] += offsets[k];
+  report.valid_pixels = offsets[ncell];
+  if (report.valid_pixels == 0) {
+    report.grid_ms = Ms(t0, Clock::now());
+    return finish();
+  }
+  std::vector<CellPoint> points(offsets[ncell]);
+  {
+    std::vector<int> fill(offsets.begin(), offsets.end() - 1);
+    for (int r = rmin; r <= rmax; ++r) {
+      const float* z = dem.data.ptr<float>(r);
+      int* frow = fill.data() + (r / cs) * gc;
+      const float dy = row_dy[r];
+      for (int c = cmin; c <= cmax; ++c)
+        if (std::isfinite(z[c])) points[frow[col_cell[c]]++] = {col_dx[c], dy, z[c]};
+    }
+  }
+  const auto t1 = Clock::now();
+  report.grid_ms = Ms(t0, t1);
+
+  // -- plane fitting: one RANSAC ground plane per cell.
+  std::vector<Plane> planes(ncell);
+  std::vector<float> scratch;
+  const int full_cell = cs * cs;
+  for (int j = 0; j < gr; ++j)
+    for (int i = 0; i < gc; ++i) {
+      const int k = j * gc + i;
+      const int n = offsets[k + 1] - offsets[k];
+      if (n < o.min_cell_points || n < o.min_cell_valid_fraction * full_cell) continue;
+      const double range = std::hypot(cell_cx(i) - sx, cell_cy(j) - sy);
+      const double tau = std::max(o.plane.inlier_threshold_m, o.plane.inlier_threshold_sigmas * o.noise.Sigma(range));
+      planes[k] = FitCellPlane(points.data() + offsets[k], n, tau, o.plane, 0x9E3779B9u + k, &scratch);
+      if (planes[k].valid) ++report.fitted_cells;
+    }
+  const auto t2 = Clock::now();
+  report.plane_ms = Ms(t1, t2);
+
+  // -- blob detection, on the bounding box of the valid pixels.
+  const int rw = cmax - cmin + 1, rh = rmax - rmin + 1;
+  cv::Mat1f hmap(rh, rw, std::numeric_limits<float>::quiet_NaN());
+  cv::Mat1b mask(rh, rw, static_cast<uchar>(0));
+  std::vector<float> cell_sigma(ncell, -1.f);
+  for (int k = 0; k < ncell; ++k)
+    if (planes[k].valid) cell_sigma[k] = static_cast<float>(planes[k].sigma);
+  const float max_r2 = static_cast<float>(std::pow(o.max_range_m + 0.5 * o.max_diameter_m, 2));
+  const float h_thr = static_cast<float>(o.height_threshold_m), k_thr = static_cast<float>(o.height_threshold_sigmas);
+  // Column-wise blending data: neighbouring cell columns and weights.
+  std::vector<int> col_i0(width), col_i1(width);
+  std::vector<float> col_fu(width), col_dx0(width), col_dx1(width);
+  for (int c = 0; c < width; ++c) {
+    const double u = (c + 0.5) / cs - 0.5;
+    int i0 = static_cast<int>(std::floor(u));
+    double fu = u - i0;
+    int i1 = i0 + 1;
+    if (i0 < 0) { i0 = 0; fu = 0; }
+    if (i1 >= gc) i1 = gc - 1;
+    col_i0[c] = i0;
+    col_i1[c] = i1;
+    col_fu[c] = static_cast<float>(fu);
+    col_dx0[c] = static_cast<float>(x0 + c * res - cell_cx(i0));
+    col_dx1[c] = static_cast<float>(x0 + c * res - cell_cx(i1));
+  }
+  // Height above the blended planes; first mask. Per row, the planes of the
+  // two cell rows are reduced to a slope along x and an offset (their y
+  // terms are constant along the row); invalid planes get zero weight.
+  std::vector<float> pa0(gc), po0(gc), ps0(gc), pv0(gc), pa1(gc), po1(gc), ps1(gc), pv1(gc);
+  for (int r = rmin; r <= rmax; ++r) {
+    const float* z = dem.data.ptr<float>(r);
+    float* hrow = hmap.ptr<float>(r - rmin) - cmin;
+    uchar* mrow = mask.ptr<uchar>(r - rmin) - cmin;
+    const double v = (r + 0.5) / cs - 0.5;
+    int j0 = static_cast<int>(std::floor(v));
+    float fv = static_cast<float>(v - j0);
+    int j1 = j0 + 1;
+    if (j0 < 0) { j0 = 0; fv = 0; }
+    if (j1 >= gr) j1 = gr - 1;
+    const double dy0 = y0 - r * res - cell_cy(j0), dy1 = y0 - r * res - cell_cy(j1);
+    bool any = false;
+    for (int i = 0; i < gc; ++i) {
+      const Plane& q0 = planes[j0 * gc + i];
+      const Plane& q1 = planes[j1 * gc + i];
+      pa0[i] = static_cast<float>(q0.a);
+      po0[i] = static_cast<float>(q0.b * dy0 + q0.c);
+      ps0[i] = static_cast<float>(q0.sigma);
+      pv0[i] = q0.valid ? 1.f : 0.f;
+      pa1[i] = static_cast<float>(q1.a);
+      po1[i] = static_cast<float>(q1.b * dy1 + q1.c);
+      ps1[i] = static_cast<float>(q1.sigma);
+      pv1[i] = q1.valid ? 1.f : 0.f;
+      any |= q0.valid || q1.valid;
+    }
+    if (!any) continue;
+    const float ey2 = row_ey2[r];
+    for (int c = cmin; c <= cmax; ++c) {
+      if (!std::isfinite(z[c])) continue;
+      const int i0 = col_i0[c], i1 = col_i1[c];
+      const float fu = col_fu[c], dx0 = col_dx0[c], dx1 = col_dx1[c];
+      const float w00 = (1 - fu) * (1 - fv) * pv0[i0], w01 = fu * (1 - fv) * pv0[i1];
+      const float w10 = (1 - fu) * fv * pv1[i0], w11 = fu * fv * pv1[i1];
+      float wsum = w00 + w01 + w10 + w11;
+      float acc = w00 * (pa0[i0] * dx0 + po0[i0]) + w01 * (pa0[i1] * dx1 + po0[i1]) +
+                  w10 * (pa1[i0] * dx0 + po1[i0]) + w11 * (pa1[i1] * dx1 + po1[i1]);
+      float sacc = w00 * ps0[i0] + w01 * ps0[i1] + w10 * ps1[i0] + w11 * ps1[i1];
+      if (wsum <= 0) {
+        // Only invalid neighbours carry weight: any valid one, unweighted.
+        const float u00 = pv0[i0], u01 = pv0[i1], u10 = pv1[i0], u11 = pv1[i1];
+        wsum = u00 + u01 + u10 + u11;
+        if (wsum <= 0) continue;
+        acc = u00 * (pa0[i0] * dx0 + po0[i0]) + u01 * (pa0[i1] * dx1 + po0[i1]) +
+              u10 * (pa1[i0] * dx0 + po1[i0]) + u11 * (pa1[i1] * dx1 + po1[i1]);
+        sacc = u00 * ps0[i0] + u01 * ps0[i1] + u10 * ps1[i0] + u11 * ps1[i1];
+      }
+      const float h = z[c] - acc / wsum;
+      hrow[c] = h;
+      if (h < h_thr) continue;
+      const float r2 = col_ex2[c] + ey2;
+      if (r2 > max_r2) continue;
+      const float sigma = std::max(sacc / wsum, model0 + model2 * r2);
+      if (h >= k_thr * sigma) mrow[c] = 255;
+    }
+  }
+
+  // Local ground refinement: the planes do not follow relief shorter than a
+  // cell (micro-relief). The mean residual of the ground pixels (not rock, as
+  // far as the first mask says) over ground_window_m, computed on blocks of
+  // 3x3 pixels, is subtracted; the noise is re-estimated per cell; the
+  // threshold is applied again.
+  if (o.ground_window_m > 0) {
+    const int b = 3;
+    const int bw = (rw + b - 1) / b, bh = (rh + b - 1) / b;
+    cv::Mat1b near_rock;
+    cv::dilate(mask, near_rock, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+    cv::Mat1f e(bh, bw, 0.f), m(bh, bw, 0.f);
+    for (int r = 0; r < rh; ++r) {
+      const float* hrow = hmap.ptr<float>(r);
+      const uchar* nr = near_rock.ptr<uchar>(r);
+      float* er = e.ptr<float>(r / b);
+      float* mr = m.ptr<float>(r / b);
+      for (int c = 0; c < rw; ++c)
+        if (!nr[c] && std::isfinite(hrow[c])) {
+          er[c / 3] += hrow[c];
+          mr[c / 3] += 1.f;
+        }
+    }
+    const int kb = std::max(1, 2 * static_cast<int>(std::lround(0.5 * o.ground_window_m / (b * res))) + 1);
+    cv::boxFilter(e, e, -1, cv::Size(kb, kb), cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+    cv::boxFilter(m, m, -1, cv::Size(kb, kb), cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+    const float min_support = 0.25f * kb * kb * b * b;
+    std::vector<float> corr(bw);
+    std::vector<int> col_block(rw);
+    for (int c = 0; c < rw; ++c) col_block[c] = c / b;
+    for (int r = 0; r < rh; ++r) {
+      if (r % b == 0) {
+        const float* er = e.ptr<float>(r / b);
+        const float* mr = m.ptr<float>(r / b);
+        for (int k = 0; k < bw; ++k) corr[k] = mr[k] >= min_support ? er[k] / mr[k] : 0.f;
+      }
+      float* hrow = hmap.ptr<float>(r);
+      for (int c = 0; c < rw; ++c) hrow[c] -= corr[col_block[c]];  // NaN stays NaN
+    }
+    // Noise per cell: robust spread of the refined heights of ground pixels.
+    for (int j = 0; j < gr; ++j)
+      for (int i = 0; i < gc; ++i) {
+        if (!planes[j * gc + i].valid) continue;
+        scratch.clear();
+        const int r0 = std::max(j * cs, rmin), r1 = std::min((j + 1) * cs, rmax + 1);
+        const int c0 = std::max(i * cs, cmin), c1 = std::min((i + 1) * cs, cmax + 1);
+        for (int r = r0; r < r1; r += 2) {
+          const float* hrow = hmap.ptr<float>(r - rmin) - cmin;
+          const uchar* nr = near_rock.ptr<uchar>(r - rmin) - cmin;
+          for (int c = c0; c < c1; c += 2)
+            if (!nr[c] && std::isfinite(hrow[c])) scratch.push_back(std::abs(hrow[c]));
+        }
+        if (scratch.size() < 8) continue;
+        std::nth_element(scratch.begin(), scratch.begin() + scratch.size() / 2, scratch.end());
+        cell_sigma[j * gc + i] = 1.4826f * scratch[scratch.size() / 2];
+      }
+    for (int r = rmin; r <= rmax; ++r) {
+      const float* hrow = hmap.ptr<float>(r - rmin) - cmin;
+      uchar* mrow = mask.ptr<uchar>(r - rmin) - cmin;
+      const float* crow = cell_sigma.data() + (r / cs) * gc;
+      const float ey2 = row_ey2[r];
+      for (int c = cmin; c <= cmax; ++c) {
+        mrow[c] = 0;
+        if (!(hrow[c] >= h_thr)) continue;  // also skips NaN
+        const float r2 = col_ex2[c] + ey2;
+        if (r2 > max_r2) continue;
+        const float sigma = std::max(crow[col_cell[c]], model0 + model2 * r2);
+        if (hrow[c] >= k_thr * sigma) mrow[c] = 255;
+      }
+    }
+  }
+  if (o.opening_size_px > 1) {
+    const int k = o.opening_size_px;
+    const int a = k % 2 == 0 ? k / 2 - 1 : k / 2;
+    cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)),
+                     cv::Point(a, a));
+  }
+  // Connected components (8-connectivity) of the sparse mask by flood fill:
+  // the cost follows the rock pixels, not the grid.
+  cv::Mat1b todo = mask.clone();
+  std::vector<int> blob, stack;
+  for (int r0 = 0; r0 < rh; ++r0) {
+    uchar* trow = todo.ptr<uchar>(r0);
+    for (int c0 = 0; c0 < rw; ++c0) {
+      if (!trow[c0]) continue;
+      blob.clear();
+      stack.assign(1, r0 * rw + c0);
+      trow[c0] = 0;
+      int bx0 = c0, bx1 = c0, by0 = r0, by1 = r0;
+      while (!stack.empty()) {
+        const int p = stack.back();
+        stack.pop_back();
+        blob.push_back(p);
+        const int pr = p / rw, pc = p % rw;
+        bx0 = std::min(bx0, pc);
+        bx1 = std::max(bx1, pc);
+        by0 = std::min(by0, pr);
+        by1 = std::max(by1, pr);
+        for (int dr = -1; dr <= 1; ++dr) {
+          const int qr = pr + dr;
+          if (qr < 0 || qr >= rh) continue;
+          uchar* qrow = todo.ptr<uchar>(qr);
+          for (int dc = -1; dc <= 1; ++dc) {
+            const int qc = pc + dc;
+            if (qc < 0 || qc >= rw || !qrow[qc]) continue;
+            qrow[qc] = 0;
+            stack.push_back(qr * rw + qc);
+          }
+        }
+      }
+      ++report.blobs;
+      const int bw = bx1 - bx0 + 1, bh = by1 - by0 + 1;
+      const int area_px = static_cast<int>(blob.size());
+      // Cheap pre-rejection on the bounding box: far too big or too small.
+      const double box_diag = std::hypot(bw, bh) * res;
+      if (box_diag > 2.0 * o.max_diameter_m || std::max(bw, bh) * res < 0.5 * o.min_diameter_m) {
+        ++report.rejected_size;
+        continue;
+      }
+      double sw = 0, swx = 0, swy = 0, sxs = 0, sys = 0, sxx = 0, syy = 0, sxy = 0, hmax = 0, smax = 0;
+      for (const int p : blob) {
+        const int rr = p / rw + rmin, cc = p % rw + cmin;
+        const double x = x0 + cc * res, y = y0 - rr * res;
+        const double h = hmap(p / rw, p % rw);
+        const float r2 = col_ex2[cc] + row_ey2[rr];
+        smax = std::max(smax, static_cast<double>(std::max(cell_sigma[(rr / cs) * gc + cc / cs], model0 + model2 * r2)));
+        sw += h;
+        swx += h * x;
+        swy += h * y;
+        sxs += x;
+        sys += y;
+        sxx += x * x;
+        syy += y * y;
+        sxy += x * y;
+        hmax = std::max(hmax, h);
+      }
+    const double n = area_px;
+    const Eigen::Vector2d mean(sxs / n, sys / n);
+    Eigen::Matrix2d cov;
+    cov << sxx / n - mean.x() * mean.x(), sxy / n - mean.x() * mean.y(),
+        sxy / n - mean.x() * mean.y(), syy / n - mean.y() * mean.y();
+    cov += (res * res / 12.0) * Eigen::Matrix2d::Identity();
+    RockCandidate rc;
+    rc.point_in_level = sw > 0 ? Eigen::Vector2d(swx / sw, swy / sw) : mean;
+    const Eigen::Vector2d ray = rc.point_in_level - o.sensor_in_level;
+    rc.range_m = ray.norm();
+    const Eigen::Vector2d across =
+        rc.range_m > 1e-6 ? Eigen::Vector2d(-ray.y(), ray.x()) / rc.range_m : Eigen::Vector2d(0, 1);
+    const double thr = std::max(o.height_threshold_m, o.height_threshold_sigmas * smax);
+    rc.noise_sigma_m = smax;
+    // The blob is the part of the rock above the threshold: for a dome of
+    // height H it is sqrt(1 - (thr/H)^2) of the footprint; undo that.
+    const double grow = hmax > thr ? std::min(1.5, 1.0 / std::sqrt(1.0 - (thr / hmax) * (thr / hmax))) : 1.5;
+    rc.diameter_m = 4.0 * std::sqrt(std::max(0.0, across.dot(cov * across))) * grow;
+    rc.height_m = hmax;
+    rc.area_m2 = n * res * res;
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
+    rc.elongation = std::sqrt(es.eigenvalues()(1) / std::max(es.eigenvalues()(0), 1e-12));
+    rc.sigma_m = o.position_sigma0_m + o.position_sigma_per_m2 * rc.range_m * rc.range_m;
+    const char* verdict = "kept";
+    if (rc.range_m < o.min_range_m || rc.range_m > o.max_range_m) {
+      ++report.rejected_range;
+      verdict = "range";
+    } else if (rc.diameter_m < o.min_diameter_m || rc.diameter_m > o.max_diameter_m) {
+      ++report.rejected_size;
+      verdict = "diameter";
+    } else if (rc.height_m < o.min_height_m || rc.height_m > o.max_height_m ||
+               rc.height_m < o.min_height_ratio * rc.diameter_m || rc.height_m < o.min_peak_sigmas * smax) {
+      ++report.rejected_height;
+      verdict = "height";
+    } else if (rc.elongation > o.max_elongation) {
+      ++report.rejected_shape;
+      verdict = "elongation";
+    } else {
+      out.push_back(rc);
+    }
+    if (debug) {
+      debug->blobs.push_back(rc);
+      debug->verdicts.push_back(verdict);
+    }
+    }
+  }
+  report.blob_ms = Ms(t2, Clock::now());
+  if (debug) {
+    debug->height_above_ground = cv::Mat1f(height, width, std::numeric_limits<float>::quiet_NaN());
+    debug->mask = cv::Mat1b(height, width, static_cast<uchar>(0));
+    hmap.copyTo(debug->height_above_ground(cv::Rect(cmin, rmin, rw, rh)));
+    mask.copyTo(debug->mask(cv::Rect(cmin, rmin, rw, rh)));
+  }
+  return finish();
+}
+
+}  // namespace alper::cm

@@ -1,0 +1,156 @@
+#include "localizers/cm/cm_localizer.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "core/json_io.h"
+#include "localizers/cm/cm_harness.h"
+#include "localizers/cm/cm_options_io.h"
+#include "tests/core/test_dataset.h"
+
+namespace alper::cm {
+namespace {
+
+// One scene shared by the tests of this file (DEM rendering is the slow part).
+const harness::SceneData& Scene() {
+  static const harness::SceneData data = [] {
+    synthetic::SceneOptions so;
+    so.rocks.paper_like = true;
+    so.rocks.mean_rock_distance_m = 4;
+    so.trajectory.length_m = 45;
+    so.seed = 11;
+    synthetic::DemOptions dopt;
+    RockExtractionOptions ro;
+    ro.sensor_in_level = {dopt.mast_x_m, 0};
+    return harness::PrepareScene(so, dopt, ro);
+  }();
+  return data;
+}
+
+CmOptions Options() {
+  CmOptions o;
+  o.extraction.sensor_in_level = {0.3, 0};
+  return o;
+}
+
+// A run from the factory along the whole traverse with exact odometry and a
+// 5 deg / up to ~10 m initial error: an estimate within 1.25 m (the success bound)
+// and 2 deg, its covariance positive, its reason empty.
+TEST(CmFactory, RunEstimatesThePose) {
+  const auto& d = Scene();
+  CmFactory factory(d.candidates, d.scene.catalogue, d.ortho, nullptr, Options());
+  EXPECT_EQ(factory.method(), "cm");
+  Rng rng(3);
+  auto run = factory.NewRun(0, rng);
+  // Exact odometry in a frame O rotated and shifted from W.
+  const Pose2 odom_from_world(3.0, 4.0, DegToRad(5.0));
+  bool estimated = false;
+  for (size_t k = 0; k < d.scene.poses.size() && !estimated; ++k) {
+    const Pose2 t = d.scene.poses[k].ToPose2();
+    loc::LocalizerInput in;
+    in.frame = static_cast<int>(k);
+    in.world_from_rover = odom_from_world * t;
+    in.covariance = Eigen::Vector3d(100, 100, std::pow(DegToRad(5), 2)).asDiagonal();
+    in.distance_m = d.scene.distance_m[k];
+    const auto e = run->Process(in);
+    if (!e.estimated) {
+      EXPECT_FALSE(e.reason.empty());
+      continue;
+    }
+    estimated = true;
+    EXPECT_LT(std::hypot(e.world_from_rover.x - t.x, e.world_from_rover.y - t.y), 1.25);
+    EXPECT_LT(std::abs(RadToDeg(WrapAngle(e.world_from_rover.yaw - t.yaw))), 2.0);
+    EXPECT_GT(e.covariance(0, 0), 0);
+    EXPECT_GE(e.inliers, 5);
+    EXPECT_TRUE(e.reason.empty());
+  }
+  EXPECT_TRUE(estimated);
+}
+
+// Bad input through the localiser: no rocks in view (a frame out of the
+// cache), an empty orbital network, a NaN-filled DEM, a non-finite pose: no
+// estimate and a reason, never a throw or a pose.
+TEST(CmLocalizer, BadInputGivesReasons) {
+  const auto& d = Scene();
+  CmLocalizer empty(d.candidates, std::make_shared<OrbitalNetwork>(), Options());
+  loc::LocalizerInput in;
+  for (size_t k = 0; k < d.scene.poses.size(); ++k) {
+    in.frame = static_cast<int>(k);
+    in.world_from_rover = d.scene.poses[k].ToPose2();
+    in.covariance = Eigen::Matrix3d::Identity();
+    in.distance_m = d.scene.distance_m[k];
+    const auto e = empty.Process(in);
+    EXPECT_FALSE(e.estimated);
+    if (empty.last_report().attempted) {
+      EXPECT_EQ(e.reason, "empty orbital network");
+    }
+  }
+  CmLocalizer nothing(nullptr, std::make_shared<OrbitalNetwork>(), Options());
+  Raster nan_dem(Georef{0.5, 6, 0.05, 240, 240}, std::numeric_limits<float>::quiet_NaN());
+  in.frame = 0;
+  auto e = nothing.ProcessDem(in, nan_dem);
+  EXPECT_FALSE(e.estimated);
+  EXPECT_EQ(e.reason, "too few landmarks: 0 < 4");
+  EXPECT_EQ(nothing.last_report().extraction.message, "no valid DEM pixel");
+  e = nothing.Process(in);  // no cache at all: no rock in view
+  EXPECT_FALSE(e.estimated);
+  in.world_from_rover.x = NAN;
+  e = nothing.Process(in);
+  EXPECT_FALSE(e.estimated);
+  EXPECT_NE(e.reason.find("non-finite"), std::string::npos);
+}
+
+TEST(CmCandidates, CacheRoundTripAndReuse) {
+  const std::string dir = alper::testing::FreshDir("cmds");
+  WriteDataset(dir, alper::testing::TinyDatasetContent());
+  const Dataset ds = Dataset::Open(dir);
+  int calls = 0;
+  const DemProvider dems = [&](int f) {
+    ++calls;
+    Raster r(Georef{0, 5, 0.05, 100, 200}, 0.f);
+    // One 0.5 m dome 3 m ahead in frame 1.
+    if (f == 1)
+      for (int row = 0; row < 200; ++row)
+        for (int col = 0; col < 100; ++col) {
+          const double x = (col + 0.5) * 0.05, y = 5 - (row + 0.5) * 0.05;
+          const double rho2 = ((x - 3) * (x - 3) + (y - 0.5) * (y - 0.5)) / 0.0625;
+          if (rho2 < 1) r.data(row, col) = static_cast<float>(0.25 * std::sqrt(1 - rho2));
+        }
+    return r;
+  };
+  RockExtractionOptions o;
+  const auto a = LoadOrExtractCandidates(ds, dems, "test-dem", o, false);
+  EXPECT_EQ(calls, 3);
+  ASSERT_EQ(a->size(), 3u);
+  ASSERT_EQ((*a)[1].size(), 1u);
+  EXPECT_NEAR((*a)[1][0].point_in_level.x(), 3.0, 0.05);
+  const auto b = LoadOrExtractCandidates(ds, dems, "test-dem", o, false);
+  EXPECT_EQ(calls, 3);  // from the cache
+  EXPECT_EQ((*b)[1][0].point_in_level, (*a)[1][0].point_in_level);  // exact decimals
+  o.min_height_m = 0.06;  // other options: another key, extracted again
+  LoadOrExtractCandidates(ds, dems, "test-dem", o, false);
+  EXPECT_EQ(calls, 6);
+}
+
+TEST(CmOptions, JsonRoundTripAndErrors) {
+  CmOptions o;
+  o.extraction.cell_size_m = 1.2;
+  o.matching.index.max_side_m = 14;
+  o.network.drift.systematic_per_m = 0.02;
+  o.orbital_source = OrbitalSource::kDetector;
+  o.detector.scales_px = {0.8, 1.4};
+  o.dem_source = DemSource::kDepth;
+  const nlohmann::json j = ToJson(o);
+  const CmOptions back = CmOptionsFromJson(j, "test");
+  EXPECT_EQ(ToJson(back), j);
+  EXPECT_THROW(CmOptionsFromJson({{"extraction", {{"cell_size", 1}}}}, "test"), Error);
+  EXPECT_THROW(CmOptionsFromJson({{"matching", {{"min_score", "high"}}}}, "test"), Error);
+  EXPECT_THROW(CmOptionsFromJson({{"extraction", {{"cell_size_m", -1.0}}}}, "test"), Error);  // Check()
+  EXPECT_THROW(CmOptionsFromJson({{"orbital_source", "guess"}}, "test"), Error);
+}
+
+}  // namespace
+}  // namespace alper::cm

@@ -1,0 +1,117 @@
+#include "localizers/cm/local_network.h"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "core/rng.h"
+
+namespace alper::cm {
+namespace {
+
+RockCandidate Cand(const Eigen::Vector2d& p, double sigma = 0.05) {
+  RockCandidate c;
+  c.point_in_level = p;
+  c.sigma_m = sigma;
+  c.diameter_m = 0.5;
+  c.height_m = 0.2;
+  c.range_m = p.norm();
+  return c;
+}
+
+// A rock seen from 20 poses along a straight drive: one landmark, 20
+// observations, its position the inverse-variance mean (error ~ 0.05/sqrt(20)).
+TEST(LocalNetwork, ReobservationsMergeIntoOneLandmark) {
+  LocalNetworkOptions o;
+  o.drift.position_sigma_per_sqrt_m = 0;  // no drift: pure averaging
+  o.drift.systematic_per_m = 0;
+  o.drift.heading_sigma_per_sqrt_m = 0;
+  LocalNetwork net(o);
+  Rng rng(1);
+  const Eigen::Vector2d rock_in_world(10, 3);
+  for (int k = 0; k < 20; ++k) {
+    const Pose2 pose(0.3 * k, 0, 0);
+    const Eigen::Vector2d in_level = pose.Inverse() * rock_in_world + 0.05 * Eigen::Vector2d(rng.Normal(), rng.Normal());
+    net.Update(pose, Eigen::Matrix3d::Zero(), 0.3 * k, {Cand(in_level)});
+  }
+  ASSERT_EQ(net.landmarks().size(), 1u);
+  const LocalLandmark& l = net.landmarks()[0];
+  EXPECT_EQ(l.observations, 20);
+  // 4 sigma of the mean of 20 draws of 0.05 m per axis.
+  EXPECT_LT((l.point_in_odom - rock_in_world).norm(), 4 * 0.05 / std::sqrt(20.0) * std::sqrt(2.0));
+  EXPECT_NEAR(std::sqrt(l.measurement_var), 0.05 / std::sqrt(20.0), 1e-9);
+  EXPECT_EQ(net.NumConfirmed(), 1);
+}
+
+// Variances follow the drift model: V grows by a^2 per metre, the rover
+// variance of a landmark seen d metres ago is meas + a^2 d + (b d)^2 +
+// W-lever; landmarks beyond max_relative_sigma_m are dropped.
+TEST(LocalNetwork, UncertaintyGrowsWithDistanceAndOldLandmarksGo) {
+  LocalNetworkOptions o;
+  o.drift.position_sigma_per_sqrt_m = 0.1;
+  o.drift.systematic_per_m = 0.02;
+  o.drift.heading_sigma_per_sqrt_m = 0;
+  o.drift.use_input_covariance = false;
+  o.min_observations = 1;
+  o.max_relative_sigma_m = 1.0;
+  LocalNetwork net(o);
+  net.Update(Pose2(0, 0, 0), Eigen::Matrix3d::Zero(), 0.0, {Cand({5, 0})});
+  for (int k = 1; k <= 10; ++k) net.Update(Pose2(k, 0, 0), Eigen::Matrix3d::Zero(), k, {});
+  ASSERT_EQ(net.landmarks().size(), 1u);
+  const LocalConstellation c = net.Constellation();
+  const double want = 0.05 * 0.05 + 0.01 * 10 + std::pow(0.02 * 10, 2);
+  EXPECT_NEAR(c.RoverVariance(0), want, 1e-12);
+  // sigma reaches 1 m after d = 38.98 m (0.0025 + 0.01 d + 0.0004 d^2 = 1).
+  for (int k = 11; k <= 38; ++k) net.Update(Pose2(k, 0, 0), Eigen::Matrix3d::Zero(), k, {});
+  EXPECT_EQ(net.landmarks().size(), 1u);
+  net.Update(Pose2(39, 0, 0), Eigen::Matrix3d::Zero(), 39, {});
+  EXPECT_TRUE(net.landmarks().empty());
+}
+
+// The clocks read the relative drift from the input covariance in both
+// conventions: a plain diagonal random walk (campaign/noise.cpp) and a full
+// propagation whose growth mostly comes from the heading uncertainty (which
+// is not a relative error): both give the random-walk variance.
+TEST(LocalNetwork, ClocksFromTheInputCovariance) {
+  for (const bool propagate : {false, true}) {
+    LocalNetworkOptions o;
+    o.drift.position_sigma_per_sqrt_m = 0;
+    o.drift.heading_sigma_per_sqrt_m = 0;
+    LocalNetwork net(o);
+    const double q = 0.05 * 0.05;  // per axis and step
+    Eigen::Matrix3d cov = Eigen::Vector3d(25, 25, std::pow(DegToRad(20), 2)).asDiagonal();
+    Pose2 pose(0, 0, 0.3);
+    for (int k = 0; k <= 50; ++k) {
+      if (k > 0) {
+        const Pose2 step(0.3, 0, 0);
+        if (propagate) {
+          Eigen::Matrix3d j = Eigen::Matrix3d::Identity();
+          const Eigen::Vector2d d = pose.rotation() * step.translation();
+          j(0, 2) = -d.y();
+          j(1, 2) = d.x();
+          cov = j * cov * j.transpose();
+        }
+        cov(0, 0) += q;
+        cov(1, 1) += q;
+        pose = pose * step;
+      }
+      net.Update(pose, cov, 0.3 * k, {});
+    }
+    EXPECT_NEAR(net.Constellation().clock_var, 50 * q, 0.05 * 50 * q) << (propagate ? "propagated" : "diagonal");
+  }
+}
+
+TEST(LocalNetwork, BadInput) {
+  LocalNetwork net;
+  RockCandidate bad = Cand({1, 1});
+  bad.sigma_m = 0;
+  EXPECT_THROW(net.Update(Pose2(), Eigen::Matrix3d::Zero(), 0, {bad}), Error);
+  EXPECT_THROW(net.Update(Pose2(NAN, 0, 0), Eigen::Matrix3d::Zero(), 0, {}), Error);
+  LocalNetworkOptions o;
+  o.min_observations = 0;
+  EXPECT_THROW(LocalNetwork{o}, Error);
+}
+
+}  // namespace
+}  // namespace alper::cm

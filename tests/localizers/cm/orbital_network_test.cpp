@@ -1,0 +1,118 @@
+#include "localizers/cm/orbital_network.h"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+#include <tuple>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "core/rng.h"
+
+namespace alper::cm {
+namespace {
+
+std::vector<loc::OrbitalLandmark> RandomNetwork(Rng& rng, int n, double half) {
+  std::vector<loc::OrbitalLandmark> l;
+  for (int i = 0; i < n; ++i) l.push_back({i, {rng.Uniform(-half, half), rng.Uniform(-half, half)}, 0.25});
+  return l;
+}
+
+TEST(OrbitalNetwork, NearAndNearestAgreeWithBruteForce) {
+  Rng rng(4);
+  const OrbitalNetwork net(RandomNetwork(rng, 500, 40));
+  for (int q = 0; q < 200; ++q) {
+    const Eigen::Vector2d p(rng.Uniform(-45, 45), rng.Uniform(-45, 45));
+    const double r = rng.Uniform(0.1, 6);
+    std::vector<int> got;
+    net.Near(p, r, &got);
+    std::set<int> want;
+    int nearest = -1;
+    double nd = r * r;
+    for (int i = 0; i < 500; ++i) {
+      const double d2 = (net.point(i) - p).squaredNorm();
+      if (d2 <= r * r) want.insert(i);
+      if (d2 <= nd) { nd = d2; nearest = i; }
+    }
+    EXPECT_EQ(std::set<int>(got.begin(), got.end()), want);
+    double d2 = 0;
+    EXPECT_EQ(net.Nearest(p, r, &d2), nearest);
+  }
+  EXPECT_NEAR(net.density_per_m2(), 500 / (80.0 * 80.0), 0.02);  // bounding box ~ the square
+  EXPECT_THROW(OrbitalNetwork({{1, {NAN, 0}, 0.2}}), Error);
+  const OrbitalNetwork empty;
+  double d2;
+  EXPECT_EQ(empty.Nearest({0, 0}, 5, &d2), -1);
+}
+
+// The index returns exactly the triangles a scan of all triplets finds
+// (counter-clockwise, every rotation), while visiting only the bins of the
+// tolerance box.
+TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
+  Rng rng(9);
+  const OrbitalNetwork net(RandomNetwork(rng, 120, 25));
+  TripletIndexOptions o;
+  o.max_side_m = 12;
+  TripletIndex index;
+  ASSERT_TRUE(index.Build(net, {0, 0}, 40, o));
+  // Brute force: every CCW-oriented triplet with valid sides and angles, in
+  // its three rotations.
+  std::vector<std::tuple<int, int, int, double, double, double>> all;
+  const double cmin = std::cos(o.min_angle_deg * M_PI / 180);
+  auto angle_ok = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
+    return (b - a).dot(c - a) <= cmin * (b - a).norm() * (c - a).norm();
+  };
+  for (int i = 0; i < 120; ++i)
+    for (int j = i + 1; j < 120; ++j)
+      for (int k = j + 1; k < 120; ++k) {
+        const auto &a = net.point(i), &b = net.point(j), &c = net.point(k);
+        const double s[3] = {(a - b).norm(), (b - c).norm(), (c - a).norm()};
+        if (*std::min_element(s, s + 3) < o.min_side_m || *std::max_element(s, s + 3) > o.max_side_m) continue;
+        if (!angle_ok(a, b, c) || !angle_ok(b, c, a) || !angle_ok(c, a, b)) continue;
+        int v[3] = {i, j, k};
+        if ((b - a).x() * (c - a).y() - (b - a).y() * (c - a).x() < 0) std::swap(v[1], v[2]);
+        for (int r = 0; r < 3; ++r) {
+          const int p0 = v[r], p1 = v[(r + 1) % 3], p2 = v[(r + 2) % 3];
+          all.emplace_back(p0, p1, p2, (net.point(p0) - net.point(p1)).norm(), (net.point(p1) - net.point(p2)).norm(),
+                           (net.point(p2) - net.point(p0)).norm());
+        }
+      }
+  EXPECT_EQ(index.size(), all.size());
+  size_t visited_total = 0;
+  for (int q = 0; q < 100; ++q) {
+    const auto& ref = all[rng.UniformInt(all.size())];
+    const double a = std::get<3>(ref) + rng.Uniform(-0.3, 0.3), b = std::get<4>(ref) + rng.Uniform(-0.3, 0.3),
+                 c = std::get<5>(ref) + rng.Uniform(-0.3, 0.3);
+    const double t = 0.4;
+    std::set<std::tuple<int, int, int>> got, want;
+    index.Query(a, b, c, t, t, t, [&](const TripletIndex::Entry& e) { got.insert({e.v0, e.v1, e.v2}); });
+    for (const auto& x : all)
+      if (std::abs(std::get<3>(x) - a) <= t && std::abs(std::get<4>(x) - b) <= t && std::abs(std::get<5>(x) - c) <= t)
+        want.insert({std::get<0>(x), std::get<1>(x), std::get<2>(x)});
+    EXPECT_EQ(got, want);
+    visited_total += got.size();
+  }
+  // A query is answered from a few bins: the answers are a tiny share of
+  // the entries (a scan would touch all of them).
+  EXPECT_LT(visited_total / 100.0, 0.02 * index.size());
+}
+
+TEST(TripletIndex, CapAndCoverage) {
+  Rng rng(2);
+  const OrbitalNetwork net(RandomNetwork(rng, 300, 10));
+  TripletIndexOptions o;
+  o.max_entries = 1000;
+  TripletIndex index;
+  std::string msg;
+  EXPECT_FALSE(index.Build(net, {0, 0}, 20, o, &msg));
+  EXPECT_NE(msg.find("more than 1000 entries"), std::string::npos);
+  EXPECT_EQ(index.size(), 0u);
+  o.max_entries = 100000000;
+  ASSERT_TRUE(index.Build(net, {0, 0}, 5, o));
+  EXPECT_TRUE(index.Covers({1, 1}, 2));
+  EXPECT_FALSE(index.Covers({1, 1}, 5));
+}
+
+}  // namespace
+}  // namespace alper::cm
