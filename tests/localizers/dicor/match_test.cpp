@@ -2,6 +2,7 @@
 // sun elevations of Table 1, sub-pixel refinement, the score-map analysis
 // (spread and ambiguous optima) and bad input (no estimate, with the reason).
 #include <cmath>
+#include <cstdio>
 #include <memory>
 
 #include <gtest/gtest.h>
@@ -99,6 +100,28 @@ TEST(DicorMatch, SubPixelRefinementBeatsTheGrid) {
     }
   EXPECT_LT(sum / n, 0.08);
   EXPECT_LT(sum / n, grid / n + 0.01) << "no better than rounding to the grid";
+}
+
+TEST(DicorMatch, NoSystematicOffsetOfHalfAPixel) {
+  // The signed error, averaged over offsets that cover a pixel in both axes
+  // and both signs: a half-pixel slip in a georef convention anywhere in
+  // frame preparation, mosaic placement, sample grid or sub-pixel step would
+  // show as 0.125 m along an axis; noise and the scene leave < 0.03 m (an
+  // eighth of a pixel; measured (0.009, -0.005) m).
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  int n = 0;
+  for (double fx : {-0.125, 0.0, 0.0625, 0.125, 0.1875})
+    for (double fy : {-0.16, 0.0, 0.09, 0.16}) {
+      const Eigen::Vector2d offset(-2.0 + fx, 3.0 + fy);
+      const MatchReport r = MatchDrive(45, offset, 5.0);
+      ASSERT_TRUE(r.found) << r.reason;
+      sum += r.shift_m + offset;
+      ++n;
+    }
+  const Eigen::Vector2d mean = sum / n;
+  std::printf("mean signed error over %d offsets: (%.4f, %.4f) m\n", n, mean.x(), mean.y());
+  EXPECT_LT(std::abs(mean.x()), 0.03) << "mean signed error " << mean.transpose() << " m";
+  EXPECT_LT(std::abs(mean.y()), 0.03) << "mean signed error " << mean.transpose() << " m";
 }
 
 TEST(DicorMatch, AnEmptyMosaicGivesNoEstimate) {
