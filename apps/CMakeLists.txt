@@ -6,6 +6,7 @@ add_executable(alper
   cmd_stereo.cpp
   cmd_localize.cpp
   cmd_regress.cpp
+  cmd_slurm.cpp
   util.cpp
 )
 target_include_directories(alper PRIVATE ${CMAKE_SOURCE_DIR})

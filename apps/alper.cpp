@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   alper::apps::AddCampaignCommands(app);
   alper::apps::AddLocalizeCommand(app);
   alper::apps::AddRegressCommand(app);
+  alper::apps::AddSlurmCommands(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

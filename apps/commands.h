@@ -20,6 +20,7 @@ void AddGeneratorCommands(CLI::App& app);  // generate, datasets build, bench ge
 void AddStereoCommands(CLI::App& app);  // stereo, stereo-pair, stereo-eval, bench stereo
 void AddDicorBenchCommand(CLI::App& app);  // bench dicor (apps/bench_dicor.cpp)
 void AddTptBenchCommand(CLI::App& app);  // bench tpt (apps/bench_tpt.cpp)
+void AddSlurmCommands(CLI::App& app);  // slurm campaign|datasets|status|resubmit (apps/cmd_slurm.cpp)
 
 // Registers a benchmark under `alper bench <name>`.
 CLI::App* BenchSubcommand(CLI::App& app, const std::string& name, const std::string& description);
@@ -48,7 +49,8 @@ CLI::Option* AddListOption(CLI::App* cmd, const std::string& name, std::vector<T
       description);
 }
 
-// Runs a program with arguments (no shell); returns its exit status.
-int RunProgram(const std::vector<std::string>& argv);
+// Runs a program with arguments (no shell); returns its exit status. With
+// `output`, the program's standard output is captured there instead of shown.
+int RunProgram(const std::vector<std::string>& argv, std::string* output = nullptr);
 
 }  // namespace alper::apps

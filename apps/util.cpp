@@ -21,17 +21,35 @@ std::string SourceDir() {
   return env && *env ? env : ALPER_SOURCE_DIR;
 }
 
-int RunProgram(const std::vector<std::string>& args) {
+int RunProgram(const std::vector<std::string>& args, std::string* output) {
   std::vector<char*> argv;
   for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
+  int pipe_fd[2] = {-1, -1};
+  if (output && ::pipe(pipe_fd) != 0) throw Error(std::string("pipe failed: ") + std::strerror(errno));
   std::fflush(nullptr);  // our output first, then the child's
   const pid_t pid = ::fork();
   if (pid < 0) throw Error(std::string("fork failed: ") + std::strerror(errno));
   if (pid == 0) {
+    if (output) {
+      ::dup2(pipe_fd[1], STDOUT_FILENO);
+      ::close(pipe_fd[0]);
+      ::close(pipe_fd[1]);
+    }
     ::execvp(argv[0], argv.data());
     std::fprintf(stderr, "alper: error: cannot run %s: %s\n", argv[0], std::strerror(errno));
     std::_Exit(127);
+  }
+  if (output) {
+    ::close(pipe_fd[1]);
+    output->clear();
+    char buf[4096];
+    for (;;) {
+      const ssize_t n = ::read(pipe_fd[0], buf, sizeof buf);
+      if (n > 0) output->append(buf, static_cast<size_t>(n));
+      else if (n == 0 || errno != EINTR) break;
+    }
+    ::close(pipe_fd[0]);
   }
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0)

@@ -138,23 +138,38 @@ def is_complete(out: str, spec) -> bool:
     return m.get("complete") is True and m.get("scene") == spec
 
 
+def plan_set(name: str, root: str):
+    """(scene path, output folder, dataset name, complete) for each scene of a set."""
+    out = []
+    for s in load_set(name):
+        spec = resolve(s)
+        d = os.path.join(root, spec["name"])
+        out.append((s, d, spec["name"], is_complete(d, spec)))
+    return out
+
+
 def cmd_datasets(a) -> None:
+    if a.action == "plan":
+        # For `alper slurm datasets`: the set's datasets and which are complete, as JSON.
+        root = os.path.abspath(a.root or os.path.join(REPO, "datasets"))
+        items = [{"scene": s, "out": d, "name": n, "complete": c} for s, d, n, c in plan_set(a.set, root)]
+        print(json.dumps({"set": a.set, "root": root, "datasets": items}, indent=1))
+        return
     if a.action == "list":
         for f in sorted(os.listdir(SETS_DIR)):
             if f.endswith(".json"):
                 print("%-10s %d scenes" % (f[:-5], len(load_set(f[:-5]))))
         return
-    scenes = load_set(a.set)
     root = os.path.abspath(a.root or os.path.join(REPO, "datasets"))
     os.makedirs(root, exist_ok=True)
+    scenes = []
     todo = []
-    for s in scenes:
-        spec = resolve(s)
-        out = os.path.join(root, spec["name"])
-        if is_complete(out, spec):
-            print("%s: complete, skipped" % spec["name"], flush=True)
+    for s, out, name, complete in plan_set(a.set, root):
+        scenes.append(s)
+        if complete:
+            print("%s: complete, skipped" % name, flush=True)
         else:
-            todo.append((s, out, spec["name"]))
+            todo.append((s, out, name))
     print("set %s: %d scenes, %d to generate into %s (jobs %d)" % (a.set, len(scenes), len(todo), root, a.jobs), flush=True)
     failures = []
     running: List = []
@@ -235,7 +250,7 @@ def main(argv=None) -> int:
     g.add_argument("--frames")
     g.add_argument("--samples", type=int)
     d = sub.add_parser("datasets", help="generate a study set")
-    d.add_argument("action", choices=["build", "list"])
+    d.add_argument("action", choices=["build", "list", "plan"])
     d.add_argument("--set", default="default")
     d.add_argument("--jobs", type=int, default=1)
     d.add_argument("--root")

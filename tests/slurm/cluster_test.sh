@@ -1,0 +1,189 @@
+#!/usr/bin/env bash
+# slurm/cluster: `alper slurm` on a real single-node Slurm (munged, slurmctld,
+# slurmd started by scripts/slurm-local in WORK_DIR/daemons, stopped on exit
+# whatever happens).
+#  1. a small campaign (tiny dataset, dr + dicor, 32 runs) locally and as an
+#     array of 3 shard tasks + merge job: runs.csv and summary.json identical
+#     (but for the wall-time columns);
+#  2. a task that fails (its shard folder is a file) and a shard cut short:
+#     the merge job is dropped, `alper slurm status` names the shards,
+#     `alper slurm resubmit` reruns only those tasks, finished shards are not
+#     touched, kept runs are not redone, and the result is again identical;
+#  3. `alper slurm datasets --set tiny` renders the tiny scene through Slurm
+#     (files byte-identical to the local fixture) and skips complete datasets.
+# Exit 77 (CTest: skipped) only when the daemons cannot start here.
+#   cluster_test.sh ALPER SOURCE_DIR TINY_DATASET WORK_DIR
+set -euo pipefail
+ALPER=$1 SRC=$2 TINY=$3 WORK=$4
+PY=/usr/bin/python3
+# Daemons left by a run that was killed (e.g. a CTest timeout) are stopped first.
+[ -f "$WORK/daemons/slurm.conf" ] && "$SRC/scripts/slurm-local" stop "$WORK/daemons" 2>/dev/null || true
+rm -rf "$WORK"
+mkdir -p "$WORK"
+cd "$WORK"
+passed=0 failed=0
+# copy_dataset SRC DST: the dataset without its derived/ caches (other tests may be writing them).
+copy_dataset() { mkdir -p "$2" && tar -C "$1" --exclude=./derived -cf - . | tar -C "$2" -xf -; }
+ok() { echo "ok: $*"; passed=$((passed + 1)); }
+bad() { echo "FAIL: $*"; failed=$((failed + 1)); }
+now() { date +%s.%N; }
+secs() { $PY -c "print('%.1f' % ($2 - $1))"; }
+
+if ! command -v sbatch >/dev/null || ! command -v slurmctld >/dev/null || ! command -v munged >/dev/null; then
+  echo "SKIPPED: slurm-wlm / munge are not installed (scripts/setup installs them); no daemon can start"
+  exit 77
+fi
+DAEMONS=$WORK/daemons
+stop_daemons() { "$SRC/scripts/slurm-local" stop "$DAEMONS" || true; }
+trap stop_daemons EXIT
+trap 'exit 143' INT TERM  # through the EXIT trap: the daemons are stopped on a kill too
+set +e
+env_line=$("$SRC/scripts/slurm-local" start "$DAEMONS" 2>"$WORK/start.err")
+rc=$?
+set -e
+cat "$WORK/start.err"
+if [ $rc -eq 3 ]; then
+  echo "SKIPPED: the Slurm daemons cannot start on this machine: $(tail -n 1 "$WORK/start.err")"
+  exit 77
+fi
+[ $rc -eq 0 ] || { echo "FAIL: scripts/slurm-local start exited $rc"; exit 1; }
+eval "$env_line"
+echo "SLURM_CONF=$SLURM_CONF"
+
+# same_result A B: runs.csv rows and summary.json identical but for wall times.
+same_result() {
+  $PY - "$1" "$2" <<'EOF'
+import csv, json, sys
+a, b = sys.argv[1:3]
+def rows(d):
+    with open(d + "/runs.csv") as f:
+        r = list(csv.DictReader(f))
+    for x in r:
+        x.pop("runtime_ms")
+    return r
+def strip(j):
+    if isinstance(j, dict):
+        return {k: strip(v) for k, v in j.items() if k != "median_runtime_ms"}
+    if isinstance(j, list):
+        return [strip(v) for v in j]
+    return j
+ra, rb = rows(a), rows(b)
+assert len(ra) == len(rb), "%d rows vs %d" % (len(ra), len(rb))
+for x, y in zip(ra, rb):
+    assert x == y, "run %s differs:\n%s\n%s" % (x["run_id"], x, y)
+sa, sb = (strip(json.load(open(d + "/summary.json"))) for d in (a, b))
+assert sa == sb, "summary.json differs"
+ca, cb = (json.load(open(d + "/config.json")) for d in (a, b))
+assert ca == cb, "config.json differs"
+est = sum(r["estimated"] == "1" for r in ra)
+print("%d runs identical (%d estimates, methods %s)" % (len(ra), est, sorted(sa["methods"])))
+EOF
+}
+
+# A private copy of the tiny dataset: the campaign writes DICOR's cache into
+# its derived/ folder.
+copy_dataset "$TINY" tiny
+cat >campaign.json <<EOF
+{"datasets": ["$WORK/tiny"], "methods": ["dr", "dicor"], "runs_per_config": 8,
+ "noise": [{"initial_offset_m": 2}, {"initial_offset_m": 5, "step_error_m": 0.1}],
+ "segment_length_m": [1, 2], "seed": 3}
+EOF
+
+# -- 1. local run, then the same through the array
+t0=$(now)
+"$ALPER" campaign --config campaign.json --out local --threads 1 >local.txt 2>&1 || { cat local.txt; exit 1; }
+t1=$(now)
+local_s=$(secs "$t0" "$t1")
+tail -n 1 local.txt
+t0=$(now)
+if "$ALPER" slurm campaign --config campaign.json --out array --tasks 3 --wait >array.txt 2>&1; then
+  ok "array campaign ran"
+else
+  bad "array campaign failed"
+fi
+t1=$(now)
+array_s=$(secs "$t0" "$t1")
+cat array.txt
+if msg=$(same_result local array 2>&1); then ok "array == local: $msg"; else bad "array != local: $msg"; fi
+for k in 0 1 2; do
+  log=$(ls array/slurm/logs/shard-$k.*.log 2>/dev/null | head -n 1)
+  if [ -n "$log" ] && grep -q "campaign: .* run(s) in this shard" "$log"; then
+    ok "task $k ran under Slurm: $(grep 'run(s) in this shard' "$log")"
+  else
+    bad "no Slurm log of shard task $k"
+  fi
+done
+$PY -c "import json,sys; r=json.load(open('array/slurm/submit.json')); s=r['submissions']; sys.exit(0 if len(s)==1 and s[0]['indices']==[0,1,2] and s[0]['array_job']>0 and s[0]['merge_job']>0 else 1)" &&
+  ok "submit.json records one array job of tasks 0-2 and its merge job" || bad "submit.json: $(cat array/slurm/submit.json)"
+"$ALPER" slurm status array >status.txt
+grep -q "32/32 runs in 3 shard(s), 0 incomplete; merged result complete" status.txt &&
+  ok "status: $(tail -n 1 status.txt)" || bad "status: $(cat status.txt)"
+"$ALPER" slurm resubmit array >resub0.txt
+grep -q "nothing to do" resub0.txt && ok "resubmit of a complete campaign submits nothing" || bad "resubmit: $(cat resub0.txt)"
+if out=$("$ALPER" slurm campaign --config campaign.json --out array --tasks 3 2>&1); then
+  bad "a second submission into the same folder was accepted"
+else
+  grep -q "submitted already" <<<"$out" && ok "second submission refused: $out" || bad "second submission: $out"
+fi
+
+# -- 2. a failing task and a shard cut short, then resubmission
+mkdir -p fail/shards
+echo "not a folder" >fail/shards/1  # task 1 cannot write its shard folder: it fails
+if "$ALPER" slurm campaign --config campaign.json --out fail --tasks 3 --wait >fail.txt 2>&1; then
+  bad "a campaign with a failing task reported success"
+else
+  grep -q "alper slurm resubmit" fail.txt && ok "failed task reported: $(tail -n 1 fail.txt)" || bad "fail: $(cat fail.txt)"
+fi
+[ ! -e fail/summary.json ] && ok "no merged result after a failed task (merge job dropped)" || bad "merged despite a failed task"
+grep -q "error" fail/slurm/logs/shard-1.*.log && ok "task 1's log: $(grep error fail/slurm/logs/shard-1.*.log | head -n 1)" || bad "task 1 log has no error"
+# Cut shard 2 short: keep its first 3 runs and half of a fourth line (a killed write).
+head -n 4 fail/shards/2/runs.csv >cut.csv
+sed -n 5p fail/shards/2/runs.csv | cut -c 1-20 | tr -d '\n' >>cut.csv
+mv cut.csv fail/shards/2/runs.csv
+rm fail/shards/2/summary.json
+"$ALPER" slurm status fail >fstatus.txt
+cat fstatus.txt
+grep -q "shard 0: 11/11 runs complete" fstatus.txt && grep -q "shard 1: 0/11 runs$" fstatus.txt &&
+  grep -q "shard 2: 3/10 runs$" fstatus.txt && ok "status names shards 1 and 2 as unfinished" || bad "status: $(cat fstatus.txt)"
+rm fail/shards/1
+sum0=$(sha256sum fail/shards/0/runs.csv fail/shards/0/summary.json)
+mtime0=$(stat -c %Y.%y fail/shards/0/runs.csv)
+sleep 1
+if "$ALPER" slurm resubmit fail --wait >resub.txt 2>&1; then ok "resubmit ran"; else bad "resubmit failed"; fi
+cat resub.txt
+grep -q "shard task(s) 1-2 of 3" resub.txt &&
+  $PY -c "import json,sys; s=json.load(open('fail/slurm/submit.json'))['submissions']; sys.exit(0 if [x['indices'] for x in s]==[[0,1,2],[1,2]] else 1)" &&
+  ok "only tasks 1 and 2 resubmitted: $(grep 'array job' resub.txt)" || bad "resubmitted: $(grep 'array job' resub.txt); $(cat fail/slurm/submit.json)"
+[ "$(sha256sum fail/shards/0/runs.csv fail/shards/0/summary.json)" = "$sum0" ] &&
+  [ "$(stat -c %Y.%y fail/shards/0/runs.csv)" = "$mtime0" ] && ok "finished shard 0 untouched" || bad "shard 0 was rewritten"
+log2=$(ls -t fail/slurm/logs/shard-2.*.log | head -n 1)
+grep -q "7 done now, 3 already done (a cut last line" "$log2" && ok "shard 2 kept its 3 runs: $(grep 'run(s) in this shard' "$log2")" ||
+  bad "shard 2 log: $(cat "$log2")"
+if msg=$(same_result local fail 2>&1); then ok "resubmitted == local: $msg"; else bad "resubmitted != local: $msg"; fi
+
+# -- 3. datasets through Slurm
+mkdir -p roots/complete roots/new
+copy_dataset "$TINY" roots/complete/tiny
+"$ALPER" slurm datasets --set tiny --root roots/complete >dcomplete.txt
+grep -q "tiny: complete, skipped" dcomplete.txt && grep -q "nothing to submit" dcomplete.txt &&
+  ok "complete dataset skipped, nothing submitted" || bad "complete set: $(cat dcomplete.txt)"
+t0=$(now)
+if "$ALPER" slurm datasets --set tiny --root roots/new --wait >dnew.txt 2>&1; then ok "tiny rendered through Slurm"; else bad "tiny through Slurm failed"; fi
+t1=$(now)
+render_s=$(secs "$t0" "$t1")
+cat dnew.txt
+"$ALPER" check roots/new/tiny >/dev/null && ok "alper check passes on the Slurm-rendered dataset" || bad "alper check failed on roots/new/tiny"
+if msg=$($PY - roots/new/tiny "$TINY" <<'EOF'
+import json, sys
+a, b = (json.load(open(d + "/manifest.json")) for d in sys.argv[1:3])
+ca, cb = ({k: v["sha256"] for k, v in m["files"].items()} for m in (a, b))
+assert ca == cb, "checksums differ: %s" % sorted(k for k in set(ca) | set(cb) if ca.get(k) != cb.get(k))[:5]
+print("%d files byte-identical to the local fixture" % len(ca))
+EOF
+); then ok "$msg"; else bad "Slurm-rendered dataset differs: $msg"; fi
+"$ALPER" slurm datasets --set tiny --root roots/new >dagain.txt
+grep -q "nothing to submit" dagain.txt && ok "second run: nothing to submit" || bad "second run: $(cat dagain.txt)"
+
+echo "figures: local campaign $local_s s (1 thread); array of 3 tasks + merge $array_s s on $(nproc) CPUs; tiny scene through Slurm $render_s s"
+echo "slurm/cluster: $passed passed, $failed failed"
+[ "$failed" -eq 0 ]
