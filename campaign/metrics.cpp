@@ -91,7 +91,16 @@ nlohmann::json Summarize(const std::vector<RunRecord>& runs, double thr) {
   std::map<std::string, std::vector<const RunRecord*>> by_method;
   std::map<std::string, std::map<std::string, std::vector<const RunRecord*>>> by_noise, by_terrain;
   std::map<std::string, nlohmann::json> noise_json;
-  for (const auto& r : runs) {
+  // In run-id order: the sums behind means and deviations then do not depend
+  // on the order in which threads finished or shards were merged, so a
+  // sharded or multi-threaded campaign's summary is bit-identical to a
+  // single-threaded one's (it differed in the last digit before).
+  std::vector<const RunRecord*> ordered;
+  for (const auto& r : runs) ordered.push_back(&r);
+  std::sort(ordered.begin(), ordered.end(),
+            [](const RunRecord* a, const RunRecord* b) { return a->run_id < b->run_id; });
+  for (const RunRecord* run : ordered) {
+    const RunRecord& r = *run;
     by_method[r.method].push_back(&r);
     const std::string noise_key = std::to_string(r.noise_id);
     by_noise[r.method][noise_key].push_back(&r);
