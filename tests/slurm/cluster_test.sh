@@ -76,15 +76,19 @@ assert sa == sb, "summary.json differs"
 ca, cb = (json.load(open(d + "/config.json")) for d in (a, b))
 assert ca == cb, "config.json differs"
 est = sum(r["estimated"] == "1" for r in ra)
-print("%d runs identical (%d estimates, methods %s)" % (len(ra), est, sorted(sa["methods"])))
+searched = sum(r["method"] == "dicor" and ("optimum" in r["reason"] or r["estimated"] == "1") for r in ra)
+assert searched >= 8, "only %d DICOR runs reached the ZNCC search: the test would not exercise it" % searched
+print("%d runs identical (%d estimates, %d DICOR searches, methods %s)" % (len(ra), est, searched, sorted(sa["methods"])))
 EOF
 }
 
 # A private copy of the tiny dataset: the campaign writes DICOR's cache into
-# its derived/ folder.
+# its derived/ folder. DICOR with a 2-acquisition buffer, so that its runs on
+# the 5-frame dataset do the ZNCC search (their scores are in runs.csv).
 copy_dataset "$TINY" tiny
 cat >campaign.json <<EOF
-{"datasets": ["$WORK/tiny"], "methods": ["dr", "dicor"], "runs_per_config": 8,
+{"datasets": ["$WORK/tiny"], "runs_per_config": 8,
+ "methods": ["dr", {"method": "dicor", "options": {"buffer": {"min_entries": 2, "min_footprint_shift_m": 0.3}}}],
  "noise": [{"initial_offset_m": 2}, {"initial_offset_m": 5, "step_error_m": 0.1}],
  "segment_length_m": [1, 2], "seed": 3}
 EOF
