@@ -170,15 +170,16 @@ void WriteScript(const std::string& path, const std::string& text) {
                             fs::perms::others_read | fs::perms::others_exec);
 }
 
-// "0-9" or "1,4,7" (+ "%M" throttle).
+// Sorted indices as Slurm's --array list: runs of consecutive indices as
+// ranges ("0-9", "1-2,7,10-12"), then "%M" to run at most M at once.
 std::string ArraySpec(const std::vector<int>& indices, int max_parallel) {
   std::string s;
-  bool contiguous = true;
-  for (size_t i = 1; i < indices.size(); ++i) contiguous &= indices[i] == indices[i - 1] + 1;
-  if (contiguous && indices.size() > 1) {
-    s = std::to_string(indices.front()) + "-" + std::to_string(indices.back());
-  } else {
-    for (int i : indices) s += (s.empty() ? "" : ",") + std::to_string(i);
+  for (size_t i = 0; i < indices.size();) {
+    size_t j = i;
+    while (j + 1 < indices.size() && indices[j + 1] == indices[j] + 1) ++j;
+    s += (s.empty() ? "" : ",") + std::to_string(indices[i]);
+    if (j > i) s += "-" + std::to_string(indices[j]);
+    i = j + 1;
   }
   if (max_parallel > 0) s += "%" + std::to_string(max_parallel);
   return s;
@@ -277,6 +278,8 @@ void SubmitCampaign(const CampaignPaths& p, nlohmann::json& record, const std::v
     array_args.push_back("--array=" + ArraySpec(indices, max_parallel));
     const long array_job = Sbatch(array_args, p.array_script);
     sub["array_job"] = array_job;
+    record["submissions"].push_back(sub);  // recorded at once: the merge submission may fail
+    SaveJsonFileAtomic(p.record, record);
     merge_args.push_back("--dependency=afterok:" + std::to_string(array_job));
     // A failed task can never satisfy the dependency: let Slurm drop the merge
     // job then, rather than leave it pending for ever.
@@ -287,13 +290,16 @@ void SubmitCampaign(const CampaignPaths& p, nlohmann::json& record, const std::v
   const long merge_job = Sbatch(merge_args, p.merge_script);
   sub["merge_job"] = merge_job;
   std::printf("slurm: merge job %ld -> %s\n", merge_job, p.out.c_str());
-  record["submissions"].push_back(sub);
+  if (indices.empty()) record["submissions"].push_back(sub);
+  else record["submissions"].back() = sub;
   SaveJsonFileAtomic(p.record, record);
 }
 
 // After --wait: the state, and an error naming what to do if it is not done.
 void FinishWait(const CampaignPaths& p, const nlohmann::json& record) {
-  WaitForJobs(RecordedJobs({{"submissions", {record["submissions"].back()}}}));
+  nlohmann::json last = nlohmann::json::object();
+  last["submissions"] = nlohmann::json::array({record["submissions"].back()});
+  WaitForJobs(RecordedJobs(last));
   const CampaignState st = ReadCampaignState(p, record);
   PrintCampaignState(p, st);
   if (!st.merged)

@@ -2,13 +2,13 @@
 # slurm/cluster: `alper slurm` on a real single-node Slurm (munged, slurmctld,
 # slurmd started by scripts/slurm-local in WORK_DIR/daemons, stopped on exit
 # whatever happens).
-#  1. a small campaign (tiny dataset, dr + dicor, 32 runs) locally and as an
-#     array of 3 shard tasks + merge job: runs.csv and summary.json identical
-#     (but for the wall-time columns);
-#  2. a task that fails (its shard folder is a file) and a shard cut short:
-#     the merge job is dropped, `alper slurm status` names the shards,
-#     `alper slurm resubmit` reruns only those tasks, finished shards are not
-#     touched, kept runs are not redone, and the result is again identical;
+#  1. a small campaign (tiny dataset, dr + dicor, 32 runs) as an array of 3
+#     shard tasks + merge job on a cold cache, then locally: runs.csv and
+#     summary.json identical (but for the wall-time columns);
+#  2. a task that fails (shard 0: its folder is a file) and a shard cut short
+#     (shard 2): the merge job is dropped, `alper slurm status` names the two,
+#     `alper slurm resubmit` reruns only tasks 0 and 2, finished shard 1 is
+#     not touched, kept runs are not redone, and the result is again identical;
 #  3. `alper slurm datasets --set tiny` renders the tiny scene through Slurm
 #     (files byte-identical to the local fixture) and skips complete datasets.
 # Exit 77 (CTest: skipped) only when the daemons cannot start here.
@@ -93,12 +93,9 @@ cat >campaign.json <<EOF
  "segment_length_m": [1, 2], "seed": 3}
 EOF
 
-# -- 1. local run, then the same through the array
-t0=$(now)
-"$ALPER" campaign --config campaign.json --out local --threads 1 >local.txt 2>&1 || { cat local.txt; exit 1; }
-t1=$(now)
-local_s=$(secs "$t0" "$t1")
-tail -n 1 local.txt
+# -- 1. the campaign through the array on a cold cache (the three tasks all
+# compute the dataset's stereo/DICOR products: atomic writes), then locally
+# on the cache they left: the same result.
 t0=$(now)
 if "$ALPER" slurm campaign --config campaign.json --out array --tasks 3 --wait >array.txt 2>&1; then
   ok "array campaign ran"
@@ -108,10 +105,16 @@ fi
 t1=$(now)
 array_s=$(secs "$t0" "$t1")
 cat array.txt
+ls tiny/derived/dicor/*/000004.json >/dev/null 2>&1 && ok "the array tasks wrote DICOR's cache" || bad "no DICOR cache after the array"
+t0=$(now)
+"$ALPER" campaign --config campaign.json --out local --threads 1 >local.txt 2>&1 || { cat local.txt; exit 1; }
+t1=$(now)
+local_s=$(secs "$t0" "$t1")
+tail -n 1 local.txt
 if msg=$(same_result local array 2>&1); then ok "array == local: $msg"; else bad "array != local: $msg"; fi
 for k in 0 1 2; do
   log=$(ls array/slurm/logs/shard-$k.*.log 2>/dev/null | head -n 1)
-  if [ -n "$log" ] && grep -q "campaign: .* run(s) in this shard" "$log"; then
+  if [ -n "$log" ] && grep -q "run(s) in this shard" "$log"; then
     ok "task $k ran under Slurm: $(grep 'run(s) in this shard' "$log")"
   else
     bad "no Slurm log of shard task $k"
@@ -132,14 +135,14 @@ fi
 
 # -- 2. a failing task and a shard cut short, then resubmission
 mkdir -p fail/shards
-echo "not a folder" >fail/shards/1  # task 1 cannot write its shard folder: it fails
+echo "not a folder" >fail/shards/0  # task 0 cannot write its shard folder: it fails
 if "$ALPER" slurm campaign --config campaign.json --out fail --tasks 3 --wait >fail.txt 2>&1; then
   bad "a campaign with a failing task reported success"
 else
   grep -q "alper slurm resubmit" fail.txt && ok "failed task reported: $(tail -n 1 fail.txt)" || bad "fail: $(cat fail.txt)"
 fi
 [ ! -e fail/summary.json ] && ok "no merged result after a failed task (merge job dropped)" || bad "merged despite a failed task"
-grep -q "error" fail/slurm/logs/shard-1.*.log && ok "task 1's log: $(grep error fail/slurm/logs/shard-1.*.log | head -n 1)" || bad "task 1 log has no error"
+grep -q "error" fail/slurm/logs/shard-0.*.log && ok "task 0's log: $(grep error fail/slurm/logs/shard-0.*.log | head -n 1)" || bad "task 0 log has no error"
 # Cut shard 2 short: keep its first 3 runs and half of a fourth line (a killed write).
 head -n 4 fail/shards/2/runs.csv >cut.csv
 sed -n 5p fail/shards/2/runs.csv | cut -c 1-20 | tr -d '\n' >>cut.csv
@@ -147,19 +150,19 @@ mv cut.csv fail/shards/2/runs.csv
 rm fail/shards/2/summary.json
 "$ALPER" slurm status fail >fstatus.txt
 cat fstatus.txt
-grep -q "shard 0: 11/11 runs complete" fstatus.txt && grep -q "shard 1: 0/11 runs$" fstatus.txt &&
-  grep -q "shard 2: 3/10 runs$" fstatus.txt && ok "status names shards 1 and 2 as unfinished" || bad "status: $(cat fstatus.txt)"
-rm fail/shards/1
-sum0=$(sha256sum fail/shards/0/runs.csv fail/shards/0/summary.json)
-mtime0=$(stat -c %Y.%y fail/shards/0/runs.csv)
+grep -q "shard 0: 0/11 runs$" fstatus.txt && grep -q "shard 1: 11/11 runs complete" fstatus.txt &&
+  grep -q "shard 2: 3/10 runs$" fstatus.txt && ok "status names shards 0 and 2 as unfinished" || bad "status: $(cat fstatus.txt)"
+rm fail/shards/0
+sum1=$(sha256sum fail/shards/1/runs.csv fail/shards/1/summary.json)
+mtime1=$(stat -c %Y.%y fail/shards/1/runs.csv)
 sleep 1
 if "$ALPER" slurm resubmit fail --wait >resub.txt 2>&1; then ok "resubmit ran"; else bad "resubmit failed"; fi
 cat resub.txt
-grep -q "shard task(s) 1-2 of 3" resub.txt &&
-  $PY -c "import json,sys; s=json.load(open('fail/slurm/submit.json'))['submissions']; sys.exit(0 if [x['indices'] for x in s]==[[0,1,2],[1,2]] else 1)" &&
-  ok "only tasks 1 and 2 resubmitted: $(grep 'array job' resub.txt)" || bad "resubmitted: $(grep 'array job' resub.txt); $(cat fail/slurm/submit.json)"
-[ "$(sha256sum fail/shards/0/runs.csv fail/shards/0/summary.json)" = "$sum0" ] &&
-  [ "$(stat -c %Y.%y fail/shards/0/runs.csv)" = "$mtime0" ] && ok "finished shard 0 untouched" || bad "shard 0 was rewritten"
+grep -q "shard task(s) 0,2 of 3" resub.txt &&
+  $PY -c "import json,sys; s=json.load(open('fail/slurm/submit.json'))['submissions']; sys.exit(0 if [x['indices'] for x in s]==[[0,1,2],[0,2]] else 1)" &&
+  ok "only tasks 0 and 2 resubmitted: $(grep 'array job' resub.txt)" || bad "resubmitted: $(grep 'array job' resub.txt); $(cat fail/slurm/submit.json)"
+[ "$(sha256sum fail/shards/1/runs.csv fail/shards/1/summary.json)" = "$sum1" ] &&
+  [ "$(stat -c %Y.%y fail/shards/1/runs.csv)" = "$mtime1" ] && ok "finished shard 1 untouched" || bad "shard 1 was rewritten"
 log2=$(ls -t fail/slurm/logs/shard-2.*.log | head -n 1)
 grep -q "7 done now, 3 already done (a cut last line" "$log2" && ok "shard 2 kept its 3 runs: $(grep 'run(s) in this shard' "$log2")" ||
   bad "shard 2 log: $(cat "$log2")"
@@ -188,6 +191,6 @@ EOF
 "$ALPER" slurm datasets --set tiny --root roots/new >dagain.txt
 grep -q "nothing to submit" dagain.txt && ok "second run: nothing to submit" || bad "second run: $(cat dagain.txt)"
 
-echo "figures: local campaign $local_s s (1 thread); array of 3 tasks + merge $array_s s on $(nproc) CPUs; tiny scene through Slurm $render_s s"
+echo "figures: array of 3 tasks + merge $array_s s on $(nproc) CPUs (cold cache); local campaign $local_s s (1 thread, warm cache); tiny scene through Slurm $render_s s"
 echo "slurm/cluster: $passed passed, $failed failed"
 [ "$failed" -eq 0 ]
