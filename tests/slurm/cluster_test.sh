@@ -21,11 +21,7 @@ PY=/usr/bin/python3
 rm -rf "$WORK"
 mkdir -p "$WORK"
 cd "$WORK"
-passed=0 failed=0
-# copy_dataset SRC DST: the dataset without its derived/ caches (other tests may be writing them).
-copy_dataset() { mkdir -p "$2" && tar -C "$1" --exclude=./derived -cf - . | tar -C "$2" -xf -; }
-ok() { echo "ok: $*"; passed=$((passed + 1)); }
-bad() { echo "FAIL: $*"; failed=$((failed + 1)); }
+source "$SRC/tests/slurm/common.sh"
 now() { date +%s.%N; }
 secs() { $PY -c "print('%.1f' % ($2 - $1))"; }
 
@@ -192,5 +188,4 @@ EOF
 grep -q "nothing to submit" dagain.txt && ok "second run: nothing to submit" || bad "second run: $(cat dagain.txt)"
 
 echo "figures: array of 3 tasks + merge $array_s s on $(nproc) CPUs (cold cache); local campaign $local_s s (1 thread, warm cache); tiny scene through Slurm $render_s s"
-echo "slurm/cluster: $passed passed, $failed failed"
-[ "$failed" -eq 0 ]
+finish slurm/cluster

@@ -8,11 +8,7 @@ ALPER=$1 SRC=$2 TINY=$3 WORK=$4
 rm -rf "$WORK"
 mkdir -p "$WORK/empty-path"
 cd "$WORK"
-passed=0 failed=0
-# copy_dataset SRC DST: the dataset without its derived/ caches (other tests may be writing them).
-copy_dataset() { mkdir -p "$2" && tar -C "$1" --exclude=./derived -cf - . | tar -C "$2" -xf -; }
-ok() { echo "ok: $*"; passed=$((passed + 1)); }
-bad() { echo "FAIL: $*"; failed=$((failed + 1)); }
+source "$SRC/tests/slurm/common.sh"
 
 # expect_error PATTERN CMD...: CMD exits non-zero and says PATTERN.
 expect_error() {
@@ -95,5 +91,4 @@ bash -n roots/empty/.slurm/tiny/datasets-array.sh && ok "datasets script is vali
 out=$(SLURM_ARRAY_TASK_ID=5 bash roots/empty/.slurm/tiny/datasets-array.sh 2>&1) && bad "index 5 accepted" ||
   { grep -q "array index 5: no dataset" <<<"$out" && ok "index 5 refused: $out" || bad "index 5: $out"; }
 
-echo "slurm/errors: $passed passed, $failed failed"
-[ "$failed" -eq 0 ]
+finish slurm/errors
