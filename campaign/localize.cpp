@@ -19,7 +19,7 @@ std::vector<FrameResult> LocalizeAlong(const Dataset& dataset, const std::string
       MakeNoisyTrajectory(dataset.poses(), 0, dataset.frame_count() - 1, noise, roll_rng,
                           use_odometry ? &dataset.odometry() : nullptr);
   const auto start = std::chrono::steady_clock::now();
-  auto localizer = factory->NewRun(0, method_rng);
+  auto localizer = factory->NewRun(0, method_rng, {noise.feature_noise_px, noise.orbital_noise_px});
   std::vector<FrameResult> out;
   LocalizeSummary s;
   s.method = method;

@@ -67,7 +67,16 @@ std::unique_ptr<loc::LocalizerFactory> MakeFactory(const std::string& method,
   }
   const std::string where = "method '" + method + "' options";
   if (method == "dicor") return dicor::MakeDicorFactory(dataset, dicor::DicorOptionsFromJson(options, where));
-  if (method == "tpt") return tpt::MakeTptFactory(dataset, tpt::TptOptionsFromJson(options, where));
+  if (method == "tpt") {
+    // The operator's click noise of a run is its noise configuration's
+    // (feature_noise_px, orbital_noise_px): an options value would be ignored.
+    if (const auto op = options.find("operator"); op != options.end() && op->is_object())
+      for (const char* key : {"feature_noise_px", "orbital_noise_px"})
+        if (op->contains(key))
+          throw Error(where + ": 'operator." + key + "' is the noise configuration's '" + key +
+                      "' here (a campaign's noise, alper localize's --feature-noise-px)");
+    return tpt::MakeTptFactory(dataset, tpt::TptOptionsFromJson(options, where));
+  }
   throw Error("localiser '" + method + "' has no factory");
 }
 

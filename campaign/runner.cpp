@@ -144,7 +144,8 @@ RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset&
   r.last_frame = last;
   const NoisyTrajectory traj = MakeNoisyTrajectory(dataset.poses(), first, last, r.noise, roll_rng);
   r.segment_length_m = traj.inputs.back().distance_m;
-  std::unique_ptr<loc::Localizer> localizer = factory.NewRun(first, method_rng);
+  std::unique_ptr<loc::Localizer> localizer =
+      factory.NewRun(first, method_rng, {r.noise.feature_noise_px, r.noise.orbital_noise_px});
   loc::LocalizerEstimate last_estimate;
   for (size_t i = 0; i < traj.inputs.size(); ++i) {
     const loc::LocalizerInput& in = traj.inputs[i];

@@ -45,6 +45,14 @@ class Localizer {
   virtual LocalizerEstimate Process(const LocalizerInput& input) = 0;
 };
 
+// The ground-segment noise of one run, from a campaign's noise
+// configuration: the operator's click errors. Methods without an operator
+// (DICOR, dead reckoning) ignore it.
+struct GroundNoise {
+  double feature_noise_px = 0;  // σ per axis of the clicks on the rover image (px)
+  double orbital_noise_px = 0;  // σ per axis of the clicks on the orbital orthoimage (orbital px)
+};
+
 // Holds the noise-independent work of one (dataset, method, options): stereo
 // products, per-frame rock candidates, per-frame orthoimages. Built once,
 // then shared read-only by all runs (and threads) of a campaign.
@@ -56,6 +64,14 @@ class LocalizerFactory {
   // missed picks); it is the run's own stream, so runs are reproducible
   // whatever the thread or shard.
   virtual std::unique_ptr<Localizer> NewRun(int first_frame, Rng& rng) const = 0;
+  // A new run with the ground-segment noise of the run's noise
+  // configuration (campaigns, alper localize). By default the method's own
+  // (NewRun above): a method with an operator (TPT) overrides it.
+  virtual std::unique_ptr<Localizer> NewRun(int first_frame, Rng& rng,
+                                            const GroundNoise& noise) const {
+    (void)noise;
+    return NewRun(first_frame, rng);
+  }
 };
 
 }  // namespace alper::loc

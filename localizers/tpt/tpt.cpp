@@ -753,6 +753,11 @@ std::unique_ptr<loc::Localizer> TptFactory::NewRun(int first_frame, Rng& rng) co
                    {options_.operator_sim.feature_noise_px, options_.operator_sim.orbital_noise_px});
 }
 
+std::unique_ptr<loc::Localizer> TptFactory::NewRun(int first_frame, Rng& rng,
+                                                   const loc::GroundNoise& noise) const {
+  return NewTptRun(first_frame, rng, {noise.feature_noise_px, noise.orbital_noise_px});
+}
+
 std::unique_ptr<TptLocalizer> TptFactory::NewTptRun(int first_frame, Rng& rng,
                                                     const OperatorNoise& noise) const {
   if (has_file_) return NewRunWithTiePoints(first_frame, file_tie_points_);

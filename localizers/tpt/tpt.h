@@ -122,6 +122,10 @@ class TptFactory : public loc::LocalizerFactory {
   // A run whose ground segment is options.tie_points_file when set, else the
   // simulated operator with options.operator_sim's noise, drawn from `rng`.
   std::unique_ptr<loc::Localizer> NewRun(int first_frame, Rng& rng) const override;
+  // The campaign's entry: the operator noise of the run's noise configuration
+  // (NoiseConfig feature_noise_px / orbital_noise_px) instead of the options'.
+  std::unique_ptr<loc::Localizer> NewRun(int first_frame, Rng& rng,
+                                         const loc::GroundNoise& noise) const override;
   // The same with the operator noise of this run (a campaign's NoiseConfig
   // feature_noise_px / orbital_noise_px); ignored with a tie-point file.
   std::unique_ptr<TptLocalizer> NewTptRun(int first_frame, Rng& rng,

@@ -22,4 +22,8 @@ endforeach()
 alper_add_test(localizers tpt_campaign_test SOURCES ${_tpt}/tpt_campaign_test.cpp ${_tpt}/tpt_test_data.cpp
                LIBS alper_tpt alper_campaign alper_test_support TIMEOUT 900)
 set_tests_properties(localizers/tpt_campaign_test PROPERTIES FIXTURES_REQUIRED tpt_small_dataset)
+# The campaign engine hands its noise configuration's operator noise to TPT.
+alper_add_test(localizers tpt_campaign_noise_test SOURCES ${_tpt}/tpt_campaign_noise_test.cpp
+               ${_tpt}/tpt_test_data.cpp LIBS alper_tpt alper_campaign alper_test_support)
+set_tests_properties(localizers/tpt_campaign_noise_test PROPERTIES FIXTURES_REQUIRED tpt_small_dataset)
 endif()

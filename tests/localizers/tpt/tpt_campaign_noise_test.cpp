@@ -1,0 +1,98 @@
+// A campaign's operator noise reaches the TPT runs: the noise configuration's
+// feature_noise_px / orbital_noise_px are the simulated operator's clicks
+// (LocalizerFactory::NewRun with loc::GroundNoise), on the rendered fixture,
+// through the real campaign engine.
+#include <cmath>
+#include <map>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "campaign/methods.h"
+#include "campaign/runner.h"
+#include "core/error.h"
+#include "tests/core/test_dataset.h"
+#include "tests/localizers/tpt/tpt_test_data.h"
+
+namespace alper::tpt {
+namespace {
+
+// Two feature-noise levels, first estimates only (a one-frame sub-segment),
+// from a 5 m / 5 deg initial error.
+campaign::CampaignConfig TwoLevels(int runs) {
+  const nlohmann::json j = {
+      {"datasets", {testing::SmallDatasetDir()}},
+      {"methods", {{{"method", "tpt"}}}},
+      {"noise",
+       {{{"initial_offset_m", 5}, {"initial_heading_deg", 5}, {"feature_noise_px", 2}},
+        {{"initial_offset_m", 5}, {"initial_heading_deg", 5}, {"feature_noise_px", 30},
+         {"orbital_noise_px", 2}}}},
+      {"runs_per_config", runs},
+      {"segment_length_m", {0, 0}},
+      {"seed", 5}};
+  return campaign::CampaignConfig::FromJson(j, "test");
+}
+
+std::string RowsWithoutRuntime(const std::string& dir) {
+  std::string s;
+  for (auto r : campaign::ReadRuns(dir + "/runs.csv")) {
+    r.runtime_ms = 0;
+    for (const auto& c : r.ToCells()) s += c + ",";
+    s += "\n";
+  }
+  return s;
+}
+
+TEST(TptCampaignNoise, LargerFeatureNoiseGivesLargerInitialErrorsDeterministically) {
+  const int runs = 16;
+  const auto config = TwoLevels(runs);
+  const std::string out = alper::testing::FreshDir("tpt_campaign_noise");
+  campaign::CampaignOptions one;
+  one.out_dir = out + "/t1";
+  one.threads = 1;
+  one.progress = false;
+  ASSERT_EQ(campaign::RunCampaign(config, one).runs_done, 2u * runs);
+  campaign::CampaignOptions two = one;
+  two.out_dir = out + "/t2";
+  two.threads = 2;
+  campaign::RunCampaign(config, two);
+  // The same rows whatever the thread count (runtime is wall time).
+  EXPECT_EQ(RowsWithoutRuntime(one.out_dir), RowsWithoutRuntime(two.out_dir));
+
+  std::map<int, double> sum, yaw_sum;
+  std::map<int, int> n;
+  for (const auto& r : campaign::ReadRuns(one.out_dir + "/runs.csv")) {
+    EXPECT_EQ(r.first_frame, r.last_frame) << "a one-frame sub-segment";
+    EXPECT_DOUBLE_EQ(r.noise.feature_noise_px, r.noise_id == 0 ? 2.0 : 30.0);
+    if (!r.estimated || r.inliers < 3) continue;
+    sum[r.noise_id] += r.error_xy_m;
+    yaw_sum[r.noise_id] += std::abs(r.error_yaw_deg);
+    ++n[r.noise_id];
+  }
+  // The fixture has >= 3 tie-point rocks in view from every frame.
+  ASSERT_GE(n[0], runs * 3 / 4);
+  ASSERT_GE(n[1], runs / 2);
+  const double mean_2px = sum[0] / n[0], mean_30px = sum[1] / n[1];
+  std::printf("mean first-estimate error: 2 px %.3f m %.2f deg (%d), 30 px %.3f m %.2f deg (%d)\n",
+              mean_2px, yaw_sum[0] / n[0], n[0], mean_30px, yaw_sum[1] / n[1], n[1]);
+  // Were the noise configuration ignored, both levels would click with the
+  // options' 10 px and give errors of one population: 30 px clicks (and
+  // 0.5 m orbital clicks) must cost clearly more than 2 px ones.
+  EXPECT_GT(mean_30px, 2 * mean_2px);
+}
+
+TEST(TptCampaignNoise, OperatorNoiseInTheMethodOptionsIsRefused) {
+  // It would be overridden by the noise configuration's: refused, naming it.
+  try {
+    campaign::MakeFactory("tpt", testing::SmallDataset(),
+                          {{"operator", {{"feature_noise_px", 15}}}});
+    FAIL() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("operator.feature_noise_px"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(campaign::MakeFactory("tpt", testing::SmallDataset(),
+                                        {{"operator", {{"num_tie_points", 4}}}}));
+}
+
+}  // namespace
+}  // namespace alper::tpt
