@@ -86,6 +86,7 @@ void VisitMembers(Options& o, Visitor&& v) {
   v("pose.min_tie_points", p.min_tie_points);
   v("pose.degraded_with_two", p.degraded_with_two);
   v("pose.outlier_probability", p.outlier_probability);
+  v("pose.consistency_probability", p.consistency_probability);
   v("pose.pair_sigmas", p.pair_sigmas);
   v("pose.landmark_extent_sigma_m", p.landmark_extent_sigma_m);
   v("pose.click_hypotheses", p.click_hypotheses);
@@ -185,6 +186,9 @@ void PoseOptions::Check() const {
           ">= 3 (2 tie-points give a degraded estimate, see pose.degraded_with_two)");
   Require(outlier_probability > 0.5 && outlier_probability < 1, "pose.outlier_probability",
           outlier_probability, "in (0.5, 1)");
+  Require(consistency_probability == 0 ||
+              (consistency_probability > 0.5 && consistency_probability < 1),
+          "pose.consistency_probability", consistency_probability, "0 (off) or in (0.5, 1)");
   Positive("pose.pair_sigmas", pair_sigmas);
   NonNegative("pose.landmark_extent_sigma_m", landmark_extent_sigma_m);
   Require(click_hypotheses >= 1, "pose.click_hypotheses", click_hypotheses, ">= 1");

@@ -102,6 +102,8 @@ struct PoseOptions {
   int min_tie_points = 3;            // for a full estimate
   bool degraded_with_two = true;     // 2 tie-points give a flagged (degraded) estimate
   double outlier_probability = 0.999;  // χ²(2) quantile rejecting a tie-point of the fit
+  double consistency_probability = 0.999;  // χ²(2n - 3) quantile beyond which the whole fit is
+                                           // refused as inconsistent (0: never)
   double pair_sigmas = 4;            // a pair of landmarks whose local distance differs from the
                                      // orbital one by more σ is broken (constellation check)
   double landmark_extent_sigma_m = 0.1;   // σ per axis between a rock's centre and its

@@ -426,10 +426,23 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
   const int n = static_cast<int>(corr.size());
   e.inliers = n;
   const bool enough = n >= po.min_tie_points || (n == 2 && po.degraded_with_two);
-  if (!enough || !fit.success) {
+  // The residuals as a whole must be those of the stated covariances: a
+  // constellation read on the wrong rocks can fit no better than metres.
+  std::string inconsistent;
+  if (enough && fit.success && po.consistency_probability > 0 && n >= 2) {
+    const double limit = loc::Chi2Quantile(2 * n - 3, po.consistency_probability);
+    if (fit.chi2 > limit) {
+      char b[96];
+      std::snprintf(b, sizeof b, "inconsistent fit: chi2 %.1f > %.1f (%d tie-points, rms %.2f m)",
+                    fit.chi2, limit, n, fit.rms_m);
+      inconsistent = b;
+    }
+  }
+  if (!enough || !fit.success || !inconsistent.empty()) {
     e.reason = !enough ? "too few tie-points: " + std::to_string(n) + " < " +
                              std::to_string(po.min_tie_points)
-                       : "fit failed: " + fit.message;
+               : !fit.success ? "fit failed: " + fit.message
+                              : inconsistent;
     if (has_fix_ && po.propagate) {
       Eigen::Matrix3d cov;
       e.world_from_rover = BestPose(in, &cov);

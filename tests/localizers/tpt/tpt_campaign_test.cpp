@@ -8,6 +8,7 @@
 // runs ALPER_TPT_RUNS (default 60) runs on 15-40 m sub-segments and checks the
 // trajectory targets too; ALPER_TPT_CSV=FILE writes one row per run,
 // ALPER_TPT_TRACE=RUN prints the trajectory run RUN frame by frame,
+// ALPER_TPT_TRACE_FIRST=1 each first estimate's tie-points (part 1),
 // ALPER_TPT_OPTIONS='{...}' sets TPT options, ALPER_TPT_SEED the seed (7).
 #include <algorithm>
 #include <cmath>
@@ -76,6 +77,7 @@ struct RunResult {
   int first = 0, last = 0;
   double distance_m = 0;
   bool first_estimated = false, first_degraded = false;
+  std::string first_reason;
   int tie_points = 0;                 // the operator's, in the first image
   double first_error_m = NAN, first_yaw_deg = NAN;
   double final_error_m = NAN, final_dr_error_m = NAN;
@@ -117,10 +119,33 @@ RunResult RunOne(const TptFactory& factory, uint64_t seed, uint64_t run, double 
       res.tie_points = loc->tie_points().NumTiePoints();
       res.first_estimated = e.estimated;
       res.first_degraded = e.degraded;
+      res.first_reason = e.reason;
       if (e.estimated) {
         res.first_error_m = XyError(e.world_from_rover, truth);
         res.first_yaw_deg = std::abs(RadToDeg(WrapAngle(e.world_from_rover.yaw - truth.yaw)));
       }
+    }
+    if (i == 0 && Env("ALPER_TPT_TRACE_FIRST") && offset_m > 0) {
+      // Part 1: each tie-point's landmark against its rock (m), its range.
+      std::printf("first frame %d: %s error %.3f m %.2f deg, n=%d rms %.3f:", inputs[i].frame,
+                  e.estimated ? "estimate" : "none", res.first_error_m, res.first_yaw_deg,
+                  e.inliers, e.score);
+      for (const FeatureView& f : loc->features()) {
+        const Eigen::Vector2d p_l =
+            inputs[i].world_from_rover.Inverse() * Eigen::Vector2d(f.point_in_odometry.head<2>());
+        const Eigen::Vector2d p_w = truth * p_l;
+        for (const Rock& r : Data().rocks())
+          if (r.id == f.landmark_id)
+          {
+            // Offset along the ray from the rover (+: farther) and across it.
+            const Eigen::Vector2d off = p_w - Eigen::Vector2d(r.x, r.y);
+            const Eigen::Vector2d ray = (p_w - Eigen::Vector2d(truth.x, truth.y)).normalized();
+            std::printf(" [%lld d%.2f r%.1f off %.2f along %+.2f across %+.2f]", r.id,
+                        r.diameter_m, p_l.norm(), off.norm(), off.dot(ray),
+                        ray.x() * off.y() - ray.y() * off.x());
+          }
+      }
+      std::printf("\n");
     }
     if (trace) {
       // Where each current landmark really is against its rock.
@@ -189,7 +214,7 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
   // Part 1 (Figure 6): first estimates, 5 m / 5 deg initial error; by the
   // number of tie-points the operator found (>= 3, 2).
   std::vector<double> first_xy, first_yaw, two_xy, two_yaw;
-  int too_few = 0, flagged_two = 0, rejected = 0;
+  int too_few = 0, flagged_two = 0, rejected = 0, refused = 0;
   // Part 2 (Figure 7): no initial error, 2-9 % odometry drift.
   std::vector<double> final_tpt, final_dr, final_pct, dr_pct;
   int better = 0;
@@ -199,9 +224,12 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
                       "final_error_m,final_dr_error_m,estimates,frames,tracked,lost,created\n");
   for (int run = 0; run < runs; ++run) {
     const RunResult a = RunOne(factory, seed, run, min_m, max_m, feature_px, 5.0, 5.0);
-    if (a.tie_points >= 3) {
+    if (a.tie_points >= 2 && !a.first_estimated &&
+        a.first_reason.rfind("inconsistent fit", 0) == 0) {
+      ++refused;  // pose.consistency_probability
+    } else if (a.tie_points >= 3) {
       // Degraded only when a tie-point broke the constellation (2 left).
-      EXPECT_TRUE(a.first_estimated) << "run " << run;
+      EXPECT_TRUE(a.first_estimated) << "run " << run << ": " << a.first_reason;
       rejected += a.first_degraded;
       first_xy.push_back(a.first_error_m);
       first_yaw.push_back(a.first_yaw_deg);
@@ -235,6 +263,7 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
   std::printf("  initial pose, 2 tie-points (degraded): %zu runs, mean error %.3f m, %.2f deg\n",
               two_xy.size(), Mean(two_xy), Mean(two_yaw));
   std::printf("  initial pose, < 2 tie-points in view: %d runs (no estimate)\n", too_few);
+  std::printf("  initial pose, refused as an inconsistent fit: %d runs\n", refused);
   std::printf("  trajectory: final error %.3f m = %.2f %% of the distance (dead reckoning %.3f m "
               "= %.2f %%), TPT better in %d/%d runs\n",
               Mean(final_tpt), Mean(final_pct), Mean(final_dr), Mean(dr_pct), better, runs);

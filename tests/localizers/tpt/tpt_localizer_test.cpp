@@ -57,12 +57,17 @@ TEST(TptLocalizer, InitialPoseFromThreeToFiveTiePointsAtTenPixels) {
     o.operator_sim.num_tie_points = n;
     const TptFactory factory(Data(), o);
     double sum_xy = 0, sum_yaw = 0;
-    int degraded = 0;
+    int degraded = 0, refused = 0;
     const int runs = 40;
     for (int run = 0; run < runs; ++run) {
       Rng rng = Rng::ForStream(101, run);
       auto loc = factory.NewTptRun(0, rng, {10.0, 0.0});
       const loc::LocalizerEstimate e = loc->Process(Input(0, 5.0, 5.0, 0));
+      // A constellation read on the wrong rocks is refused (pose.consistency_probability).
+      if (!e.estimated && e.reason.rfind("inconsistent fit", 0) == 0) {
+        ++refused;
+        continue;
+      }
       ASSERT_TRUE(e.estimated) << e.reason;
       // All tie-points, or all but those rejected as breaking the
       // constellation or as outliers of the fit (then degraded below 3).
@@ -72,14 +77,46 @@ TEST(TptLocalizer, InitialPoseFromThreeToFiveTiePointsAtTenPixels) {
       sum_xy += XyError(e.world_from_rover, Truth(0));
       sum_yaw += YawErrorDeg(e.world_from_rover, Truth(0));
     }
+    const int estimates = runs - refused;
     std::printf("%d tie-points, 10 px: mean error %.3f m, %.2f deg (input 5 m, 5 deg), %d/%d "
-                "degraded by a rejected tie-point\n",
-                n, sum_xy / runs, sum_yaw / runs, degraded, runs);
+                "degraded by a rejected tie-point, %d refused as inconsistent\n",
+                n, sum_xy / estimates, sum_yaw / estimates, degraded, runs, refused);
     EXPECT_LE(degraded, runs / 10) << "rejections are rare";
+    EXPECT_LE(refused, runs / 8) << "refusals are rare (4/40 with 3 tie-points, measured)";
     // Targets of issue 7 (the paper: < 0.5 m, 1.5 deg).
-    EXPECT_LE(sum_xy / runs, 0.3) << n << " tie-points";
-    EXPECT_LE(sum_yaw / runs, 1.0) << n << " tie-points";
+    EXPECT_LE(sum_xy / estimates, 0.3) << n << " tie-points";
+    EXPECT_LE(sum_yaw / estimates, 1.0) << n << " tie-points";
   }
+}
+
+TEST(TptLocalizer, AConstellationThatDoesNotFitIsRefused) {
+  // Exact clicks, but the orbital tie-points spread 30 % wider about their
+  // centroid: every pair is broken alike (no single culprit for the
+  // constellation check), the fit's residuals are metres.
+  TptOptions o;
+  o.operator_sim.num_tie_points = 5;
+  const TptFactory factory(Data(), o);
+  Rng rng = Rng::ForStream(303, 0);
+  TiePointSet set = factory.SimulateTiePoints(0, rng, {0.0, 0.0});
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  int ties = 0;
+  for (const TiePoint& p : set.points)
+    if (p.has_feature) centre += p.point_in_world, ++ties;
+  ASSERT_GE(ties, 4);
+  centre /= ties;
+  for (TiePoint& p : set.points)
+    if (p.has_feature) p.point_in_world = centre + 1.3 * (p.point_in_world - centre);
+  const loc::LocalizerEstimate refused =
+      factory.NewRunWithTiePoints(0, set)->Process(Input(0, 5.0, 5.0, 0));
+  EXPECT_FALSE(refused.estimated);
+  EXPECT_EQ(refused.reason.rfind("inconsistent fit: chi2 ", 0), 0u) << refused.reason;
+  // Without the check the same tie-points give an estimate, metres off.
+  o.pose.consistency_probability = 0;
+  const TptFactory unchecked(Data(), o);
+  const loc::LocalizerEstimate e =
+      unchecked.NewRunWithTiePoints(0, set)->Process(Input(0, 5.0, 5.0, 0));
+  ASSERT_TRUE(e.estimated) << e.reason;
+  EXPECT_GT(XyError(e.world_from_rover, Truth(0)), 0.5);
 }
 
 TEST(TptLocalizer, TwoTiePointsGiveAFlaggedDegradedEstimate) {
