@@ -80,7 +80,7 @@ struct MeasureOptions {
 struct CreationOptions {
   bool enabled = true;
   double min_range_m = 3;            // create when the landmark's predicted range is within (m)
-  double max_range_m = 10;           // ... (m, horizontal)
+  double max_range_m = 12;           // ... (m, horizontal)
   double window_sigmas = 2.5;        // half-axes of the search window in σ of the prediction
   double min_window_px = 10;         // search half-side at least (px)
   double max_window_px = 100;        // ... at most; a wider prediction is not searched (px)
@@ -114,7 +114,7 @@ struct PoseOptions {
   double click_radial_factor_max = 4;  // a click error moves the point along the ray by at most
                                        // this many times its lateral effect
   bool use_lost_landmarks = true;    // keep landmarks no longer seen in the fit ...
-  double lost_max_distance_m = 6;    // ... up to this distance driven since last seen (m)
+  double lost_max_distance_m = 10;   // ... up to this distance driven since last seen (m)
   double drift_per_m = 0.06;         // ... with σ growing by this per metre driven (m/m)
   bool propagate = false;            // between estimates, answer the last fix moved by odometry
                                      // (flagged degraded)
