@@ -80,7 +80,7 @@ struct MeasureOptions {
 struct CreationOptions {
   bool enabled = true;
   double min_range_m = 3;            // create when the landmark's predicted range is within (m)
-  double max_range_m = 10;           // ... (m, horizontal)
+  double max_range_m = 12;           // ... (m, horizontal)
   double window_sigmas = 2.5;        // half-axes of the search window in σ of the prediction
   double min_window_px = 10;         // search half-side at least (px)
   double max_window_px = 100;        // ... at most; a wider prediction is not searched (px)
@@ -102,6 +102,8 @@ struct PoseOptions {
   int min_tie_points = 3;            // for a full estimate
   bool degraded_with_two = true;     // 2 tie-points give a flagged (degraded) estimate
   double outlier_probability = 0.999;  // χ²(2) quantile rejecting a tie-point of the fit
+  double consistency_probability = 0.999;  // χ²(2n - 3) quantile beyond which the whole fit is
+                                           // refused as inconsistent (0: never)
   double pair_sigmas = 4;            // a pair of landmarks whose local distance differs from the
                                      // orbital one by more σ is broken (constellation check)
   double landmark_extent_sigma_m = 0.1;   // σ per axis between a rock's centre and its
@@ -112,7 +114,7 @@ struct PoseOptions {
   double click_radial_factor_max = 4;  // a click error moves the point along the ray by at most
                                        // this many times its lateral effect
   bool use_lost_landmarks = true;    // keep landmarks no longer seen in the fit ...
-  double lost_max_distance_m = 6;    // ... up to this distance driven since last seen (m)
+  double lost_max_distance_m = 10;   // ... up to this distance driven since last seen (m)
   double drift_per_m = 0.06;         // ... with σ growing by this per metre driven (m/m)
   bool propagate = false;            // between estimates, answer the last fix moved by odometry
                                      // (flagged degraded)
