@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import sys
 import time
 from typing import Any, Dict, List, Optional
@@ -153,6 +154,11 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
                 if os.path.isfile(full):
                     os.remove(full)
             os.remove(os.path.join(root, "manifest.json"))
+            # products derived from the old images (stereo, CM, DICOR caches)
+            # are keyed by their parameters, not by the images: drop them
+            derived = os.path.join(root, "derived")
+            if os.path.isdir(derived):
+                shutil.rmtree(derived)
             frames_dir = os.path.join(root, "rover", "frames")
             if os.path.isdir(frames_dir):
                 for d in os.listdir(frames_dir):

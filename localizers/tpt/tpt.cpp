@@ -428,8 +428,10 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
   const bool enough = n >= po.min_tie_points || (n == 2 && po.degraded_with_two);
   // The residuals as a whole must be those of the stated covariances: a
   // constellation read on the wrong rocks can fit no better than metres.
+  // Not with 2 tie-points: one degree of freedom, and the estimate is
+  // flagged degraded anyway (issue 7: 2 tie-points give a degraded estimate).
   std::string inconsistent;
-  if (enough && fit.success && po.consistency_probability > 0 && n >= 2) {
+  if (enough && fit.success && po.consistency_probability > 0 && n >= 3) {
     const double limit = loc::Chi2Quantile(2 * n - 3, po.consistency_probability);
     if (fit.chi2 > limit) {
       char b[96];

@@ -169,7 +169,7 @@ TEST(Campaign, BadInputIsNamed) {
   EXPECT_FALSE(fs::exists(opt.out_dir + "/runs.csv"));  // nothing half-started
   j["methods"] = {"magic"};
   EXPECT_EQ(message([&] { RunCampaign(CampaignConfig::FromJson(j, "c.json"), opt); }),
-            "unknown localiser 'magic' (known: dr, dicor, tpt)");
+            "unknown localiser 'magic' (known: dr, cm, dicor, tpt)");
   j["methods"] = {{{"method", "dr"}, {"options", {{"window_m", 3}}}}};
   j["datasets"] = {WriteTraverse(root, "a")};
   EXPECT_EQ(message([&] { RunCampaign(CampaignConfig::FromJson(j, "c.json"), opt); }),
