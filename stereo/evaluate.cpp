@@ -5,20 +5,10 @@
 #include <limits>
 
 #include "core/error.h"
+#include "core/stats.h"
 #include "stereo/cloud.h"
 
 namespace alper::stereo {
-namespace {
-
-double Quantile(std::vector<double> v, double q) {
-  if (v.empty()) return NAN;
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k];
-}
-
-}  // namespace
-
 DisparityScore ScoreDisparity(const cv::Mat1f& d, const cv::Mat1f& gt) {
   if (d.size() != gt.size())
     throw Error("disparity score: disparity and ground truth differ in size");

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "core/error.h"
+#include "core/stats.h"
 
 namespace alper::dicor {
 
@@ -61,23 +62,15 @@ void MonteCarloStats::Add(const RunOutcome& r) {
   }
 }
 
-namespace {
-double MedianOf(std::vector<double> v) {
-  if (v.empty()) return NAN;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-}  // namespace
-
 double MonteCarloStats::RawSuccessRate() const {
   return raw_errors.empty() ? 0.0 : double(raw_success) / raw_errors.size();
 }
-double MonteCarloStats::RawMedian() const { return MedianOf(raw_errors); }
+double MonteCarloStats::RawMedian() const { return Quantile(raw_errors, 0.5); }
 double MonteCarloStats::EstimationRate() const { return runs ? double(errors.size()) / runs : 0.0; }
 double MonteCarloStats::SuccessRate() const {
   return errors.empty() ? 0.0 : double(success) / errors.size();
 }
-double MonteCarloStats::Median() const { return MedianOf(errors); }
+double MonteCarloStats::Median() const { return Quantile(errors, 0.5); }
 double MonteCarloStats::WrongRate() const { return runs ? double(above_3m) / runs : 0.0; }
 
 std::string MonteCarloStats::Summary() const {

@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "core/exr_io.h"
+#include "core/stats.h"
 #include "stereo/products.h"
 
 namespace alper::tpt {
@@ -67,17 +68,6 @@ double MedianDisparity(const cv::Mat1f& disparity, const Eigen::Vector2d& pixel,
   std::nth_element(values, values + n / 2, values + n);
   return values[n / 2];
 }
-
-namespace {
-
-double Quantile(std::vector<double> v, double q) {
-  if (v.empty()) return NAN;
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5));
-  std::nth_element(v.begin(), v.begin() + k, v.end());
-  return v[k];
-}
-
-}  // namespace
 
 std::vector<LandmarkMeasurement> MeasureLandmarkHypotheses(
     const TptFrame& frame, const Eigen::Vector2d& pixel, const MeasureOptions& o, double sigma_px,
