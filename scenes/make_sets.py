@@ -24,7 +24,10 @@ def write(path, obj):
 def scene(name, seed, sun, dist, relief, traj=None, acq=None, comment=""):
     s = {"_comment": comment, "name": name, "seed": seed,
          "terrain": {"relief": relief},
-         "rocks": {"mean_distance_m": dist},
+         # The spacing reading with uniform sizes is the one that fits the
+         # paper's CM and TPT results (docs/cm.md), as in scenes/default.json.
+         "rocks": {"mean_distance_m": dist, "distance_meaning": "spacing",
+                   "size_law": "uniform"},
          "sun": {"rover": {"elevation_deg": sun}, "orbital": {"elevation_deg": 45}},
          "trajectory": traj or {"type": "straight", "length_m": 40.0, "heading_deg": 30}}
     if acq:
