@@ -5,6 +5,7 @@
 namespace alper {
 
 double WrapAngle(double a) {
+  if (a > -M_PI && a <= M_PI) return a;  // most calls: no remainder needed
   a = std::remainder(a, 2.0 * M_PI);  // in [-pi, pi]
   if (a <= -M_PI) a += 2.0 * M_PI;
   return a;

@@ -259,17 +259,17 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   // average, a right one positive. Scoring stops (returns -inf) as soon as
   // even perfect matches of the remaining landmarks could not reach `cutoff`.
   std::vector<int> used;
-  auto score = [&](const Pose2& t, const std::array<int, 3>& tri_o, const Gates& g, double cutoff, int* extra,
-                   std::vector<std::pair<int, int>>* matches) {
+  // t: the hypothesis' translation, (ct, st) the cosine and sine of its yaw.
+  auto score = [&](const Eigen::Vector2d& t, double ct, double st, const std::array<int, 3>& tri_o, const Gates& g,
+                   double cutoff, int* extra, std::vector<std::pair<int, int>>* matches) {
     used.assign(tri_o.begin(), tri_o.end());
-    const double ct = std::cos(t.yaw), st = std::sin(t.yaw);
     double s = 0;
     *extra = 0;
     for (int m = 0; m < n; ++m) {
       if (m == g.skip[0] || m == g.skip[1] || m == g.skip[2]) continue;
       if (s + g.tail[m] < cutoff) return -std::numeric_limits<double>::infinity();
       const Eigen::Vector2d& p = local.points[m];
-      const Eigen::Vector2d q(ct * p.x() - st * p.y() + t.x, st * p.x() + ct * p.y() + t.y);
+      const Eigen::Vector2d q(ct * p.x() - st * p.y() + t.x(), st * p.x() + ct * p.y() + t.y());
       double d2 = 0;
       const int k = orbital.Nearest(q, g.radius[m], &d2);
       if (k < 0 || std::find(used.begin(), used.end(), k) != used.end()) {
@@ -285,13 +285,18 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     }
     return s;
   };
+  auto score_pose = [&](const Pose2& t, const std::array<int, 3>& tri_o, const Gates& g, int* extra,
+                        std::vector<std::pair<int, int>>* matches) {
+    return score(t.translation(), std::cos(t.yaw), std::sin(t.yaw), tri_o, g,
+                 -std::numeric_limits<double>::infinity(), extra, matches);
+  };
   // Hypotheses below the best by more than any margin the decision could
-  // use do not matter: prune them.
+  // use do not matter: prune them. Nor do those below min_score by that
+  // margin: if the best passes min_score they cannot make it ambiguous, and
+  // if it does not there is no estimate anyway.
   const double prune_margin = o.ambiguity_margin + o.ambiguity_margin_per_log_hypothesis * std::log1p(o.max_hypotheses) + 1.0;
   Gates gates;
 
-  std::vector<Eigen::Vector2d> src(3), dst(3);
-  std::vector<Pose2> models;
   bool budget_spent = false;
   for (const auto& tri : tris) {
     if (budget_spent || (!top.empty() && top[0].score >= o.early_stop_score)) break;
@@ -301,8 +306,23 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     const Eigen::Vector2d tri_c = (local.points[tri.v[0]] + local.points[tri.v[1]] + local.points[tri.v[2]]) / 3.0;
     double tri_r2 = 0;
     for (int e = 0; e < 3; ++e) tri_r2 = std::max(tri_r2, (local.points[tri.v[e]] - tri_c).squaredNorm());
-    for (int e = 0; e < 3; ++e) src[e] = local.points[tri.v[e]];
+    std::array<Eigen::Vector2d, 3> src, arm;  // vertices, and about their centroid
+    for (int e = 0; e < 3; ++e) src[e] = local.points[tri.v[e]], arm[e] = src[e] - tri_c;
     make_gates(tri.v, tri_var, tri_c, tri_r2, &gates);
+    // What depends on the triangle only: the prior widened by the triangle
+    // transform's own uncertainty (yaw: point error over the triangle size;
+    // position: point error carried to the rover), its inverses and the
+    // heading gate as a bound on the cosine (no angle per orbital triplet).
+    const double yaw_var = tri_var / (1.5 * tri_r2);
+    const double pos_var = tri_var * (1.0 / 3.0 + (c - tri_c).squaredNorm() / (3.0 * tri_r2));
+    Eigen::Matrix3d hp = prior;
+    hp.topLeftCorner<2, 2>() += pos_var * Eigen::Matrix2d::Identity();
+    hp(2, 2) += yaw_var;
+    const Eigen::Matrix2d hp_xy_inv = hp.topLeftCorner<2, 2>().inverse();
+    const Eigen::Matrix3d hp_inv = hp.inverse();
+    const double yaw_gate = o.window_sigmas * std::sqrt(sigma_yaw * sigma_yaw + yaw_var);
+    const double cos_gate = yaw_gate < M_PI ? std::cos(yaw_gate) : -2.0;
+    const double window2 = o.window_sigmas * o.window_sigmas;
     index->Query(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2],
                  [&](const TripletIndex::Entry& en) {
                    if (budget_spent) return;
@@ -310,43 +330,44 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
                    for (int e = 0; e < 3; ++e)
                      if ((orbital.point(ov[e]) - src[e]).squaredNorm() > window_r[tri.v[e]] * window_r[tri.v[e]])
                        return;
-                   for (int e = 0; e < 3; ++e) dst[e] = orbital.point(ov[e]);
-                   models.clear();
-                   loc::Rigid2dEstimator::Estimate(src, dst, &models);
-                   if (models.empty()) return;
-                   const Pose2& t = models[0];
-                   const Eigen::Vector2d dt = t * c - c;
-                   // The prior widened by the triangle transform's own
-                   // uncertainty (yaw: point error over the triangle size;
-                   // position: point error carried to the rover).
-                   const double yaw_var = tri_var / (1.5 * tri_r2);
-                   const double pos_var = tri_var * (1.0 / 3.0 + (c - tri_c).squaredNorm() / (3.0 * tri_r2));
-                   if (WrapAngle(t.yaw) * WrapAngle(t.yaw) >
-                       o.window_sigmas * o.window_sigmas * (sigma_yaw * sigma_yaw + yaw_var))
-                     return;
-                   Eigen::Matrix3d hp = prior;
-                   hp.topLeftCorner<2, 2>() += pos_var * Eigen::Matrix2d::Identity();
-                   hp(2, 2) += yaw_var;
-                   const Eigen::Matrix2d hp_xy_inv = hp.topLeftCorner<2, 2>().inverse();
-                   if (dt.dot(hp_xy_inv * dt) > o.window_sigmas * o.window_sigmas) return;
+                   // The least-squares rigid transform of the triangle onto
+                   // the triplet, in closed form.
+                   const Eigen::Vector2d qc = (orbital.point(ov[0]) + orbital.point(ov[1]) + orbital.point(ov[2])) / 3.0;
+                   double sdot = 0, scross = 0;
+                   for (int e = 0; e < 3; ++e) {
+                     const Eigen::Vector2d b = orbital.point(ov[e]) - qc;
+                     sdot += arm[e].dot(b);
+                     scross += arm[e].x() * b.y() - arm[e].y() * b.x();
+                   }
+                   const double norm = std::hypot(sdot, scross);
+                   if (!(norm > 0)) return;
+                   const double ct = sdot / norm, st = scross / norm;
+                   if (ct < cos_gate) return;  // |yaw| beyond the heading gate
+                   const Eigen::Vector2d tr(qc.x() - (ct * tri_c.x() - st * tri_c.y()),
+                                            qc.y() - (st * tri_c.x() + ct * tri_c.y()));
+                   const Eigen::Vector2d rover(ct * c.x() - st * c.y() + tr.x(), st * c.x() + ct * c.y() + tr.y());
+                   const Eigen::Vector2d dt = rover - c;
+                   if (dt.dot(hp_xy_inv * dt) > window2) return;
                    if (++rep.hypotheses >= o.max_hypotheses) budget_spent = true;
+                   const double yaw = std::atan2(scross, sdot);
                    Hypothesis h;
-                   h.world_from_odom = t;
-                   h.rover = t * c;
-                   h.centroid = t * centre;
-                   h.yaw = WrapAngle(t.yaw + local.odom_from_rover.yaw);
+                   h.world_from_odom = Pose2(tr.x(), tr.y(), yaw);
+                   h.rover = rover;
+                   h.centroid = Eigen::Vector2d(ct * centre.x() - st * centre.y() + tr.x(),
+                                                st * centre.x() + ct * centre.y() + tr.y());
+                   h.yaw = WrapAngle(yaw + local.odom_from_rover.yaw);
                    h.tri_local = tri.v;
                    h.tri_orbital = {ov[0], ov[1], ov[2]};
                    // Bayesian weighting by the input pose prior (relative to
                    // its peak): far hypotheses need more evidence.
                    double prior_nll = 0;
                    if (o.use_prior) {
-                     const Eigen::Vector3d d(dt.x(), dt.y(), WrapAngle(t.yaw));
-                     prior_nll = 0.5 * d.dot(hp.inverse() * d);
+                     const Eigen::Vector3d d(dt.x(), dt.y(), yaw);
+                     prior_nll = 0.5 * d.dot(hp_inv * d);
                    }
-                   const double cutoff = top.empty() ? -std::numeric_limits<double>::infinity()
-                                                     : top[0].score - prune_margin + prior_nll;
-                   h.score = score(t, h.tri_orbital, gates, cutoff, &h.extra, nullptr) - prior_nll;
+                   const double bar = top.empty() ? o.min_score : std::max(top[0].score, o.min_score);
+                   const double cutoff = bar - prune_margin + prior_nll;
+                   h.score = score(tr, ct, st, h.tri_orbital, gates, cutoff, &h.extra, nullptr) - prior_nll;
                    if (!std::isfinite(h.score)) {
                      ++rep.pruned;
                      return;
@@ -354,6 +375,9 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
                    insert(h);
                  });
   }
+  if (top.empty() && rep.hypotheses > 0)
+    return finish(false, "no consistent match: all " + std::to_string(rep.hypotheses) + " hypotheses score below " +
+                             Fmt("%.1f", o.min_score - prune_margin));
   if (top.empty())
     return finish(false, "no consistent match: no orbital triplet agrees with " + std::to_string(rep.triangles_tried) +
                              " local triangles inside the search window");
@@ -396,11 +420,11 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
       double tri_r2 = 0;
       for (int e = 0; e < 3; ++e) tri_r2 = std::max(tri_r2, (local.points[h.tri_local[e]] - tri_c).squaredNorm());
       make_gates(h.tri_local, tri_var, tri_c, tri_r2, &gates);
-      score(t, h.tri_orbital, gates, -std::numeric_limits<double>::infinity(), &extra, &matches);
+      score_pose(t, h.tri_orbital, gates, &extra, &matches);
     } else {
       // Every landmark re-gated against the refined pose, triangle included.
       make_gates({-1, -1, -1}, 0.0, c, 1.0, &gates);
-      score(t, {-1, -1, -1}, gates, -std::numeric_limits<double>::infinity(), &extra, &matches);
+      score_pose(t, {-1, -1, -1}, gates, &extra, &matches);
     }
     std::vector<loc::Correspondence2d> corr;
     for (const auto& [m, k] : matches) {

@@ -23,7 +23,7 @@ class OrbitalNetwork {
   const std::vector<loc::OrbitalLandmark>& landmarks() const { return landmarks_; }
   size_t size() const { return landmarks_.size(); }
   bool empty() const { return landmarks_.empty(); }
-  const Eigen::Vector2d& point(int i) const { return landmarks_[i].point_in_world; }
+  const Eigen::Vector2d& point(int i) const { return points_[i]; }
 
   // Indices of the landmarks within `radius_m` of `p` (appended).
   void Near(const Eigen::Vector2d& p, double radius_m, std::vector<int>* out) const;
@@ -37,7 +37,8 @@ class OrbitalNetwork {
   std::vector<loc::OrbitalLandmark> landmarks_;
   double cell_ = 2.0, x0_ = 0, y0_ = 0, density_ = 0;
   int nx_ = 0, ny_ = 0;
-  std::vector<int> cell_start_, cell_items_;  // CSR grid
+  std::vector<int> cell_start_, cell_items_;  // CSR grid, cells in row-major order
+  std::vector<Eigen::Vector2d> points_;      // landmarks_[k].point_in_world, packed for the queries
 };
 
 struct TripletIndexOptions {
