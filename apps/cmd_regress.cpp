@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <thread>
 
 #include "apps/commands.h"
 #include "campaign/config.h"
@@ -66,11 +67,15 @@ void AddRegressCommand(CLI::App& app) {
     fs::remove_all(opt.out_dir);
     std::printf("regress: campaign of %zu runs\n", config.TotalRuns());
     std::fflush(stdout);
+    const int threads = a->threads > 0 ? a->threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    const double calibration_before = campaign::CalibrationMs(threads);
     campaign::RunCampaign(config, opt);
+    // The machine's speed around the campaign, for its timings.
+    const double calibration_ms = 0.5 * (calibration_before + campaign::CalibrationMs(threads));
     const nlohmann::json summary = LoadJsonFile(opt.out_dir + "/summary.json");
     // 3. Compare or update.
     if (a->update) {
-      nlohmann::json baseline = {{"level", a->level}, {"methods", summary["methods"]}};
+      nlohmann::json baseline = {{"level", a->level}, {"calibration_ms", calibration_ms}, {"methods", summary["methods"]}};
       for (auto& [method, m] : baseline["methods"].items()) {
         m.erase("per_noise");
         m.erase("per_terrain");
@@ -82,7 +87,14 @@ void AddRegressCommand(CLI::App& app) {
     const nlohmann::json baseline = LoadJsonFile(baseline_path);
     const nlohmann::json tolerances = JsonGetOr<nlohmann::json>(level, "tolerances", level_path,
                                                                 nlohmann::json::object());
-    const auto rows = campaign::CompareWithBaseline(summary, baseline, tolerances);
+    // A baseline without a calibration compares raw timings.
+    const double base_calibration = JsonGetOr<double>(baseline, "calibration_ms", baseline_path, calibration_ms);
+    if (!(base_calibration > 0))
+      throw Error(baseline_path + ": calibration_ms must be > 0, got " + std::to_string(base_calibration));
+    const double slowdown = calibration_ms / base_calibration;
+    std::printf("regress: calibration %.1f ms (baseline %.1f ms): timings divided by %.2f\n", calibration_ms,
+                base_calibration, slowdown);
+    const auto rows = campaign::CompareWithBaseline(summary, baseline, tolerances, slowdown);
     const std::string table = campaign::FormatRegressTable(rows);
     std::printf("%s", table.c_str());
     WriteFileAtomic(work + "/regress.txt", table);

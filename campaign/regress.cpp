@@ -1,7 +1,11 @@
 #include "campaign/regress.h"
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <thread>
 
 #include "core/error.h"
 #include "core/json_io.h"
@@ -39,7 +43,9 @@ double Get(const nlohmann::json& m, const char* key) {
 
 std::vector<RegressRow> CompareWithBaseline(const nlohmann::json& summary,
                                             const nlohmann::json& baseline,
-                                            const nlohmann::json& tolerances) {
+                                            const nlohmann::json& tolerances, double slowdown) {
+  if (!(slowdown > 0) || !std::isfinite(slowdown))
+    throw Error("CompareWithBaseline: slowdown must be a finite number > 0, got " + std::to_string(slowdown));
   std::vector<RegressRow> rows;
   const auto& now = summary.at("methods");
   const auto& base = baseline.at("methods");
@@ -67,7 +73,7 @@ std::vector<RegressRow> CompareWithBaseline(const nlohmann::json& summary,
       } else if (r.ratio && r.baseline < kMinTimedMs) {
         r.status = "ok";  // too short to time on a shared machine
       } else if (r.ratio) {
-        const double factor = r.baseline > 0 ? r.current / r.baseline : 1.0;
+        const double factor = r.baseline > 0 ? r.current / r.baseline / slowdown : 1.0;
         r.status = factor > r.tolerance ? "WORSE" : factor < 1.0 / r.tolerance ? "better" : "ok";
       } else {
         const double gain = (r.current - r.baseline) * (r.higher_is_better ? 1 : -1);
@@ -87,6 +93,35 @@ std::vector<RegressRow> CompareWithBaseline(const nlohmann::json& summary,
     rows.push_back(r);
   }
   return rows;
+}
+
+double CalibrationMs(int threads) {
+  threads = std::max(1, threads);
+  // Sorting and square roots over 2^18 pseudo-random doubles: branches,
+  // memory and floating point, like the localisers; about 30 ms.
+  auto work = [](uint64_t seed) {
+    std::vector<double> v(1 << 18);
+    uint64_t x = seed;
+    for (double& d : v) {
+      x = x * 6364136223846793005ULL + 1442695040888963407ULL;
+      d = static_cast<double>(x >> 11) * 0x1.0p-53;
+    }
+    std::sort(v.begin(), v.end());
+    double s = 0;
+    for (double d : v) s += std::sqrt(d);
+    return s;
+  };
+  std::vector<double> ms;
+  for (int rep = 0; rep < 5; ++rep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<std::thread> pool;
+    std::vector<double> sink(threads);
+    for (int t = 0; t < threads; ++t) pool.emplace_back([&, t] { sink[t] = work(1000 + t); });
+    for (auto& th : pool) th.join();
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
 }
 
 std::string FormatRegressTable(const std::vector<RegressRow>& rows) {

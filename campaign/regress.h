@@ -21,9 +21,17 @@ struct RegressRow {
 // more than its tolerance (absolute for rates and errors, a factor for
 // timings); a method missing from the baseline is "new", one missing from
 // the current summary is WORSE.
+// `slowdown` is how much slower the machine is now than when the baseline
+// was taken (CalibrationMs now / then): timing ratios are divided by it.
 std::vector<RegressRow> CompareWithBaseline(const nlohmann::json& summary,
                                             const nlohmann::json& baseline,
-                                            const nlohmann::json& tolerances);
+                                            const nlohmann::json& tolerances, double slowdown = 1.0);
+
+// Wall time (ms, median of 5) of a fixed workload run at once on `threads`
+// threads (the campaign's): the speed of the machine as the campaign sees
+// it, other load included. Timings of a loaded machine compare with a
+// baseline once divided by the ratio of two calibrations.
+double CalibrationMs(int threads);
 
 // The table printed by `alper regress`.
 std::string FormatRegressTable(const std::vector<RegressRow>& rows);

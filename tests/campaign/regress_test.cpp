@@ -46,5 +46,20 @@ TEST(Regress, AMethodThatStopsEstimatingIsWorse) {
   EXPECT_NE(FormatRegressTable(CompareWithBaseline(none, base, {})).find("WORSE"), std::string::npos);
 }
 
+TEST(Regress, TimingsAreComparedAtTheMachinesCalibratedSpeed) {
+  const auto base = Summary(0.99, 0.30, 10);
+  // 2.5x slower on a machine 2.5x slower than the baseline's: the code did
+  // not get slower. The same on an equally fast machine is WORSE, and a
+  // faster machine shows a slower code sooner.
+  EXPECT_EQ(StatusOf(CompareWithBaseline(Summary(0.99, 0.3, 25), base, {}, 2.5), "median_runtime_ms"), "ok");
+  EXPECT_EQ(StatusOf(CompareWithBaseline(Summary(0.99, 0.3, 25), base, {}, 1.0), "median_runtime_ms"), "WORSE");
+  EXPECT_EQ(StatusOf(CompareWithBaseline(Summary(0.99, 0.3, 15), base, {}, 0.5), "median_runtime_ms"), "WORSE");
+  EXPECT_THROW(CompareWithBaseline(base, base, {}, 0.0), std::exception);
+  // The calibration measures a real workload (about 30 ms unloaded).
+  const double one = CalibrationMs(1);
+  EXPECT_GT(one, 0.5);
+  EXPECT_LT(one, 5000.0);
+}
+
 }  // namespace
 }  // namespace alper::campaign
