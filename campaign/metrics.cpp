@@ -65,6 +65,8 @@ GroupMetrics ComputeMetrics(const std::vector<const RunRecord*>& runs, double th
   }
   m.wrong_rate_runs = m.runs ? double(b4) / m.runs : 0;
   m.median_runtime_ms = Median(runtime);
+  m.mean_runtime_ms = mean(runtime);
+  if (m.mean_runtime_ms > 0) m.runs_per_core_second = 1000.0 / m.mean_runtime_ms;
   return m;
 }
 
@@ -84,7 +86,9 @@ nlohmann::json GroupMetrics::ToJson() const {
           {"repartition", {{"below_threshold", share_below_thr}, {"threshold_to_3m", share_thr_3},
                            {"3_to_10m", share_3_10}, {"above_10m", share_above_10}}},
           {"wrong_rate_runs", wrong_rate_runs},
-          {"median_runtime_ms", Num(median_runtime_ms)}};
+          {"median_runtime_ms", Num(median_runtime_ms)},
+          {"mean_runtime_ms", Num(mean_runtime_ms)},
+          {"runs_per_core_second", Num(runs_per_core_second)}};
 }
 
 nlohmann::json Summarize(const std::vector<RunRecord>& runs, double thr) {

@@ -23,6 +23,10 @@ struct GroupMetrics {
   double share_below_thr = 0, share_thr_3 = 0, share_3_10 = 0, share_above_10 = 0;
   double wrong_rate_runs = 0;     // estimates > 10 m off / runs
   double median_runtime_ms = NAN;
+  double mean_runtime_ms = NAN;
+  // Throughput: a run is single-threaded, so 1000 / mean_runtime_ms (wall
+  // time: lower on a loaded machine).
+  double runs_per_core_second = NAN;
 
   nlohmann::json ToJson() const;
 };

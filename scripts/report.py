@@ -53,12 +53,13 @@ def fmt(x, unit=""):
 
 def metrics_table(title, groups):
     out = [f"### {title}", "",
-           "| group | runs | estimation rate | success rate | mean error (m) | std (m) | median (m) | mean yaw error (deg) | > 10 m |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "| group | runs | estimation rate | success rate | mean error (m) | std (m) | median (m) | mean yaw error (deg) | > 10 m | runs/s/core |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for name, m in groups:
         out.append(f"| {name} | {m['runs']} | {pct(m['estimation_rate'])} | {pct(m['success_rate'])} | "
                    f"{fmt(m['mean_error_m'])} | {fmt(m['std_error_m'])} | {fmt(m['median_error_m'])} | "
-                   f"{fmt(m['mean_yaw_error_deg'])} | {pct(m['repartition']['above_10m'])} |")
+                   f"{fmt(m['mean_yaw_error_deg'])} | {pct(m['repartition']['above_10m'])} | "
+                   f"{fmt(m.get('runs_per_core_second'))} |")
     return out + [""]
 
 

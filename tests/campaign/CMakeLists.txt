@@ -3,3 +3,4 @@ alper_add_test(campaign runner_test SOURCES runner_test.cpp LIBS alper_campaign 
 add_dependencies(campaign_runner_test alper)
 alper_add_test(campaign localize_test SOURCES localize_test.cpp LIBS alper_campaign alper_test_support)
 alper_add_test(campaign regress_test SOURCES regress_test.cpp LIBS alper_campaign)
+alper_add_test(campaign metrics_test SOURCES metrics_test.cpp LIBS alper_campaign)
