@@ -206,7 +206,6 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
     log("%s: scene built in %.1f s (terrain %d vertices, %d quads)" % (spec["name"], time.time() - t0,
                                                                      mstats["vertices"], mstats["quads"]))
 
-    import shutil
     import tempfile
     tmp_dir = tempfile.mkdtemp(prefix="alper_render_")
     try:

@@ -226,6 +226,19 @@ class DeterminismResumeTest(unittest.TestCase):
         # a complete dataset is skipped
         _, r = generate(tiny, "tiny_b", "--frames", "0:2")
         self.assertIn("already complete", r.stdout)
+        # another scene over a dataset: regenerated in place, and the caches
+        # derived from its old images are dropped with them
+        os.makedirs(os.path.join(c, "derived", "stereo"), exist_ok=True)
+        with open(os.path.join(c, "derived", "stereo", "stale.txt"), "w") as f:
+            f.write("from the old images")
+        with open(os.path.join(c, "orbital/rocks.csv"), "rb") as f:
+            old_rocks = f.read()
+        _, r = generate(tiny, "tiny_c", "--frames", "0:1", "--seed", "9")
+        self.assertIn("holds an older dataset", r.stdout)
+        self.assertFalse(os.path.exists(os.path.join(c, "derived")), "derived/ survived the regeneration")
+        with open(os.path.join(c, "orbital/rocks.csv"), "rb") as f:
+            self.assertNotEqual(f.read(), old_rocks, "rocks.csv not regenerated for the new seed")
+        assert_valid(self, c)
 
 
 if __name__ == "__main__":
