@@ -65,7 +65,8 @@ struct MeasureOptions {
   double min_protrusion_m = 0.06;    // a point this far above the ground plane is on a rock (m)
   int min_rock_points = 12;          // points of a blob to be a rock ...
   double min_rock_height_m = 0.08;   // ... and its top this far above the ground (not gravel)
-  double closeness_sigma_px = 10;    // σ of the closeness weight (px): a click's error
+  double closeness_sigma_px = 10;    // σ of the closeness weight (px) of a created feature's
+                                     // spot; an operator's click uses its stated sigma_px
   double top_fraction = 0.4;         // the landmark: centroid of the blob's points at least this
                                      // fraction of its height above the ground (its top)
   double centre_push = 0;            // centroid moved away from the camera by this × the

@@ -128,13 +128,18 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
   if (!disabled_reason_.empty()) return;
   const Eigen::Vector3d eye = frame.level_from_camera.translation;
 
-  // The readings of each click: the rocks near it and the no-rock reading.
+  // The readings of each click: the rocks near it and the no-rock reading,
+  // each rock as close as the click's stated σ makes it. With a fixed 10 px
+  // an exact click could be read as a neighbour 15-20 px away whose
+  // distances suit a wrong orbital constellation, which the fit then passed.
   std::vector<size_t> ties;
   std::vector<std::vector<LandmarkMeasurement>> readings;
   for (size_t i = 0; i < landmarks_.size(); ++i) {
     const TiePoint& tp = landmarks_[i].point;
     if (!tp.has_feature) continue;
-    auto h = MeasureLandmarkHypotheses(frame, tp.pixel, options_.measure, to.tracking_sigma_px,
+    MeasureOptions click = options_.measure;
+    click.closeness_sigma_px = tp.sigma_px;
+    auto h = MeasureLandmarkHypotheses(frame, tp.pixel, click, to.tracking_sigma_px,
                                        to.min_range_m, to.max_range_m, po.click_hypotheses);
     if (!h.front().valid) {
       ++stats_.lost;

@@ -82,21 +82,19 @@ TEST(TptLocalizer, InitialPoseFromThreeToFiveTiePointsAtTenPixels) {
                 "degraded by a rejected tie-point, %d refused as inconsistent\n",
                 n, sum_xy / estimates, sum_yaw / estimates, degraded, runs, refused);
     EXPECT_LE(degraded, runs / 10) << "rejections are rare";
-    EXPECT_LE(refused, runs / 8) << "refusals are rare (4/40 with 3 tie-points, measured)";
+    EXPECT_LE(refused, runs / 8) << "refusals are rare (1/40 with 3 or 5 tie-points, measured)";
     // Targets of issue 7 (the paper: < 0.5 m, 1.5 deg).
     EXPECT_LE(sum_xy / estimates, 0.3) << n << " tie-points";
     EXPECT_LE(sum_yaw / estimates, 1.0) << n << " tie-points";
   }
 }
 
-// DISABLED: fails on freshly computed stereo products of the fixture (the
-// 30 % wider constellation is accepted 2.4 m off); it passed only on a stereo
-// cache left from an earlier render of the fixture (the generator now drops
-// derived/ when it regenerates a dataset). Issue 7 stays open for it.
-TEST(TptLocalizer, DISABLED_AConstellationThatDoesNotFitIsRefused) {
+TEST(TptLocalizer, AConstellationThatDoesNotFitIsRefused) {
   // Exact clicks, but the orbital tie-points spread 30 % wider about their
   // centroid: every pair is broken alike (no single culprit for the
-  // constellation check), the fit's residuals are metres.
+  // constellation check), the fit's residuals approach a metre. The clicks
+  // state 1 px: read as neighbouring rocks that suit the wider constellation
+  // (the readings' prior was a fixed 10 px), the fit passed 2.4 m off.
   TptOptions o;
   o.operator_sim.num_tie_points = 5;
   const TptFactory factory(Data(), o);
@@ -120,6 +118,8 @@ TEST(TptLocalizer, DISABLED_AConstellationThatDoesNotFitIsRefused) {
   const loc::LocalizerEstimate e =
       unchecked.NewRunWithTiePoints(0, set)->Process(Input(0, 5.0, 5.0, 0));
   ASSERT_TRUE(e.estimated) << e.reason;
+  std::printf("30 %% wider constellation: %s; unchecked %.2f m off\n", refused.reason.c_str(),
+              XyError(e.world_from_rover, Truth(0)));
   EXPECT_GT(XyError(e.world_from_rover, Truth(0)), 0.5);
 }
 
