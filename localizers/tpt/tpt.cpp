@@ -67,7 +67,13 @@ TptLocalizer::TptLocalizer(const TptFactory& factory, int first_frame, TiePointS
       options_(factory.options()),
       first_frame_(first_frame),
       tie_points_(std::move(tie_points)) {
-  for (const TiePoint& p : tie_points_.points) landmarks_.push_back({p, false});
+  for (const TiePoint& p : tie_points_.points) {
+    // The click's σ is the closeness prior of its readings (Start).
+    if (p.has_feature && !(p.sigma_px > 0 && std::isfinite(p.sigma_px)))
+      throw Error("TptLocalizer: tie-point " + std::to_string(p.id) +
+                  ": sigma_px must be a positive number, got " + std::to_string(p.sigma_px));
+    landmarks_.push_back({p, false});
+  }
   if (tie_points_.NumTiePoints() > 0 && tie_points_.Frame() != first_frame)
     disabled_reason_ = "the tie-points are of frame " + std::to_string(tie_points_.Frame()) +
                        ", the run starts at frame " + std::to_string(first_frame);

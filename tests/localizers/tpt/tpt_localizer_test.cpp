@@ -225,6 +225,11 @@ TEST(TptLocalizer, AHandWrittenTiePointFileIsTheOperator) {
   // A missing file is an error naming it.
   o.tie_points_file = path + ".missing";
   EXPECT_THROW(TptFactory(Data(), o), Error);
+  // A click without a positive σ has no closeness prior.
+  TiePointSet zero = set;
+  for (TiePoint& p : zero.points)
+    if (p.has_feature) p.sigma_px = 0;
+  EXPECT_THROW(Factory().NewRunWithTiePoints(0, zero), Error);
 }
 
 TEST(TptLocalizer, RunsAreDeterministic) {
