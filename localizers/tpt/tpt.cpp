@@ -67,7 +67,13 @@ TptLocalizer::TptLocalizer(const TptFactory& factory, int first_frame, TiePointS
       options_(factory.options()),
       first_frame_(first_frame),
       tie_points_(std::move(tie_points)) {
-  for (const TiePoint& p : tie_points_.points) landmarks_.push_back({p, false});
+  for (const TiePoint& p : tie_points_.points) {
+    // The click's σ is the closeness prior of its readings (Start).
+    if (p.has_feature && !(p.sigma_px > 0 && std::isfinite(p.sigma_px)))
+      throw Error("TptLocalizer: tie-point " + std::to_string(p.id) +
+                  ": sigma_px must be a positive number, got " + std::to_string(p.sigma_px));
+    landmarks_.push_back({p, false});
+  }
   if (tie_points_.NumTiePoints() > 0 && tie_points_.Frame() != first_frame)
     disabled_reason_ = "the tie-points are of frame " + std::to_string(tie_points_.Frame()) +
                        ", the run starts at frame " + std::to_string(first_frame);
@@ -128,13 +134,18 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
   if (!disabled_reason_.empty()) return;
   const Eigen::Vector3d eye = frame.level_from_camera.translation;
 
-  // The readings of each click: the rocks near it and the no-rock reading.
+  // The readings of each click: the rocks near it and the no-rock reading,
+  // each rock as close as the click's stated σ makes it. With a fixed 10 px
+  // an exact click could be read as a neighbour 15-20 px away whose
+  // distances suit a wrong orbital constellation, which the fit then passed.
   std::vector<size_t> ties;
   std::vector<std::vector<LandmarkMeasurement>> readings;
   for (size_t i = 0; i < landmarks_.size(); ++i) {
     const TiePoint& tp = landmarks_[i].point;
     if (!tp.has_feature) continue;
-    auto h = MeasureLandmarkHypotheses(frame, tp.pixel, options_.measure, to.tracking_sigma_px,
+    MeasureOptions click = options_.measure;
+    click.closeness_sigma_px = tp.sigma_px;
+    auto h = MeasureLandmarkHypotheses(frame, tp.pixel, click, to.tracking_sigma_px,
                                        to.min_range_m, to.max_range_m, po.click_hypotheses);
     if (!h.front().valid) {
       ++stats_.lost;
