@@ -339,7 +339,7 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
                      sdot += arm[e].dot(b);
                      scross += arm[e].x() * b.y() - arm[e].y() * b.x();
                    }
-                   const double norm = std::hypot(sdot, scross);
+                   const double norm = std::sqrt(sdot * sdot + scross * scross);  // not hypot(): a libm call, no overflow here
                    if (!(norm > 0)) return;
                    const double ct = sdot / norm, st = scross / norm;
                    if (ct < cos_gate) return;  // |yaw| beyond the heading gate

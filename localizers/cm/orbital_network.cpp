@@ -116,11 +116,11 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
   const double min2 = o.min_side_m * o.min_side_m, max2 = o.max_side_m * o.max_side_m;
   std::vector<int> nb;
   std::vector<Entry> raw;
-  auto angle_ok = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
-    // Angle at a between ab and ac.
-    const Eigen::Vector2d u = b - a, v = c - a;
-    return u.dot(v) <= cos_min * u.norm() * v.norm();
-  };
+  // The angle at a vertex is at least min_angle when the dot product of its
+  // two sides is at most cos_min times their lengths' product; on squared
+  // lengths, without square roots (the build's inner loop).
+  const double cos2_min = cos_min * cos_min;
+  auto angle_ok = [&](double dot, double l2a, double l2b) { return dot <= 0 || dot * dot <= cos2_min * l2a * l2b; };
   for (int i : in_roi) {
     nb.clear();
     net.Near(net.point(i), o.max_side_m, &nb);
@@ -131,22 +131,27 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
           (net.point(j) - net.point(i)).squaredNorm() >= min2)
         cand.push_back(j);
     std::sort(cand.begin(), cand.end());
+    const Eigen::Vector2d& pi = net.point(i);
     for (size_t a = 0; a < cand.size(); ++a)
       for (size_t b = a + 1; b < cand.size(); ++b) {
         const int j = cand[a], k = cand[b];
-        const double djk2 = (net.point(j) - net.point(k)).squaredNorm();
+        const Eigen::Vector2d &pj = net.point(j), &pk = net.point(k);
+        const Eigen::Vector2d ij = pj - pi, ik = pk - pi, jk = pk - pj;
+        const double dij2 = ij.squaredNorm(), dik2 = ik.squaredNorm(), djk2 = jk.squaredNorm();
         if (djk2 < min2 || djk2 > max2) continue;
-        const Eigen::Vector2d &pi = net.point(i), &pj = net.point(j), &pk = net.point(k);
-        if (!angle_ok(pi, pj, pk) || !angle_ok(pj, pk, pi) || !angle_ok(pk, pi, pj)) continue;
-        const double cross = (pj - pi).x() * (pk - pi).y() - (pj - pi).y() * (pk - pi).x();
+        if (!angle_ok(ij.dot(ik), dij2, dik2) || !angle_ok(-ij.dot(jk), dij2, djk2) ||
+            !angle_ok(ik.dot(jk), dik2, djk2))
+          continue;
+        const double cross = ij.x() * ik.y() - ij.y() * ik.x();
         int v[3] = {i, j, k};
-        if (cross < 0) std::swap(v[1], v[2]);
-        for (int r = 0; r < 3; ++r) {
-          const int a0 = v[r], a1 = v[(r + 1) % 3], a2 = v[(r + 2) % 3];
-          raw.push_back({static_cast<float>((net.point(a0) - net.point(a1)).norm()),
-                         static_cast<float>((net.point(a1) - net.point(a2)).norm()),
-                         static_cast<float>((net.point(a2) - net.point(a0)).norm()), a0, a1, a2});
+        float side[3] = {static_cast<float>(std::sqrt(dij2)), static_cast<float>(std::sqrt(djk2)),
+                         static_cast<float>(std::sqrt(dik2))};  // |v0v1|, |v1v2|, |v2v0|
+        if (cross < 0) {
+          std::swap(v[1], v[2]);  // i, k, j: |ik|, |kj|, |ji|
+          std::swap(side[0], side[2]);
         }
+        for (int r = 0; r < 3; ++r)
+          raw.push_back({side[r], side[(r + 1) % 3], side[(r + 2) % 3], v[r], v[(r + 1) % 3], v[(r + 2) % 3]});
         if (raw.size() > o.max_entries) {
           if (message)
             *message = "triplet index: more than " + std::to_string(o.max_entries) +

@@ -138,6 +138,28 @@ ShiftRange MakeRange(const SampleSet& s, int origin_col, int origin_row, int col
 
 // Mean ZNCC of the samples at one shift; NaN when too few samples have
 // orbital texture under them.
+// Sum of v[i][j] * o[i][j] over a size x size patch (v packed, o with a
+// row stride). Per-column partial sums, added at the end: with the size
+// known at compile time the compiler keeps them in SIMD registers (-O2, no
+// -march), 3-4x fewer instructions than one running sum, the hot loop of
+// every DICOR estimate.
+template <int N>
+inline float Dot(const float* v, const float* o, size_t stride) {
+  float col[N] = {};
+  for (int i = 0; i < N; ++i, o += stride, v += N)
+    for (int j = 0; j < N; ++j) col[j] += v[j] * o[j];
+  float acc = 0.f;
+  for (int j = 0; j < N; ++j) acc += col[j];
+  return acc;
+}
+
+inline float DotAnySize(const float* v, const float* o, size_t stride, int size) {
+  float acc = 0.f;
+  for (int i = 0; i < size; ++i, o += stride, v += size)
+    for (int j = 0; j < size; ++j) acc += v[j] * o[j];
+  return acc;
+}
+
 class Scorer {
  public:
   Scorer(const OrbitalReference::Level& level, const SampleSet& samples, int origin_col,
@@ -167,9 +189,9 @@ class Scorer {
       if (var < min_var_) continue;
       const float* v = &s_.values[static_cast<size_t>(k) * n_pix];
       const float* o = img + r * stride + c;
-      float acc = 0.f;
-      for (int i = 0; i < size; ++i, o += stride, v += size)
-        for (int j = 0; j < size; ++j) acc += v[j] * o[j];
+      const float acc = size == 8   ? Dot<8>(v, o, stride)
+                        : size == 6 ? Dot<6>(v, o, stride)
+                                    : DotAnySize(v, o, stride, size);
       const double z = acc * s_.inv_norm[k] / std::sqrt(var);
       if (per_sample) (*per_sample)[k] = static_cast<float>(z);
       total += z;
