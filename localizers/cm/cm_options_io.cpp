@@ -112,7 +112,8 @@ Fields<LocalNetworkOptions> NetworkFields() {
       .Add("min_observations", &LocalNetworkOptions::min_observations)
       .Add("unconfirmed_timeout_m", &LocalNetworkOptions::unconfirmed_timeout_m)
       .Add("max_relative_sigma_m", &LocalNetworkOptions::max_relative_sigma_m)
-      .Add("max_landmarks", &LocalNetworkOptions::max_landmarks);
+      .Add("max_landmarks", &LocalNetworkOptions::max_landmarks)
+      .Add("fragment_radius_m", &LocalNetworkOptions::fragment_radius_m);
   return f;
 }
 

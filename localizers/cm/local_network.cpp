@@ -26,6 +26,7 @@ void LocalNetworkOptions::Check() const {
   if (!(unconfirmed_timeout_m > 0)) throw Error("LocalNetworkOptions: unconfirmed_timeout_m must be > 0");
   if (!(max_relative_sigma_m > 0)) throw Error("LocalNetworkOptions: max_relative_sigma_m must be > 0");
   if (max_landmarks < 3) throw Error("LocalNetworkOptions: max_landmarks must be >= 3");
+  if (!(fragment_radius_m >= 0)) throw Error("LocalNetworkOptions: fragment_radius_m must be >= 0");
 }
 
 double LocalConstellation::PairVariance(int i, int j) const {
@@ -60,14 +61,71 @@ double LocalNetwork::RoverVariance(const LocalLandmark& l) const {
          (clock_heading_var_ - l.clock_heading_var) * lever2;
 }
 
+namespace {
+
+// Candidates of one frame closer than `radius` (single linkage) fused into
+// one: the blobs the extraction split one rock into. Area-weighted centroid,
+// extent of the union, highest top, summed area; the uncertainty is the
+// weighted mean of the parts' (their errors are not independent).
+std::vector<RockCandidate> FuseFragments(const std::vector<RockCandidate>& in, double radius) {
+  const size_t n = in.size();
+  if (radius <= 0 || n < 2) return in;
+  std::vector<int> group(n);
+  for (size_t i = 0; i < n; ++i) group[i] = static_cast<int>(i);
+  auto root = [&](int i) {
+    while (group[i] != i) i = group[i] = group[group[i]];
+    return i;
+  };
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j)
+      if ((in[i].point_in_level - in[j].point_in_level).squaredNorm() <= radius * radius)
+        group[root(static_cast<int>(j))] = root(static_cast<int>(i));
+  std::vector<RockCandidate> out;
+  std::vector<int> slot(n, -1);
+  std::vector<double> weight;
+  for (size_t i = 0; i < n; ++i) {
+    const int r = root(static_cast<int>(i));
+    const RockCandidate& c = in[i];
+    const double w = c.area_m2 > 0 ? c.area_m2 : 1e-3;
+    if (slot[r] < 0) {
+      slot[r] = static_cast<int>(out.size());
+      out.push_back(c);
+      weight.push_back(w);
+      continue;
+    }
+    RockCandidate& f = out[slot[r]];
+    double& wf = weight[slot[r]];
+    double extent = std::max(f.diameter_m, c.diameter_m);
+    for (size_t k = 0; k < i; ++k)
+      if (root(static_cast<int>(k)) == r)
+        extent = std::max(extent, (in[k].point_in_level - c.point_in_level).norm() + 0.5 * (in[k].diameter_m + c.diameter_m));
+    f.point_in_level = (wf * f.point_in_level + w * c.point_in_level) / (wf + w);
+    f.sigma_m = (wf * f.sigma_m + w * c.sigma_m) / (wf + w);
+    f.noise_sigma_m = (wf * f.noise_sigma_m + w * c.noise_sigma_m) / (wf + w);
+    f.range_m = (wf * f.range_m + w * c.range_m) / (wf + w);
+    f.diameter_m = extent;
+    f.height_m = std::max(f.height_m, c.height_m);
+    f.area_m2 += c.area_m2;
+    f.elongation = std::max(f.elongation, c.elongation);
+    wf += w;
+  }
+  return out;
+}
+
+}  // namespace
+
 void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& input_cov, double odometer_m,
-                          const std::vector<RockCandidate>& candidates, LocalNetworkUpdateReport* report) {
+                          const std::vector<RockCandidate>& raw_candidates, LocalNetworkUpdateReport* report) {
   const auto t0 = std::chrono::steady_clock::now();
+  for (size_t c = 0; c < raw_candidates.size(); ++c)
+    if (!raw_candidates[c].point_in_level.allFinite() || !(raw_candidates[c].sigma_m > 0))
+      throw Error("LocalNetwork::Update: candidate " + std::to_string(c) + " has a non-finite position or sigma");
+  const std::vector<RockCandidate> candidates = FuseFragments(raw_candidates, options_.fragment_radius_m);
   if (!std::isfinite(odometer_m) || !std::isfinite(odom_from_rover.x) || !std::isfinite(odom_from_rover.y) ||
       !std::isfinite(odom_from_rover.yaw))
     throw Error("LocalNetwork::Update: non-finite input pose or odometer");
   LocalNetworkUpdateReport rep;
-  rep.candidates = static_cast<int>(candidates.size());
+  rep.candidates = static_cast<int>(raw_candidates.size());
   const auto& d = options_.drift;
   if (started_) {
     const double ds = std::max(0.0, odometer_m - odometer_m_);
@@ -107,8 +165,6 @@ void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& i
   std::vector<Pair> pairs;
   std::vector<Eigen::Vector2d> cand_pts(candidates.size());
   for (size_t c = 0; c < candidates.size(); ++c) {
-    if (!candidates[c].point_in_level.allFinite() || !(candidates[c].sigma_m > 0))
-      throw Error("LocalNetwork::Update: candidate " + std::to_string(c) + " has a non-finite position or sigma");
     cand_pts[c] = odom_from_rover * candidates[c].point_in_level;
     for (size_t l = 0; l < landmarks_.size(); ++l) {
       const double var = RoverVariance(landmarks_[l]) + candidates[c].sigma_m * candidates[c].sigma_m;
@@ -157,6 +213,39 @@ void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& i
     ++rep.created;
   }
 
+  // Landmarks closer than the fragment radius are one rock (seen as
+  // different fragments from different places): merged, inverse-variance
+  // weighted relative to the rover, keeping the older id.
+  if (options_.fragment_radius_m > 0) {
+    const double r2 = options_.fragment_radius_m * options_.fragment_radius_m;
+    for (size_t a = 0; a < landmarks_.size(); ++a)
+      for (size_t b = a + 1; b < landmarks_.size();) {
+        LocalLandmark &la = landmarks_[a], &lb = landmarks_[b];
+        if ((la.point_in_odom - lb.point_in_odom).squaredNorm() > r2) {
+          ++b;
+          continue;
+        }
+        const double va = RoverVariance(la), vb = RoverVariance(lb);
+        const LocalLandmark& recent = la.odometer_m >= lb.odometer_m ? la : lb;
+        LocalLandmark m = la;
+        m.point_in_odom = (la.point_in_odom / va + lb.point_in_odom / vb) / (1 / va + 1 / vb);
+        m.measurement_var = 1 / (1 / va + 1 / vb);
+        m.clock_var = clock_var_;
+        m.clock_heading_var = clock_heading_var_;
+        m.odometer_m = odometer_m_;
+        m.lever_m = recent.lever_m;
+        m.first_odometer_m = std::min(la.first_odometer_m, lb.first_odometer_m);
+        m.observations = la.observations + lb.observations;
+        m.diameter_m = std::max(la.diameter_m, lb.diameter_m);
+        m.height_m = std::max(la.height_m, lb.height_m);
+        // A landmark confirmed through a merge is not a new one if either was used.
+        m.counted = la.counted || lb.counted;
+        la = m;
+        landmarks_.erase(landmarks_.begin() + b);
+        ++rep.removed;
+      }
+  }
+
   // Removal: unconfirmed and not seen again; too uncertain; too many.
   const double max_var = options_.max_relative_sigma_m * options_.max_relative_sigma_m;
   const size_t before = landmarks_.size();
@@ -175,7 +264,7 @@ void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& i
     std::sort(landmarks_.begin(), landmarks_.end(),
               [](const LocalLandmark& a, const LocalLandmark& b) { return a.id < b.id; });
   }
-  rep.removed = static_cast<int>(before - landmarks_.size());
+  rep.removed += static_cast<int>(before - landmarks_.size());
   rep.landmarks = static_cast<int>(landmarks_.size());
   rep.confirmed = NumConfirmed();
   rep.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

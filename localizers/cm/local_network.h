@@ -42,6 +42,13 @@ struct LocalNetworkOptions {
   double unconfirmed_timeout_m = 1.5; // an unconfirmed landmark not seen again within this distance is dropped
   double max_relative_sigma_m = 1.2;  // landmarks more uncertain than this relative to the rover are dropped
   int max_landmarks = 80;             // beyond, the least recently seen are dropped
+  // Rock extraction often splits a rock into several blobs (lit face, shadowed
+  // side, plane-cell seams): on cm_nominal 36 % of the rock-frames give 2-4
+  // candidates, 0.15-0.8 m apart, while candidates of distinct rocks are
+  // >= 0.67 m apart. Candidates of one frame closer than this are fused into
+  // one (area-weighted centroid, the union's extent), and two landmarks closer
+  // than this are merged: one rock is one landmark (0: off).
+  double fragment_radius_m = 0.6;
   void Check() const;
 };
 

@@ -102,6 +102,34 @@ TEST(LocalNetwork, ClocksFromTheInputCovariance) {
   }
 }
 
+// The extraction splits a rock into fragments (cm_nominal: 36 % of the
+// rock-frames, 0.15-0.8 m apart): fragments of one frame are fused into one
+// candidate, and landmarks started by fragments of different frames merge.
+// Without it one rock becomes several landmarks, and matching, one orbital
+// rock per local landmark, counts all but one as unmatched.
+TEST(LocalNetwork, FragmentsOfOneRockAreOneLandmark) {
+  for (const double radius : {0.0, 0.6}) {
+    LocalNetworkOptions o;
+    o.fragment_radius_m = radius;
+    LocalNetwork net(o);
+    RockCandidate a = Cand({5, 0.2}), b = Cand({5, -0.15}), far = Cand({5, 2.5});
+    a.diameter_m = b.diameter_m = 0.25;
+    a.area_m2 = b.area_m2 = 0.04;
+    net.Update(Pose2(0, 0, 0), Eigen::Matrix3d::Zero(), 0.0, {a, b, far});
+    EXPECT_EQ(net.landmarks().size(), radius > 0 ? 2u : 3u);
+    if (radius > 0) {
+      const LocalLandmark& l = net.landmarks()[0];
+      EXPECT_NEAR(l.point_in_odom.y(), 0.025, 1e-9);
+      EXPECT_NEAR(l.diameter_m, 0.6, 1e-9);  // the union's extent: 0.35 m apart + 0.25 m
+    }
+    // The next frame sees the rock 0.45 m off (beyond the merge gate), then
+    // the first place again: one landmark with both observations.
+    net.Update(Pose2(0.3, 0, 0), Eigen::Matrix3d::Zero(), 0.3, {Cand({4.7 + 0.45, 0.025})});
+    EXPECT_EQ(net.landmarks().size(), radius > 0 ? 2u : 4u);
+    if (radius > 0) EXPECT_EQ(net.landmarks()[0].observations, 2);
+  }
+}
+
 TEST(LocalNetwork, BadInput) {
   LocalNetwork net;
   RockCandidate bad = Cand({1, 1});
