@@ -161,6 +161,7 @@ Fields<ConstellationMatchingOptions> MatchingFields() {
       .Add("distinct_m", &M::distinct_m)
       .Add("distinct_yaw_deg", &M::distinct_yaw_deg)
       .Add("early_stop_score", &M::early_stop_score)
+      .Add("rescore_refined", &M::rescore_refined)
       .Nest("fit", &M::fit, FitFields());
   return f;
 }

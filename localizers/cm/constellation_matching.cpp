@@ -381,11 +381,103 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   if (top.empty())
     return finish(false, "no consistent match: no orbital triplet agrees with " + std::to_string(rep.triangles_tried) +
                              " local triangles inside the search window");
-  const Hypothesis& best = top[0];
+
+  // -- refinement: weighted least squares on a hypothesis' matches, twice
+  // (the triangle and the matches that scored it, then every landmark
+  // re-gated against the refined pose, triangle included).
+  struct Refined {
+    Hypothesis h;                              // at the refined pose when `ok`
+    bool ok = false;
+    std::string message;                       // why not, when !ok
+    loc::Rigid2dFit fit;
+    std::vector<std::pair<int, int>> matches;  // of the last pass
+  };
+  loc::Rigid2dFitOptions fo = o.fit;
+  fo.use_pivot = true;
+  fo.pivot_in_src = c;
+  auto refine = [&](const Hypothesis& h, Refined* r) {
+    r->h = h;
+    Pose2 t = h.world_from_odom;
+    for (int pass = 0; pass < 2; ++pass) {
+      r->matches.clear();
+      int extra = 0;
+      if (pass == 0) {
+        for (int e = 0; e < 3; ++e) r->matches.push_back({h.tri_local[e], h.tri_orbital[e]});
+        const double tri_var = (pair_var[h.tri_local[0] * n + h.tri_local[1]] +
+                                pair_var[h.tri_local[1] * n + h.tri_local[2]] +
+                                pair_var[h.tri_local[2] * n + h.tri_local[0]]) / 3.0 + orb_var;
+        const Eigen::Vector2d tri_c =
+            (local.points[h.tri_local[0]] + local.points[h.tri_local[1]] + local.points[h.tri_local[2]]) / 3.0;
+        double tri_r2 = 0;
+        for (int e = 0; e < 3; ++e) tri_r2 = std::max(tri_r2, (local.points[h.tri_local[e]] - tri_c).squaredNorm());
+        make_gates(h.tri_local, tri_var, tri_c, tri_r2, &gates);
+        score_pose(t, h.tri_orbital, gates, &extra, &r->matches);
+      } else {
+        make_gates({-1, -1, -1}, 0.0, c, 1.0, &gates);
+        score_pose(t, {-1, -1, -1}, gates, &extra, &r->matches);
+      }
+      std::vector<loc::Correspondence2d> corr;
+      for (const auto& [m, k] : r->matches) {
+        loc::Correspondence2d cc;
+        cc.src = local.points[m];
+        cc.dst = orbital.point(k);
+        cc.src_covariance = rover_var[m] * Eigen::Matrix2d::Identity();
+        const double s = orbital.landmarks()[k].sigma_m;
+        cc.dst_covariance = s * s * Eigen::Matrix2d::Identity();
+        corr.push_back(cc);
+      }
+      if (static_cast<int>(corr.size()) < 3) {
+        r->message = "refinement lost its matches";
+        return;
+      }
+      r->fit = loc::FitRigid2d(corr, fo);
+      if (!r->fit.success) {
+        r->message = "refinement failed: " + r->fit.message;
+        return;
+      }
+      t = r->fit.dst_from_src;
+    }
+    r->ok = true;
+    if (!o.rescore_refined) return;
+    // The score at the refined pose: the landmarks outside the triangle
+    // (which agrees by construction) against the gates of a pose fixed by
+    // all the matches, less the prior at that pose.
+    Hypothesis& g = r->h;
+    g.world_from_odom = t;
+    g.rover = t * c;
+    g.centroid = t * centre;
+    g.yaw = WrapAngle(t.yaw + local.odom_from_rover.yaw);
+    make_gates({-1, -1, -1}, 0.0, c, 1.0, &gates);
+    gates.skip = h.tri_local;
+    g.score = score_pose(t, h.tri_orbital, gates, &g.extra, nullptr);
+    if (o.use_prior) {
+      const Eigen::Vector3d d(g.rover.x() - c.x(), g.rover.y() - c.y(), WrapAngle(t.yaw));
+      g.score -= 0.5 * d.dot(prior.inverse() * d);
+    }
+  };
+
+  // The triangle transform is only as good as its three vertices: the gates
+  // of the far landmarks widen with their lever arm, so a true hypothesis
+  // with a dozen matches can score below min_score. Each of the best distinct
+  // hypotheses is refined and (rescore_refined) scored again at its refined
+  // pose; the decision is taken on those scores (local optimisation as in
+  // LO-RANSAC). Refinements that converge to one pose merge.
+  std::vector<Refined> cands(top.size());
+  for (size_t i = 0; i < top.size(); ++i) refine(top[i], &cands[i]);
+  std::stable_sort(cands.begin(), cands.end(),
+                   [](const Refined& a, const Refined& b) { return a.h.score > b.h.score; });
+  std::vector<const Refined*> kept;
+  for (const auto& r : cands) {
+    bool dup = false;
+    for (const Refined* k : kept) dup |= !distinct(k->h, r.h);
+    if (!dup) kept.push_back(&r);
+  }
+  const Refined& bestr = *kept[0];
+  const Hypothesis& best = bestr.h;
   rep.best_score = best.score;
-  rep.second_score = top.size() > 1 ? top[1].score : 0.0;
+  rep.second_score = kept.size() > 1 ? kept[1]->h.score : 0.0;
   rep.best_extra = best.extra;
-  rep.second_distance_m = top.size() > 1 ? (top[1].rover - best.rover).norm() : 0.0;
+  rep.second_distance_m = kept.size() > 1 ? (kept[1]->h.rover - best.rover).norm() : 0.0;
   rep.best_world_from_rover = best.world_from_odom * local.odom_from_rover;
   rep.best_world_from_odom = best.world_from_odom;
   if (best.score < o.min_score || best.extra < o.min_extra_inliers)
@@ -393,60 +485,19 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
                              std::to_string(best.extra) + " matches beyond the triangle (need " +
                              Fmt("%.1f", o.min_score) + " and " + std::to_string(o.min_extra_inliers) + ")");
   const double margin = o.ambiguity_margin + o.ambiguity_margin_per_log_hypothesis * std::log1p(rep.hypotheses);
-  if (top.size() > 1 && top[1].score > best.score - margin)
+  if (kept.size() > 1 && kept[1]->h.score > best.score - margin)
     return finish(false, "ambiguous: best score " + Fmt("%.1f", best.score) + ", a pose " +
-                             Fmt("%.1f", (top[1].rover - best.rover).norm()) + " m away scores " +
-                             Fmt("%.1f", top[1].score));
+                             Fmt("%.1f", (kept[1]->h.rover - best.rover).norm()) + " m away scores " +
+                             Fmt("%.1f", kept[1]->h.score));
+  if (!bestr.ok) return finish(false, bestr.message);
 
-  // -- refinement: weighted least squares on all matches, twice.
-  Pose2 t = best.world_from_odom;
-  loc::Rigid2dFit fit;
-  std::vector<std::pair<int, int>> matches;
-  loc::Rigid2dFitOptions fo = o.fit;
-  fo.use_pivot = true;
-  fo.pivot_in_src = c;
-  for (int pass = 0; pass < 2; ++pass) {
-    matches.clear();
-    int extra = 0;
-    if (pass == 0) {
-      // The triangle and the matches that scored the hypothesis.
-      for (int e = 0; e < 3; ++e) matches.push_back({best.tri_local[e], best.tri_orbital[e]});
-      const Hypothesis& h = best;
-      const double tri_var = (pair_var[h.tri_local[0] * n + h.tri_local[1]] +
-                              pair_var[h.tri_local[1] * n + h.tri_local[2]] +
-                              pair_var[h.tri_local[2] * n + h.tri_local[0]]) / 3.0 + orb_var;
-      const Eigen::Vector2d tri_c =
-          (local.points[h.tri_local[0]] + local.points[h.tri_local[1]] + local.points[h.tri_local[2]]) / 3.0;
-      double tri_r2 = 0;
-      for (int e = 0; e < 3; ++e) tri_r2 = std::max(tri_r2, (local.points[h.tri_local[e]] - tri_c).squaredNorm());
-      make_gates(h.tri_local, tri_var, tri_c, tri_r2, &gates);
-      score_pose(t, h.tri_orbital, gates, &extra, &matches);
-    } else {
-      // Every landmark re-gated against the refined pose, triangle included.
-      make_gates({-1, -1, -1}, 0.0, c, 1.0, &gates);
-      score_pose(t, {-1, -1, -1}, gates, &extra, &matches);
-    }
-    std::vector<loc::Correspondence2d> corr;
-    for (const auto& [m, k] : matches) {
-      loc::Correspondence2d cc;
-      cc.src = local.points[m];
-      cc.dst = orbital.point(k);
-      cc.src_covariance = rover_var[m] * Eigen::Matrix2d::Identity();
-      const double s = orbital.landmarks()[k].sigma_m;
-      cc.dst_covariance = s * s * Eigen::Matrix2d::Identity();
-      corr.push_back(cc);
-    }
-    if (static_cast<int>(corr.size()) < 3) return finish(false, "refinement lost its matches");
-    fit = loc::FitRigid2d(corr, fo);
-    if (!fit.success) return finish(false, "refinement failed: " + fit.message);
-    t = fit.dst_from_src;
-  }
+  const Pose2 t = bestr.fit.dst_from_src;
   rep.world_from_odom = t;
   rep.world_from_rover = t * local.odom_from_rover;
-  rep.covariance = fit.covariance;
-  rep.inliers = static_cast<int>(matches.size());
-  rep.rms_m = fit.rms_m;
-  rep.matches = matches;
+  rep.covariance = bestr.fit.covariance;
+  rep.inliers = static_cast<int>(bestr.matches.size());
+  rep.rms_m = bestr.fit.rms_m;
+  rep.matches = bestr.matches;
   if (rep.inliers < 3 + o.min_extra_inliers)
     return finish(false, "no consistent match: the refined pose keeps " + std::to_string(rep.inliers) + " matches");
   return finish(true, "");

@@ -60,6 +60,11 @@ struct ConstellationMatchingOptions {
   double distinct_m = 1.5;            // hypotheses that place a local landmark this far apart are distinct (m)
   double distinct_yaw_deg = 10.0;     // or whose headings differ more (deg)
   double early_stop_score = 40.0;     // stop searching once the best reaches this score (nats)
+  // Refine each of the best distinct hypotheses on its matches and take the
+  // decision (min_score, ambiguity) on its score at the refined pose, over
+  // the landmarks outside its triangle, with the gates of a pose fixed by all
+  // the matches (false: on the score under the triangle's own transform).
+  bool rescore_refined = true;
   loc::Rigid2dFitOptions fit;         // final least-squares refinement
   void Check() const;
 };
