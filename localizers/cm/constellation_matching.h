@@ -55,8 +55,10 @@ struct ConstellationMatchingOptions {
   int min_extra_inliers = 3;          // and at least this many matches beyond the triangle
   double ambiguity_margin = 6.0;      // the best beats every distinct hypothesis by this (nats)
   // ... plus this times ln(1 + hypotheses scored): the more hypotheses, the
-  // higher the best wrong one scores by chance.
-  double ambiguity_margin_per_log_hypothesis = 0.5;
+  // higher the best wrong one scores by chance. On the refined scores
+  // (rescore_refined), campaign/studies/cm.json: 0 gives 0.7 % of the runs
+  // > 10 m off, 0.25 none in 2 x 880 runs (seeds 505, 606; docs/cm.md).
+  double ambiguity_margin_per_log_hypothesis = 0.25;
   double distinct_m = 1.5;            // hypotheses that place a local landmark this far apart are distinct (m)
   double distinct_yaw_deg = 10.0;     // or whose headings differ more (deg)
   double early_stop_score = 40.0;     // stop searching once the best reaches this score (nats)
