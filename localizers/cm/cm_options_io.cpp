@@ -158,6 +158,7 @@ Fields<ConstellationMatchingOptions> MatchingFields() {
       .Add("min_extra_inliers", &M::min_extra_inliers)
       .Add("ambiguity_margin", &M::ambiguity_margin)
       .Add("ambiguity_margin_per_log_hypothesis", &M::ambiguity_margin_per_log_hypothesis)
+      .Add("min_score_per_log_hypothesis", &M::min_score_per_log_hypothesis)
       .Add("distinct_m", &M::distinct_m)
       .Add("distinct_yaw_deg", &M::distinct_yaw_deg)
       .Add("early_stop_score", &M::early_stop_score)

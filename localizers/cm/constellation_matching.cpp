@@ -60,6 +60,7 @@ void ConstellationMatchingOptions::Check() const {
   req(min_extra_inliers >= 0, "min_extra_inliers must be >= 0");
   req(ambiguity_margin >= 0, "ambiguity_margin must be >= 0");
   req(ambiguity_margin_per_log_hypothesis >= 0, "ambiguity_margin_per_log_hypothesis must be >= 0");
+  req(min_score_per_log_hypothesis >= 0, "min_score_per_log_hypothesis must be >= 0");
   req(index_margin_m >= 0, "index_margin_m must be >= 0");
   req(distinct_m > 0, "distinct_m must be > 0");
   req(distinct_yaw_deg > 0, "distinct_yaw_deg must be > 0");
@@ -391,12 +392,16 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     std::string message;                       // why not, when !ok
     loc::Rigid2dFit fit;
     std::vector<std::pair<int, int>> matches;  // of the last pass
+    // The refined score with each match scored by its leave-one-out residual
+    // (rescore_refined; else the triangle score).
+    double loo_score = -std::numeric_limits<double>::infinity();
   };
   loc::Rigid2dFitOptions fo = o.fit;
   fo.use_pivot = true;
   fo.pivot_in_src = c;
   auto refine = [&](const Hypothesis& h, Refined* r) {
     r->h = h;
+    r->loo_score = h.score;
     Pose2 t = h.world_from_odom;
     for (int pass = 0; pass < 2; ++pass) {
       r->matches.clear();
@@ -450,10 +455,63 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     make_gates({-1, -1, -1}, 0.0, c, 1.0, &gates);
     gates.skip = h.tri_local;
     g.score = score_pose(t, h.tri_orbital, gates, &g.extra, nullptr);
+    // A matched landmark is scored by its leave-one-out residual, that of the
+    // pose fitted without it (r_i / (I - H_ii) of the linearised weighted
+    // fit; rotation about the weighted centroid): scored at the pose fitted
+    // to them, the chance neighbours a wrong hypothesis' refinement snapped
+    // onto would count in full (in a dense field, 1 rock per 9 m^2, that gave
+    // 6-match wrong fixes scoring 10-14 nats).
+    std::vector<int> match_of(n, -1), taken;
+    std::vector<double> w(r->matches.size());
+    double wsum = 0, wa2 = 0;
+    Eigen::Vector2d wc = Eigen::Vector2d::Zero();
+    for (size_t i = 0; i < r->matches.size(); ++i) {
+      const auto [m, k] = r->matches[i];
+      match_of[m] = k;
+      taken.push_back(k);
+      const double sk = orbital.landmarks()[k].sigma_m;
+      w[i] = 1.0 / (rover_var[m] + sk * sk);
+      wsum += w[i];
+      wc += w[i] * (t * local.points[m]);
+    }
+    wc /= wsum;
+    for (size_t i = 0; i < r->matches.size(); ++i)
+      wa2 += w[i] * (t * local.points[r->matches[i].first] - wc).squaredNorm();
+    std::vector<double> weight_of(n, 0.0);
+    for (size_t i = 0; i < r->matches.size(); ++i) weight_of[r->matches[i].first] = w[i];
+    double loo = 0;
+    for (int m = 0; m < n; ++m) {
+      if (m == h.tri_local[0] || m == h.tri_local[1] || m == h.tri_local[2]) continue;
+      const Eigen::Vector2d q = t * local.points[m];
+      double d2 = 0;
+      bool found = false;
+      if (match_of[m] >= 0) {
+        const Eigen::Vector2d a(-(q - wc).y(), (q - wc).x());
+        const Eigen::Matrix2d hm =
+            weight_of[m] / wsum * Eigen::Matrix2d::Identity() + weight_of[m] / std::max(wa2, 1e-12) * a * a.transpose();
+        const Eigen::Matrix2d im = Eigen::Matrix2d::Identity() - hm;
+        if (im.determinant() > 1e-6) {
+          d2 = (im.inverse() * (q - orbital.point(match_of[m]))).squaredNorm();
+          found = d2 <= gates.radius[m] * gates.radius[m];
+        }
+      } else {
+        const int k = orbital.Nearest(q, gates.radius[m], &d2);
+        found = k >= 0 && std::find(taken.begin(), taken.end(), k) == taken.end();
+      }
+      if (!found) {
+        loo += log_miss[m];
+        continue;
+      }
+      const double ratio = std::exp(-0.5 * d2 / gates.var[m]) / (2 * M_PI * gates.var[m] * density);
+      loo += std::log(1 - p_in[m] + p_in[m] * ratio);
+    }
+    double prior_nll = 0;
     if (o.use_prior) {
       const Eigen::Vector3d d(g.rover.x() - c.x(), g.rover.y() - c.y(), WrapAngle(t.yaw));
-      g.score -= 0.5 * d.dot(prior.inverse() * d);
+      prior_nll = 0.5 * d.dot(prior.inverse() * d);
     }
+    g.score -= prior_nll;
+    r->loo_score = loo - prior_nll;
   };
 
   // The triangle transform is only as good as its three vertices: the gates
@@ -480,10 +538,16 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   rep.second_distance_m = kept.size() > 1 ? (kept[1]->h.rover - best.rover).norm() : 0.0;
   rep.best_world_from_rover = best.world_from_odom * local.odom_from_rover;
   rep.best_world_from_odom = best.world_from_odom;
-  if (best.score < o.min_score || best.extra < o.min_extra_inliers)
-    return finish(false, "no consistent match: best score " + Fmt("%.1f", best.score) + " with " +
+  const double min_score = o.min_score + o.min_score_per_log_hypothesis * std::log1p(rep.hypotheses);
+  // Acceptance on the cross-validated score: a hypothesis is not credited
+  // with the fit of its refinement (a wrong one snaps onto chance
+  // neighbours: 6-match wrong fixes scoring 10-14 nats on a 1 rock / 9 m^2
+  // field); the ranking and the ambiguity test use the refined scores.
+  const double accept_score = std::min(best.score, bestr.loo_score);
+  if (accept_score < min_score || best.extra < o.min_extra_inliers)
+    return finish(false, "no consistent match: best score " + Fmt("%.1f", accept_score) + " with " +
                              std::to_string(best.extra) + " matches beyond the triangle (need " +
-                             Fmt("%.1f", o.min_score) + " and " + std::to_string(o.min_extra_inliers) + ")");
+                             Fmt("%.1f", min_score) + " and " + std::to_string(o.min_extra_inliers) + ")");
   const double margin = o.ambiguity_margin + o.ambiguity_margin_per_log_hypothesis * std::log1p(rep.hypotheses);
   if (kept.size() > 1 && kept[1]->h.score > best.score - margin)
     return finish(false, "ambiguous: best score " + Fmt("%.1f", best.score) + ", a pose " +

@@ -59,6 +59,13 @@ struct ConstellationMatchingOptions {
   // (rescore_refined), campaign/studies/cm.json: 0 gives 0.7 % of the runs
   // > 10 m off, 0.25 none in 2 x 880 runs (seeds 505, 606; docs/cm.md).
   double ambiguity_margin_per_log_hypothesis = 0.25;
+  // min_score grows by this times ln(1 + hypotheses scored) too, and is
+  // checked on the cross-validated score of the best (rescore_refined: each
+  // match scored at the pose fitted without it): when the true hypothesis
+  // is weak or absent (rocks the operator missed), the ambiguity test cannot
+  // catch the best chance alignment, whose score grows with the number of
+  // hypotheses tried (docs/cm.md).
+  double min_score_per_log_hypothesis = 0.5;
   double distinct_m = 1.5;            // hypotheses that place a local landmark this far apart are distinct (m)
   double distinct_yaw_deg = 10.0;     // or whose headings differ more (deg)
   double early_stop_score = 40.0;     // stop searching once the best reaches this score (nats)
