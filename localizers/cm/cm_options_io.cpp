@@ -112,7 +112,8 @@ Fields<LocalNetworkOptions> NetworkFields() {
       .Add("min_observations", &LocalNetworkOptions::min_observations)
       .Add("unconfirmed_timeout_m", &LocalNetworkOptions::unconfirmed_timeout_m)
       .Add("max_relative_sigma_m", &LocalNetworkOptions::max_relative_sigma_m)
-      .Add("max_landmarks", &LocalNetworkOptions::max_landmarks);
+      .Add("max_landmarks", &LocalNetworkOptions::max_landmarks)
+      .Add("fragment_radius_m", &LocalNetworkOptions::fragment_radius_m);
   return f;
 }
 
@@ -157,9 +158,11 @@ Fields<ConstellationMatchingOptions> MatchingFields() {
       .Add("min_extra_inliers", &M::min_extra_inliers)
       .Add("ambiguity_margin", &M::ambiguity_margin)
       .Add("ambiguity_margin_per_log_hypothesis", &M::ambiguity_margin_per_log_hypothesis)
+      .Add("min_score_per_log_hypothesis", &M::min_score_per_log_hypothesis)
       .Add("distinct_m", &M::distinct_m)
       .Add("distinct_yaw_deg", &M::distinct_yaw_deg)
       .Add("early_stop_score", &M::early_stop_score)
+      .Add("rescore_refined", &M::rescore_refined)
       .Nest("fit", &M::fit, FitFields());
   return f;
 }
