@@ -126,7 +126,9 @@ TEST(LocalNetwork, FragmentsOfOneRockAreOneLandmark) {
     // the first place again: one landmark with both observations.
     net.Update(Pose2(0.3, 0, 0), Eigen::Matrix3d::Zero(), 0.3, {Cand({4.7 + 0.45, 0.025})});
     EXPECT_EQ(net.landmarks().size(), radius > 0 ? 2u : 4u);
-    if (radius > 0) EXPECT_EQ(net.landmarks()[0].observations, 2);
+    if (radius > 0) {
+      EXPECT_EQ(net.landmarks()[0].observations, 2);
+    }
   }
 }
 
