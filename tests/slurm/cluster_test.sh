@@ -57,9 +57,10 @@ def rows(d):
     for x in r:
         x.pop("runtime_ms")
     return r
+WALL_TIME_KEYS = {"median_runtime_ms", "mean_runtime_ms", "runs_per_core_second"}
 def strip(j):
     if isinstance(j, dict):
-        return {k: strip(v) for k, v in j.items() if k != "median_runtime_ms"}
+        return {k: strip(v) for k, v in j.items() if k not in WALL_TIME_KEYS}
     if isinstance(j, list):
         return [strip(v) for v in j]
     return j
