@@ -228,6 +228,19 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     std::vector<double> tail;                // tail[m] = sum of upper[m..n-1]
     std::array<int, 3> skip{-1, -1, -1};
   };
+  // A local triangle's mean side variance (plus the orbital one), centroid
+  // and squared radius: what its transform's uncertainty depends on.
+  struct TriangleGeometry {
+    double var = 0, r2 = 0;
+    Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+  };
+  auto geometry = [&](const std::array<int, 3>& v) {
+    TriangleGeometry g;
+    g.var = (pair_var[v[0] * n + v[1]] + pair_var[v[1] * n + v[2]] + pair_var[v[2] * n + v[0]]) / 3.0 + orb_var;
+    g.centroid = (local.points[v[0]] + local.points[v[1]] + local.points[v[2]]) / 3.0;
+    for (int e = 0; e < 3; ++e) g.r2 = std::max(g.r2, (local.points[v[e]] - g.centroid).squaredNorm());
+    return g;
+  };
   auto make_gates = [&](const std::array<int, 3>& tri_l, double tri_var, const Eigen::Vector2d& tri_c, double tri_r2,
                         Gates* g) {
     g->var.assign(n, 0.0);
@@ -302,11 +315,9 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   for (const auto& tri : tris) {
     if (budget_spent || (!top.empty() && top[0].score >= o.early_stop_score)) break;
     ++rep.triangles_tried;
-    const double tri_var = (pair_var[tri.v[0] * n + tri.v[1]] + pair_var[tri.v[1] * n + tri.v[2]] +
-                            pair_var[tri.v[2] * n + tri.v[0]]) / 3.0 + orb_var;
-    const Eigen::Vector2d tri_c = (local.points[tri.v[0]] + local.points[tri.v[1]] + local.points[tri.v[2]]) / 3.0;
-    double tri_r2 = 0;
-    for (int e = 0; e < 3; ++e) tri_r2 = std::max(tri_r2, (local.points[tri.v[e]] - tri_c).squaredNorm());
+    const TriangleGeometry tg = geometry(tri.v);
+    const double tri_var = tg.var, tri_r2 = tg.r2;
+    const Eigen::Vector2d& tri_c = tg.centroid;
     std::array<Eigen::Vector2d, 3> src, arm;  // vertices, and about their centroid
     for (int e = 0; e < 3; ++e) src[e] = local.points[tri.v[e]], arm[e] = src[e] - tri_c;
     make_gates(tri.v, tri_var, tri_c, tri_r2, &gates);
@@ -408,14 +419,8 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
       int extra = 0;
       if (pass == 0) {
         for (int e = 0; e < 3; ++e) r->matches.push_back({h.tri_local[e], h.tri_orbital[e]});
-        const double tri_var = (pair_var[h.tri_local[0] * n + h.tri_local[1]] +
-                                pair_var[h.tri_local[1] * n + h.tri_local[2]] +
-                                pair_var[h.tri_local[2] * n + h.tri_local[0]]) / 3.0 + orb_var;
-        const Eigen::Vector2d tri_c =
-            (local.points[h.tri_local[0]] + local.points[h.tri_local[1]] + local.points[h.tri_local[2]]) / 3.0;
-        double tri_r2 = 0;
-        for (int e = 0; e < 3; ++e) tri_r2 = std::max(tri_r2, (local.points[h.tri_local[e]] - tri_c).squaredNorm());
-        make_gates(h.tri_local, tri_var, tri_c, tri_r2, &gates);
+        const TriangleGeometry tg = geometry(h.tri_local);
+        make_gates(h.tri_local, tg.var, tg.centroid, tg.r2, &gates);
         score_pose(t, h.tri_orbital, gates, &extra, &r->matches);
       } else {
         make_gates({-1, -1, -1}, 0.0, c, 1.0, &gates);

@@ -46,34 +46,38 @@ OrbitalNetwork::OrbitalNetwork(std::vector<loc::OrbitalLandmark> landmarks, doub
   for (const auto& l : landmarks_) points_.push_back(l.point_in_world);
 }
 
+bool OrbitalNetwork::CellRange(const Eigen::Vector2d& p, double radius, int* i0, int* i1, int* j0, int* j1) const {
+  if (landmarks_.empty()) return false;
+  // The grid starts at the network's minimum, so a box entirely below or
+  // above it is empty; otherwise the clamp does floor()'s work (the hot path
+  // of scoring).
+  const double u0 = (p.x() - radius - x0_) / cell_, u1 = (p.x() + radius - x0_) / cell_;
+  const double v0 = (p.y() - radius - y0_) / cell_, v1 = (p.y() + radius - y0_) / cell_;
+  if (!(u1 >= 0 && v1 >= 0 && u0 < nx_ && v0 < ny_)) return false;
+  *i0 = u0 > 0 ? static_cast<int>(u0) : 0;
+  *i1 = std::min(nx_ - 1, static_cast<int>(u1));
+  *j0 = v0 > 0 ? static_cast<int>(v0) : 0;
+  *j1 = std::min(ny_ - 1, static_cast<int>(v1));
+  return true;
+}
+
 void OrbitalNetwork::Near(const Eigen::Vector2d& p, double radius, std::vector<int>* out) const {
-  if (landmarks_.empty()) return;
-  const int i0 = std::max(0, static_cast<int>(std::floor((p.x() - radius - x0_) / cell_)));
-  const int i1 = std::min(nx_ - 1, static_cast<int>(std::floor((p.x() + radius - x0_) / cell_)));
-  const int j0 = std::max(0, static_cast<int>(std::floor((p.y() - radius - y0_) / cell_)));
-  const int j1 = std::min(ny_ - 1, static_cast<int>(std::floor((p.y() + radius - y0_) / cell_)));
+  int i0, i1, j0, j1;
+  if (!CellRange(p, radius, &i0, &i1, &j0, &j1)) return;
   const double r2 = radius * radius;
   for (int j = j0; j <= j1; ++j)
-    for (int i = i0; i <= i1; ++i)
-      for (int c = cell_start_[CellIndex(i, j)]; c < cell_start_[CellIndex(i, j) + 1]; ++c) {
-        const int k = cell_items_[c];
-        if ((landmarks_[k].point_in_world - p).squaredNorm() <= r2) out->push_back(k);
-      }
+    for (int c = cell_start_[CellIndex(i0, j)]; c < cell_start_[CellIndex(i1, j) + 1]; ++c) {
+      const int k = cell_items_[c];
+      if ((points_[k] - p).squaredNorm() <= r2) out->push_back(k);
+    }
 }
 
 int OrbitalNetwork::Nearest(const Eigen::Vector2d& p, double radius, double* d2) const {
   int best = -1;
   double best_d2 = radius * radius;
   if (d2) *d2 = best_d2;
-  if (landmarks_.empty()) return -1;
-  // Cell range of the query box; the grid starts at the network's minimum,
-  // so a box entirely below or above it is empty (the hot path of scoring:
-  // no floor() calls, the clamp does their work).
-  const double u0 = (p.x() - radius - x0_) / cell_, u1 = (p.x() + radius - x0_) / cell_;
-  const double v0 = (p.y() - radius - y0_) / cell_, v1 = (p.y() + radius - y0_) / cell_;
-  if (!(u1 >= 0 && v1 >= 0 && u0 < nx_ && v0 < ny_)) return -1;
-  const int i0 = u0 > 0 ? static_cast<int>(u0) : 0, i1 = std::min(nx_ - 1, static_cast<int>(u1));
-  const int j0 = v0 > 0 ? static_cast<int>(v0) : 0, j1 = std::min(ny_ - 1, static_cast<int>(v1));
+  int i0, i1, j0, j1;
+  if (!CellRange(p, radius, &i0, &i1, &j0, &j1)) return -1;
   for (int j = j0; j <= j1; ++j) {
     const int* first = cell_items_.data() + cell_start_[CellIndex(i0, j)];
     const int* last = cell_items_.data() + cell_start_[CellIndex(i1, j) + 1];

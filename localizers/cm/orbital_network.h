@@ -34,6 +34,8 @@ class OrbitalNetwork {
 
  private:
   int CellIndex(int i, int j) const { return j * nx_ + i; }
+  // Grid cells covering the box of half-side `radius` around p; false when none.
+  bool CellRange(const Eigen::Vector2d& p, double radius, int* i0, int* i1, int* j0, int* j1) const;
   std::vector<loc::OrbitalLandmark> landmarks_;
   double cell_ = 2.0, x0_ = 0, y0_ = 0, density_ = 0;
   int nx_ = 0, ny_ = 0;
