@@ -122,7 +122,6 @@ Fields<TripletIndexOptions> IndexFields() {
   f.Add("min_side_m", &TripletIndexOptions::min_side_m)
       .Add("max_side_m", &TripletIndexOptions::max_side_m)
       .Add("min_angle_deg", &TripletIndexOptions::min_angle_deg)
-      .Add("bin_m", &TripletIndexOptions::bin_m)
       .Add("max_entries", &TripletIndexOptions::max_entries);
   return f;
 }

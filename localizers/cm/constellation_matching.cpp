@@ -335,13 +335,11 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     const double yaw_gate = o.window_sigmas * std::sqrt(sigma_yaw * sigma_yaw + yaw_var);
     const double cos_gate = yaw_gate < M_PI ? std::cos(yaw_gate) : -2.0;
     const double window2 = o.window_sigmas * o.window_sigmas;
-    index->Query(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2],
-                 [&](const TripletIndex::Entry& en) {
+    const double tri_window_r[3] = {window_r[tri.v[0]], window_r[tri.v[1]], window_r[tri.v[2]]};
+    index->Query(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(), tri_window_r,
+                 [&](int v0, int v1, int v2) {
                    if (budget_spent) return;
-                   const int ov[3] = {en.v0, en.v1, en.v2};
-                   for (int e = 0; e < 3; ++e)
-                     if ((orbital.point(ov[e]) - src[e]).squaredNorm() > window_r[tri.v[e]] * window_r[tri.v[e]])
-                       return;
+                   const int ov[3] = {v0, v1, v2};
                    // The least-squares rigid transform of the triangle onto
                    // the triplet, in closed form.
                    const Eigen::Vector2d qc = (orbital.point(ov[0]) + orbital.point(ov[1]) + orbital.point(ov[2])) / 3.0;

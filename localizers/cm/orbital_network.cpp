@@ -98,92 +98,52 @@ void TripletIndexOptions::Check() const {
   if (!(max_side_m > min_side_m)) throw Error("TripletIndexOptions: max_side_m must be > min_side_m");
   if (!(min_angle_deg >= 0 && min_angle_deg < 60))
     throw Error("TripletIndexOptions: min_angle_deg must be in [0, 60)");
-  if (!(bin_m > 0)) throw Error("TripletIndexOptions: bin_m must be > 0");
-  if (max_entries < 3) throw Error("TripletIndexOptions: max_entries must be >= 3");
+  if (max_entries < 2) throw Error("TripletIndexOptions: max_entries must be >= 2");
 }
 
 bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_centre, double roi_radius,
                          const TripletIndexOptions& o, std::string* message) {
   o.Check();
+  network_ = &net;
+  roi_.clear();
+  start_.clear();
   entries_.clear();
-  bin_start_.clear();
   built_ = false;
   roi_centre_ = roi_centre;
   roi_radius_m_ = roi_radius;
-  bin_ = o.bin_m;
-  nb_ = static_cast<int>(std::ceil(o.max_side_m / o.bin_m)) + 1;
-  std::vector<int> in_roi;
-  net.Near(roi_centre, roi_radius, &in_roi);
-  std::sort(in_roi.begin(), in_roi.end());
-  num_landmarks_ = static_cast<int>(in_roi.size());
+  min_side2_ = o.min_side_m * o.min_side_m;
+  max_side2_ = o.max_side_m * o.max_side_m;
   const double cos_min = std::cos(o.min_angle_deg * M_PI / 180.0);
-  const double min2 = o.min_side_m * o.min_side_m, max2 = o.max_side_m * o.max_side_m;
+  cos2_min_ = cos_min * cos_min;
+  net.Near(roi_centre, roi_radius, &roi_);
+  std::sort(roi_.begin(), roi_.end());
+  num_landmarks_ = static_cast<int>(roi_.size());
+  const double roi2 = roi_radius * roi_radius;
+  start_.reserve(roi_.size() + 1);
+  start_.push_back(0);
   std::vector<int> nb;
-  std::vector<Entry> raw;
-  // The angle at a vertex is at least min_angle when the dot product of its
-  // two sides is at most cos_min times their lengths' product; on squared
-  // lengths, without square roots (the build's inner loop).
-  const double cos2_min = cos_min * cos_min;
-  auto angle_ok = [&](double dot, double l2a, double l2b) { return dot <= 0 || dot * dot <= cos2_min * l2a * l2b; };
-  for (int i : in_roi) {
+  for (int i : roi_) {
     nb.clear();
     net.Near(net.point(i), o.max_side_m, &nb);
-    // Neighbours with a larger index, inside the ROI, far enough.
-    std::vector<int> cand;
-    for (int j : nb)
-      if (j > i && (net.point(j) - roi_centre).norm() <= roi_radius &&
-          (net.point(j) - net.point(i)).squaredNorm() >= min2)
-        cand.push_back(j);
-    std::sort(cand.begin(), cand.end());
-    const Eigen::Vector2d& pi = net.point(i);
-    for (size_t a = 0; a < cand.size(); ++a)
-      for (size_t b = a + 1; b < cand.size(); ++b) {
-        const int j = cand[a], k = cand[b];
-        const Eigen::Vector2d &pj = net.point(j), &pk = net.point(k);
-        const Eigen::Vector2d ij = pj - pi, ik = pk - pi, jk = pk - pj;
-        const double dij2 = ij.squaredNorm(), dik2 = ik.squaredNorm(), djk2 = jk.squaredNorm();
-        if (djk2 < min2 || djk2 > max2) continue;
-        if (!angle_ok(ij.dot(ik), dij2, dik2) || !angle_ok(-ij.dot(jk), dij2, djk2) ||
-            !angle_ok(ik.dot(jk), dik2, djk2))
-          continue;
-        const double cross = ij.x() * ik.y() - ij.y() * ik.x();
-        int v[3] = {i, j, k};
-        float side[3] = {static_cast<float>(std::sqrt(dij2)), static_cast<float>(std::sqrt(djk2)),
-                         static_cast<float>(std::sqrt(dik2))};  // |v0v1|, |v1v2|, |v2v0|
-        if (cross < 0) {
-          std::swap(v[1], v[2]);  // i, k, j: |ik|, |kj|, |ji|
-          std::swap(side[0], side[2]);
-        }
-        for (int r = 0; r < 3; ++r)
-          raw.push_back({side[r], side[(r + 1) % 3], side[(r + 2) % 3], v[r], v[(r + 1) % 3], v[(r + 2) % 3]});
-        if (raw.size() > o.max_entries) {
-          if (message)
-            *message = "triplet index: more than " + std::to_string(o.max_entries) +
-                       " entries for " + std::to_string(in_roi.size()) +
-                       " landmarks; reduce the search window or max_side_m";
-          raw.clear();
-          return false;
-        }
-      }
+    const size_t first = entries_.size();
+    for (int k : nb) {
+      const double d2 = (net.point(k) - net.point(i)).squaredNorm();
+      if (k == i || d2 < min_side2_ || (net.point(k) - roi_centre).squaredNorm() > roi2) continue;
+      entries_.push_back({static_cast<float>(std::sqrt(d2)), k});
+    }
+    if (entries_.size() > o.max_entries) {
+      if (message)
+        *message = "triplet index: more than " + std::to_string(o.max_entries) + " neighbour entries for " +
+                   std::to_string(roi_.size()) + " landmarks; reduce the search window or max_side_m";
+      roi_.clear();
+      start_.clear();
+      entries_.clear();
+      return false;
+    }
+    std::sort(entries_.begin() + first, entries_.end(),
+              [](const Entry& x, const Entry& y) { return x.d < y.d || (x.d == y.d && x.k < y.k); });
+    start_.push_back(static_cast<uint32_t>(entries_.size()));
   }
-  // Counting sort on the (s01, s12) bin.
-  auto key = [&](const Entry& e) {
-    const int ia = std::min(nb_ - 1, static_cast<int>(e.s01 / bin_));
-    const int ib = std::min(nb_ - 1, static_cast<int>(e.s12 / bin_));
-    return ia * nb_ + ib;
-  };
-  bin_start_.assign(static_cast<size_t>(nb_) * nb_ + 1, 0);
-  for (const auto& e : raw) ++bin_start_[key(e) + 1];
-  for (size_t c = 1; c < bin_start_.size(); ++c) bin_start_[c] += bin_start_[c - 1];
-  entries_.resize(raw.size());
-  std::vector<uint32_t> fill(bin_start_.begin(), bin_start_.end() - 1);
-  for (const auto& e : raw) entries_[fill[key(e)]++] = e;
-  // Within a bin, by the third side: a query binary-searches its range.
-  for (size_t b = 0; b + 1 < bin_start_.size(); ++b)
-    std::sort(entries_.begin() + bin_start_[b], entries_.begin() + bin_start_[b + 1],
-              [](const Entry& x, const Entry& y) {
-                return x.s20 < y.s20 || (x.s20 == y.s20 && (x.v0 < y.v0 || (x.v0 == y.v0 && x.v1 < y.v1)));
-              });
   built_ = true;
   if (message) message->clear();
   return true;

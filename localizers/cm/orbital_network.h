@@ -47,35 +47,35 @@ struct TripletIndexOptions {
   double min_side_m = 1.0;       // shortest side of an indexed triangle (m)
   double max_side_m = 16.0;      // longest side (m): the extent of a local network
   double min_angle_deg = 12.0;   // smallest angle: near-collinear triplets match anything
-  double bin_m = 0.25;           // side-length bin of the lookup grid (m)
-  size_t max_entries = 6000000;  // memory cap (3 entries per triangle, 20 bytes each)
+  size_t max_entries = 6000000;  // memory cap on the neighbour lists (8 bytes per entry)
   void Check() const;
 };
 
-// Index of the orbital triangles on their side lengths, for DARCES: each
-// triangle (i, j, k) of landmarks inside a region of interest, vertices in
-// counter-clockwise order, is stored under its three cyclic rotations; the
-// side lengths (|v0 v1|, |v1 v2|, |v2 v0|) key a 2D bin grid on the first two
-// sides, entries of a bin sorted by the third. A query binary-searches the
-// third side's range in the bins of the tolerance box: its cost is about the
-// number of answers, not a scan of all triplets.
+// The orbital triangles for DARCES, indexed on their side lengths through
+// their vertices: every landmark of a region of interest keeps its neighbours
+// at min_side_m..max_side_m (inside the region) sorted by distance. A query
+// for a local triangle (sides a = |v0 v1|, b = |v1 v2|, c = |v2 v0|, each
+// vertex with its own search window) takes each orbital landmark p in v0's
+// window, binary-searches p's list for the q at a +- ta and the r at c +- tc,
+// and checks |q r| against b: its cost is the window's landmarks times the
+// answers per landmark, whatever the density (a table of every triangle of
+// the region would hold ~n k^2 entries for k neighbours: 40 M on one rock per
+// 4 m^2).
 class TripletIndex {
  public:
-  struct Entry {
-    float s01, s12, s20;  // side lengths (m)
-    int32_t v0, v1, v2;   // landmark indices, counter-clockwise
-  };
-
-  // Indexes the triangles whose three vertices lie within `roi_radius_m` of
-  // `roi_centre`. Returns false (and says why in *message) when the cap
-  // max_entries would be exceeded; the index is then empty.
+  // Indexes the landmarks within `roi_radius_m` of `roi_centre`. Returns
+  // false (and says why in *message) when the cap max_entries would be
+  // exceeded; the index is then empty.
   bool Build(const OrbitalNetwork& network, const Eigen::Vector2d& roi_centre, double roi_radius_m,
              const TripletIndexOptions& options, std::string* message = nullptr);
 
-  // Calls visit(const Entry&) for every entry with |s01 - a| <= ta,
-  // |s12 - b| <= tb and |s20 - c| <= tc.
+  // Calls visit(v0, v1, v2) for every counter-clockwise triangle of indexed
+  // landmarks that meets the shape rules, with |v0 v1| within ta of a,
+  // |v1 v2| within tb of b, |v2 v0| within tc of c, and vertex e within
+  // window_r[e] of window[e]. Deterministic order.
   template <typename Visit>
-  void Query(double a, double b, double c, double ta, double tb, double tc, Visit&& visit) const;
+  void Query(double a, double b, double c, double ta, double tb, double tc, const Eigen::Vector2d* window,
+             const double* window_r, Visit&& visit) const;
 
   size_t size() const { return entries_.size(); }
   int num_landmarks() const { return num_landmarks_; }
@@ -88,10 +88,15 @@ class TripletIndex {
   }
 
  private:
-  std::vector<Entry> entries_;        // sorted by bin of (s01, s12)
-  std::vector<uint32_t> bin_start_;   // nb * nb + 1
-  int nb_ = 0;
-  double bin_ = 0.25;
+  struct Entry {
+    float d;    // distance (m)
+    int32_t k;  // neighbour
+  };
+  const OrbitalNetwork* network_ = nullptr;
+  std::vector<int> roi_;            // indexed landmarks, ascending
+  std::vector<uint32_t> start_;     // roi_.size() + 1: landmark roi_[i]'s list
+  std::vector<Entry> entries_;      // per list, by distance then index
+  double min_side2_ = 0, max_side2_ = 0, cos2_min_ = 1;
   int num_landmarks_ = 0;
   bool built_ = false;
   Eigen::Vector2d roi_centre_ = Eigen::Vector2d::Zero();
@@ -99,22 +104,47 @@ class TripletIndex {
 };
 
 template <typename Visit>
-void TripletIndex::Query(double a, double b, double c, double ta, double tb, double tc,
-                         Visit&& visit) const {
-  if (entries_.empty()) return;
-  const int a0 = std::max(0, static_cast<int>((a - ta) / bin_));
-  const int a1 = std::min(nb_ - 1, static_cast<int>((a + ta) / bin_));
-  const int b0 = std::max(0, static_cast<int>((b - tb) / bin_));
-  const int b1 = std::min(nb_ - 1, static_cast<int>((b + tb) / bin_));
+void TripletIndex::Query(double a, double b, double c, double ta, double tb, double tc, const Eigen::Vector2d* window,
+                         const double* window_r, Visit&& visit) const {
+  if (!built_ || entries_.empty()) return;
+  const OrbitalNetwork& net = *network_;
+  const double w0 = window_r[0] * window_r[0], w1 = window_r[1] * window_r[1], w2 = window_r[2] * window_r[2];
+  const float alo = static_cast<float>(a - ta), ahi = static_cast<float>(a + ta);
   const float clo = static_cast<float>(c - tc), chi = static_cast<float>(c + tc);
-  for (int ia = a0; ia <= a1; ++ia)
-    for (int ib = b0; ib <= b1; ++ib) {
-      const Entry* first = entries_.data() + bin_start_[ia * nb_ + ib];
-      const Entry* last = entries_.data() + bin_start_[ia * nb_ + ib + 1];
-      first = std::lower_bound(first, last, clo, [](const Entry& e, float v) { return e.s20 < v; });
-      for (const Entry* en = first; en != last && en->s20 <= chi; ++en)
-        if (std::abs(en->s01 - a) <= ta && std::abs(en->s12 - b) <= tb) visit(*en);
+  const double blo = std::max(0.0, b - tb), bhi = b + tb;
+  const double blo2 = blo * blo, bhi2 = bhi * bhi;
+  auto by_d = [](const Entry& e, float v) { return e.d < v; };
+  // The angle at a vertex is at least min_angle when the dot product of its
+  // two sides is at most cos(min_angle) times their lengths' product; on
+  // squared lengths, without square roots.
+  auto angle_ok = [&](double dot, double l2a, double l2b) { return dot <= 0 || dot * dot <= cos2_min_ * l2a * l2b; };
+  for (size_t i = 0; i < roi_.size(); ++i) {
+    const int p = roi_[i];
+    const Eigen::Vector2d& pp = net.point(p);
+    if ((pp - window[0]).squaredNorm() > w0) continue;
+    const Entry* first = entries_.data() + start_[i];
+    const Entry* last = entries_.data() + start_[i + 1];
+    const Entry* q0 = std::lower_bound(first, last, alo, by_d);
+    const Entry* r0 = std::lower_bound(first, last, clo, by_d);
+    for (const Entry* eq = q0; eq != last && eq->d <= ahi; ++eq) {
+      const Eigen::Vector2d& pq = net.point(eq->k);
+      if ((pq - window[1]).squaredNorm() > w1) continue;
+      const Eigen::Vector2d u = pq - pp;
+      const double du2 = u.squaredNorm();
+      for (const Entry* er = r0; er != last && er->d <= chi; ++er) {
+        const Eigen::Vector2d& pr = net.point(er->k);
+        const Eigen::Vector2d v = pr - pp;
+        if (u.x() * v.y() - u.y() * v.x() <= 0) continue;  // counter-clockwise p, q, r only
+        const Eigen::Vector2d w = pr - pq;
+        const double dw2 = w.squaredNorm();
+        if (dw2 < blo2 || dw2 > bhi2 || dw2 < min_side2_ || dw2 > max_side2_) continue;
+        if ((pr - window[2]).squaredNorm() > w2) continue;
+        const double dv2 = v.squaredNorm();
+        if (!angle_ok(u.dot(v), du2, dv2) || !angle_ok(-u.dot(w), du2, dw2) || !angle_ok(v.dot(w), dv2, dw2)) continue;
+        visit(p, eq->k, er->k);
+      }
     }
+  }
 }
 
 }  // namespace alper::cm

@@ -47,8 +47,7 @@ TEST(OrbitalNetwork, NearAndNearestAgreeWithBruteForce) {
 }
 
 // The index returns exactly the triangles a scan of all triplets finds
-// (counter-clockwise, every rotation), while visiting only the bins of the
-// tolerance box.
+// (counter-clockwise, every rotation, shape rules, vertex windows).
 TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
   Rng rng(9);
   const OrbitalNetwork net(RandomNetwork(rng, 120, 25));
@@ -56,6 +55,7 @@ TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
   o.max_side_m = 12;
   TripletIndex index;
   ASSERT_TRUE(index.Build(net, {0, 0}, 40, o));
+  EXPECT_EQ(index.num_landmarks(), 120);
   // Brute force: every CCW-oriented triplet with valid sides and angles, in
   // its three rotations.
   std::vector<std::tuple<int, int, int, double, double, double>> all;
@@ -78,24 +78,52 @@ TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
                            (net.point(p2) - net.point(p0)).norm());
         }
       }
-  EXPECT_EQ(index.size(), all.size());
-  size_t visited_total = 0;
+  size_t answers = 0;
   for (int q = 0; q < 100; ++q) {
     const auto& ref = all[rng.UniformInt(all.size())];
     const double a = std::get<3>(ref) + rng.Uniform(-0.3, 0.3), b = std::get<4>(ref) + rng.Uniform(-0.3, 0.3),
                  c = std::get<5>(ref) + rng.Uniform(-0.3, 0.3);
     const double t = 0.4;
+    // Half the queries with windows covering everything, half with windows
+    // of 3-15 m around the reference triangle's vertices, shifted.
+    Eigen::Vector2d window[3];
+    double window_r[3];
+    const int ref_v[3] = {std::get<0>(ref), std::get<1>(ref), std::get<2>(ref)};
+    for (int e = 0; e < 3; ++e) {
+      window[e] = q % 2 ? Eigen::Vector2d(0, 0) : net.point(ref_v[e]) + Eigen::Vector2d(rng.Uniform(-2, 2), rng.Uniform(-2, 2));
+      window_r[e] = q % 2 ? 100 : rng.Uniform(3, 15);
+    }
     std::set<std::tuple<int, int, int>> got, want;
-    index.Query(a, b, c, t, t, t, [&](const TripletIndex::Entry& e) { got.insert({e.v0, e.v1, e.v2}); });
-    for (const auto& x : all)
-      if (std::abs(std::get<3>(x) - a) <= t && std::abs(std::get<4>(x) - b) <= t && std::abs(std::get<5>(x) - c) <= t)
-        want.insert({std::get<0>(x), std::get<1>(x), std::get<2>(x)});
+    index.Query(a, b, c, t, t, t, window, window_r, [&](int v0, int v1, int v2) {
+      EXPECT_TRUE(got.insert({v0, v1, v2}).second) << "visited twice";
+    });
+    for (const auto& x : all) {
+      const int xv[3] = {std::get<0>(x), std::get<1>(x), std::get<2>(x)};
+      bool inside = true;
+      for (int e = 0; e < 3; ++e) inside = inside && (net.point(xv[e]) - window[e]).norm() <= window_r[e];
+      if (inside && std::abs(std::get<3>(x) - a) <= t && std::abs(std::get<4>(x) - b) <= t &&
+          std::abs(std::get<5>(x) - c) <= t)
+        want.insert({xv[0], xv[1], xv[2]});
+    }
     EXPECT_EQ(got, want);
-    visited_total += got.size();
+    answers += got.size();
   }
-  // A query is answered from a few bins: the answers are a tiny share of
-  // the entries (a scan would touch all of them).
-  EXPECT_LT(visited_total / 100.0, 0.02 * index.size());
+  EXPECT_GT(answers, 100u);  // the queries were not all empty
+}
+
+// One rock per 4 m^2 over 80 m x 80 m: the table of every triangle within
+// 16 m would hold ~1600 x C(200, 2) entries; the neighbour lists hold each
+// landmark's ~200 neighbours, so the default cap is far away.
+TEST(TripletIndex, DenseNetworkFitsTheDefaultCap) {
+  Rng rng(3);
+  const OrbitalNetwork net(RandomNetwork(rng, 1600, 40));
+  TripletIndexOptions o;
+  TripletIndex index;
+  std::string msg;
+  ASSERT_TRUE(index.Build(net, {0, 0}, 60, o, &msg)) << msg;
+  EXPECT_EQ(index.num_landmarks(), 1600);
+  EXPECT_LT(index.size(), 1600u * 210u);  // within 16 m of an inner landmark: ~200 at 0.25 per m^2
+  EXPECT_GT(index.size(), 1600u * 80u);   // border landmarks have fewer
 }
 
 TEST(TripletIndex, CapAndCoverage) {
@@ -106,8 +134,9 @@ TEST(TripletIndex, CapAndCoverage) {
   TripletIndex index;
   std::string msg;
   EXPECT_FALSE(index.Build(net, {0, 0}, 20, o, &msg));
-  EXPECT_NE(msg.find("more than 1000 entries"), std::string::npos);
+  EXPECT_NE(msg.find("more than 1000 neighbour entries"), std::string::npos) << msg;
   EXPECT_EQ(index.size(), 0u);
+  EXPECT_FALSE(index.built());
   o.max_entries = 100000000;
   ASSERT_TRUE(index.Build(net, {0, 0}, 5, o));
   EXPECT_TRUE(index.Covers({1, 1}, 2));
