@@ -118,6 +118,8 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
   net.Near(roi_centre, roi_radius, &roi_);
   std::sort(roi_.begin(), roi_.end());
   num_landmarks_ = static_cast<int>(roi_.size());
+  row_of_.assign(net.size(), -1);
+  for (size_t r = 0; r < roi_.size(); ++r) row_of_[roi_[r]] = static_cast<int>(r);
   const double roi2 = roi_radius * roi_radius;
   start_.reserve(roi_.size() + 1);
   start_.push_back(0);
@@ -136,6 +138,7 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
         *message = "triplet index: more than " + std::to_string(o.max_entries) + " neighbour entries for " +
                    std::to_string(roi_.size()) + " landmarks; reduce the search window or max_side_m";
       roi_.clear();
+      row_of_.clear();
       start_.clear();
       entries_.clear();
       return false;

@@ -94,6 +94,7 @@ class TripletIndex {
   };
   const OrbitalNetwork* network_ = nullptr;
   std::vector<int> roi_;            // indexed landmarks, ascending
+  std::vector<int> row_of_;         // per network landmark: its row in roi_, or -1
   std::vector<uint32_t> start_;     // roi_.size() + 1: landmark roi_[i]'s list
   std::vector<Entry> entries_;      // per list, by distance then index
   double min_side2_ = 0, max_side2_ = 0, cos2_min_ = 1;
@@ -108,40 +109,51 @@ void TripletIndex::Query(double a, double b, double c, double ta, double tb, dou
                          const double* window_r, Visit&& visit) const {
   if (!built_ || entries_.empty()) return;
   const OrbitalNetwork& net = *network_;
-  const double w0 = window_r[0] * window_r[0], w1 = window_r[1] * window_r[1], w2 = window_r[2] * window_r[2];
+  const double w1 = window_r[1] * window_r[1], w2 = window_r[2] * window_r[2];
   const float alo = static_cast<float>(a - ta), ahi = static_cast<float>(a + ta);
   const float clo = static_cast<float>(c - tc), chi = static_cast<float>(c + tc);
-  const double blo = std::max(0.0, b - tb), bhi = b + tb;
+  const double blo = std::max(std::sqrt(min_side2_), b - tb), bhi = std::min(std::sqrt(max_side2_), b + tb);
+  if (!(alo <= ahi && clo <= chi && blo <= bhi)) return;
   const double blo2 = blo * blo, bhi2 = bhi * bhi;
   auto by_d = [](const Entry& e, float v) { return e.d < v; };
   // The angle at a vertex is at least min_angle when the dot product of its
   // two sides is at most cos(min_angle) times their lengths' product; on
   // squared lengths, without square roots.
   auto angle_ok = [&](double dot, double l2a, double l2b) { return dot <= 0 || dot * dot <= cos2_min_ * l2a * l2b; };
-  for (size_t i = 0; i < roi_.size(); ++i) {
-    const int p = roi_[i];
+  struct Third {
+    int k;
+    Eigen::Vector2d v;  // p -> r
+    double dv2;
+  };
+  std::vector<int> first_vertices;
+  net.Near(window[0], window_r[0], &first_vertices);
+  std::vector<Third> thirds;
+  for (const int p : first_vertices) {
+    const int row = row_of_[p];
+    if (row < 0) continue;
     const Eigen::Vector2d& pp = net.point(p);
-    if ((pp - window[0]).squaredNorm() > w0) continue;
-    const Entry* first = entries_.data() + start_[i];
-    const Entry* last = entries_.data() + start_[i + 1];
-    const Entry* q0 = std::lower_bound(first, last, alo, by_d);
-    const Entry* r0 = std::lower_bound(first, last, clo, by_d);
-    for (const Entry* eq = q0; eq != last && eq->d <= ahi; ++eq) {
+    const Entry* first = entries_.data() + start_[row];
+    const Entry* last = entries_.data() + start_[row + 1];
+    // The third vertices at c +- tc from p inside their window, once per p.
+    thirds.clear();
+    for (const Entry* er = std::lower_bound(first, last, clo, by_d); er != last && er->d <= chi; ++er) {
+      const Eigen::Vector2d& pr = net.point(er->k);
+      if ((pr - window[2]).squaredNorm() <= w2) thirds.push_back({er->k, pr - pp, (pr - pp).squaredNorm()});
+    }
+    if (thirds.empty()) continue;
+    for (const Entry* eq = std::lower_bound(first, last, alo, by_d); eq != last && eq->d <= ahi; ++eq) {
       const Eigen::Vector2d& pq = net.point(eq->k);
       if ((pq - window[1]).squaredNorm() > w1) continue;
       const Eigen::Vector2d u = pq - pp;
       const double du2 = u.squaredNorm();
-      for (const Entry* er = r0; er != last && er->d <= chi; ++er) {
-        const Eigen::Vector2d& pr = net.point(er->k);
-        const Eigen::Vector2d v = pr - pp;
-        if (u.x() * v.y() - u.y() * v.x() <= 0) continue;  // counter-clockwise p, q, r only
-        const Eigen::Vector2d w = pr - pq;
+      for (const Third& t : thirds) {
+        if (u.x() * t.v.y() - u.y() * t.v.x() <= 0) continue;  // counter-clockwise p, q, r only
+        const Eigen::Vector2d w = t.v - u;                      // q -> r
         const double dw2 = w.squaredNorm();
-        if (dw2 < blo2 || dw2 > bhi2 || dw2 < min_side2_ || dw2 > max_side2_) continue;
-        if ((pr - window[2]).squaredNorm() > w2) continue;
-        const double dv2 = v.squaredNorm();
-        if (!angle_ok(u.dot(v), du2, dv2) || !angle_ok(-u.dot(w), du2, dw2) || !angle_ok(v.dot(w), dv2, dw2)) continue;
-        visit(p, eq->k, er->k);
+        if (dw2 < blo2 || dw2 > bhi2) continue;
+        if (!angle_ok(u.dot(t.v), du2, t.dv2) || !angle_ok(-u.dot(w), du2, dw2) || !angle_ok(t.v.dot(w), t.dv2, dw2))
+          continue;
+        visit(p, eq->k, t.k);
       }
     }
   }
