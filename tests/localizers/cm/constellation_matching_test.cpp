@@ -93,6 +93,30 @@ TEST(MatchConstellation, RecoversALargeOffset) {
   EXPECT_GE(ok, 9);  // the network is well determined; one ambiguous roll is tolerated
 }
 
+// One rock per 4 m^2 (the paper17 dense scenes) and a 20 m / 10 deg input
+// error: ~2800 orbital landmarks in the 3-sigma window. The triplet index
+// must hold them (a table of every triangle overflowed here) and the answer
+// must be the truth or no estimate, never a confident wrong pose.
+TEST(MatchConstellation, DenseFieldWideWindow) {
+  Rng rng(8);
+  int estimated = 0;
+  for (int trial = 0; trial < 4; ++trial) {
+    const Pose2 w_from_o(rng.Uniform(-14, 14), rng.Uniform(-14, 14), DegToRad(rng.Uniform(-10, 10)));
+    Scenario s = MakeScenario(rng, 30, 3, 0.25, 0.05, w_from_o);
+    const Eigen::Matrix3d cov = Eigen::Vector3d(400, 400, std::pow(DegToRad(10), 2)).asDiagonal();
+    TripletIndex index;
+    ConstellationMatchingReport rep;
+    const bool ok = MatchConstellation(s.local, s.orbital, &index, cov, ConstellationMatchingOptions(), &rep);
+    EXPECT_EQ(rep.message.find("triplet index"), std::string::npos) << rep.message;
+    EXPECT_GT(index.num_landmarks(), 2000);
+    if (!ok) continue;
+    ++estimated;
+    EXPECT_LT(std::hypot(rep.world_from_rover.x - s.world_from_rover.x, rep.world_from_rover.y - s.world_from_rover.y),
+              1.25);
+  }
+  EXPECT_GE(estimated, 2);  // 30 precise landmarks: the truth stands out
+}
+
 TEST(MatchConstellation, ReportsWhyThereIsNoEstimate) {
   Rng rng(5);
   Scenario s = MakeScenario(rng, 8, 0, 1.0 / 16, 0.05, Pose2(1, 1, 0.1));
