@@ -134,8 +134,11 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     rep.index_ms = std::chrono::duration<double, std::milli>(Clock::now() - ti).count();
     if (!ok) return finish(false, msg);
   }
-  const double density =
-      std::max(static_cast<double>(index->num_landmarks()), 1.0) / (M_PI * index->roi_radius_m() * index->roi_radius_m());
+  // Landmarks per m^2 where landmarks can be: over the whole search region
+  // a wide window reaches past the mapped area, and a diluted density
+  // credited every chance match (1 rock / 4 m^2 read as 1 / 11 m^2: about a
+  // nat per match, wrong poses 15-37 m off accepted on p17_07_dense).
+  const double density = index->density_per_m2();
 
   // -- local triangles, most promising first.
   std::vector<double> pair_var(static_cast<size_t>(n) * n, 0.0);

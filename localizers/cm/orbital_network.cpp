@@ -23,6 +23,8 @@ OrbitalNetwork::OrbitalNetwork(std::vector<loc::OrbitalLandmark> landmarks, doub
   }
   x0_ = mn.x();
   y0_ = mn.y();
+  x1_ = mx.x();
+  y1_ = mx.y();
   nx_ = static_cast<int>((mx.x() - x0_) / cell_) + 1;
   ny_ = static_cast<int>((mx.y() - y0_) / cell_) + 1;
   if (static_cast<double>(nx_) * ny_ > 5e7)
@@ -93,6 +95,23 @@ int OrbitalNetwork::Nearest(const Eigen::Vector2d& p, double radius, double* d2)
   return best;
 }
 
+double OrbitalNetwork::AreaWithin(const Eigen::Vector2d& c, double r) const {
+  if (landmarks_.empty() || !(r > 0)) return 0;
+  // Strips across x: the chord of the disk clipped to [y0, y1], midpoint
+  // rule (error well under 1 % for 256 strips).
+  const double xa = std::max(x0_, c.x() - r), xb = std::min(x1_, c.x() + r);
+  if (!(xb > xa)) return 0;
+  const int strips = 256;
+  const double w = (xb - xa) / strips;
+  double area = 0;
+  for (int i = 0; i < strips; ++i) {
+    const double dx = xa + (i + 0.5) * w - c.x();
+    const double h = std::sqrt(std::max(0.0, r * r - dx * dx));
+    area += std::max(0.0, std::min(y1_, c.y() + h) - std::max(y0_, c.y() - h)) * w;
+  }
+  return area;
+}
+
 void TripletIndexOptions::Check() const {
   if (!(min_side_m >= 0)) throw Error("TripletIndexOptions: min_side_m must be >= 0");
   if (!(max_side_m > min_side_m)) throw Error("TripletIndexOptions: max_side_m must be > min_side_m");
@@ -118,6 +137,7 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
   net.Near(roi_centre, roi_radius, &roi_);
   std::sort(roi_.begin(), roi_.end());
   num_landmarks_ = static_cast<int>(roi_.size());
+  density_ = std::max(num_landmarks_, 1) / std::max(net.AreaWithin(roi_centre, roi_radius), 1.0);
   row_of_.assign(net.size(), -1);
   for (size_t r = 0; r < roi_.size(); ++r) row_of_[roi_[r]] = static_cast<int>(r);
   const double roi2 = roi_radius * roi_radius;

@@ -31,13 +31,17 @@ class OrbitalNetwork {
   int Nearest(const Eigen::Vector2d& p, double radius_m, double* d2) const;
   // Landmarks per m^2 over the bounding box of the network (0 if empty).
   double density_per_m2() const { return density_; }
+  // Area (m^2) of the disk (centre, radius) inside the network's bounding
+  // box: where landmarks can be, so the denominator of a local density
+  // (a disk reaching past the mapped area would dilute it).
+  double AreaWithin(const Eigen::Vector2d& centre, double radius_m) const;
 
  private:
   int CellIndex(int i, int j) const { return j * nx_ + i; }
   // Grid cells covering the box of half-side `radius` around p; false when none.
   bool CellRange(const Eigen::Vector2d& p, double radius, int* i0, int* i1, int* j0, int* j1) const;
   std::vector<loc::OrbitalLandmark> landmarks_;
-  double cell_ = 2.0, x0_ = 0, y0_ = 0, density_ = 0;
+  double cell_ = 2.0, x0_ = 0, y0_ = 0, x1_ = 0, y1_ = 0, density_ = 0;
   int nx_ = 0, ny_ = 0;
   std::vector<int> cell_start_, cell_items_;  // CSR grid, cells in row-major order
   std::vector<Eigen::Vector2d> points_;      // landmarks_[k].point_in_world, packed for the queries
@@ -79,6 +83,9 @@ class TripletIndex {
 
   size_t size() const { return entries_.size(); }
   int num_landmarks() const { return num_landmarks_; }
+  // Indexed landmarks per m^2 of the region inside the network's bounding
+  // box (OrbitalNetwork::AreaWithin; at least 1 m^2).
+  double density_per_m2() const { return density_; }
   const Eigen::Vector2d& roi_centre() const { return roi_centre_; }
   double roi_radius_m() const { return roi_radius_m_; }
   bool built() const { return built_; }
@@ -98,6 +105,7 @@ class TripletIndex {
   std::vector<uint32_t> start_;     // roi_.size() + 1: landmark roi_[i]'s list
   std::vector<Entry> entries_;      // per list, by distance then index
   double min_side2_ = 0, max_side2_ = 0, cos2_min_ = 1;
+  double density_ = 0;
   int num_landmarks_ = 0;
   bool built_ = false;
   Eigen::Vector2d roi_centre_ = Eigen::Vector2d::Zero();

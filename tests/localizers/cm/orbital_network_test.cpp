@@ -46,6 +46,31 @@ TEST(OrbitalNetwork, NearAndNearestAgreeWithBruteForce) {
   EXPECT_EQ(empty.Nearest({0, 0}, 5, &d2), -1);
 }
 
+// The density's denominator: a disk inside the network's box, on its corner,
+// astride an edge, outside it.
+TEST(OrbitalNetwork, AreaWithinTheBoundingBox) {
+  std::vector<loc::OrbitalLandmark> corners = {{0, {-50, -50}, 0.25}, {1, {50, 50}, 0.25}};
+  const OrbitalNetwork net(corners);
+  EXPECT_NEAR(net.AreaWithin({0, 0}, 10), M_PI * 100, 0.5);
+  EXPECT_NEAR(net.AreaWithin({50, 50}, 10), M_PI * 100 / 4, 0.5);
+  EXPECT_NEAR(net.AreaWithin({50, 0}, 10), M_PI * 100 / 2, 0.5);
+  EXPECT_NEAR(net.AreaWithin({0, 0}, 200), 100.0 * 100.0, 1.0);
+  EXPECT_EQ(net.AreaWithin({200, 0}, 10), 0.0);
+  EXPECT_EQ(OrbitalNetwork().AreaWithin({0, 0}, 10), 0.0);
+}
+
+// A region reaching far past the mapped area: the index's density is the
+// network's, not the landmarks spread over the whole disk.
+TEST(TripletIndex, DensityIsOverTheMappedPart) {
+  Rng rng(5);
+  const OrbitalNetwork net(RandomNetwork(rng, 1000, 25));  // 1000 in 50 m x 50 m: 0.4 per m^2
+  TripletIndex index;
+  ASSERT_TRUE(index.Build(net, {20, 0}, 80, TripletIndexOptions()));
+  EXPECT_NEAR(index.density_per_m2(), 0.4, 0.02);
+  ASSERT_TRUE(index.Build(net, {0, 0}, 10, TripletIndexOptions()));
+  EXPECT_NEAR(index.density_per_m2(), 0.4, 0.08);  // ~125 landmarks: Poisson noise
+}
+
 // The index returns exactly the triangles a scan of all triplets finds
 // (counter-clockwise, every rotation, shape rules, vertex windows).
 TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
