@@ -4,7 +4,6 @@
 #include <filesystem>
 #include <memory>
 #include <string>
-#include <thread>
 
 #include "apps/commands.h"
 #include "campaign/config.h"
@@ -12,6 +11,7 @@
 #include "campaign/runner.h"
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/parallel.h"
 #include "core/json_io.h"
 
 namespace fs = std::filesystem;
@@ -67,7 +67,7 @@ void AddRegressCommand(CLI::App& app) {
     fs::remove_all(opt.out_dir);
     std::printf("regress: campaign of %zu runs\n", config.TotalRuns());
     std::fflush(stdout);
-    const int threads = a->threads > 0 ? a->threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    const int threads = DefaultThreads(a->threads);
     const double calibration_before = campaign::CalibrationMs(threads);
     campaign::RunCampaign(config, opt);
     // The machine's speed around the campaign, for its timings.

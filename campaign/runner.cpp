@@ -13,6 +13,7 @@
 #include "core/csv.h"
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/parallel.h"
 #include "core/json_io.h"
 #include "core/progress.h"
 
@@ -282,8 +283,7 @@ CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& 
       progress.Tick();
     }
   };
-  const int threads = opt.threads > 0 ? opt.threads
-                                      : std::max(1u, std::thread::hardware_concurrency());
+  const int threads = DefaultThreads(opt.threads);
   std::vector<std::thread> pool;
   for (int t = 0; t < std::min<int>(threads, std::max<size_t>(1, pending.size())); ++t)
     pool.emplace_back(worker);

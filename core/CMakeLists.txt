@@ -5,6 +5,7 @@ add_library(alper_core STATIC
   file_util.cpp
   image_io.cpp
   json_io.cpp
+  parallel.cpp
   pose.cpp
   progress.cpp
   raster.cpp

@@ -2,11 +2,9 @@
 
 #include <unistd.h>
 
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <exception>
 #include <filesystem>
 #include <mutex>
 #include <sstream>
@@ -18,6 +16,7 @@
 #include "core/error.h"
 #include "core/exr_io.h"
 #include "core/json_io.h"
+#include "core/parallel.h"
 #include "core/progress.h"
 #include "stereo/disparity.h"
 
@@ -244,33 +243,11 @@ int ComputeDataset(const Dataset& dataset, int first, int last, const StereoOpti
   std::vector<int> todo;
   for (int f = first; f < last; ++f)
     if (!IsCached(dataset, options, f)) todo.push_back(f);
-  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  threads = std::min<int>(threads, std::max<size_t>(1, todo.size()));
   Progress bar("stereo " + dataset.name() + " [" + options.Key() + "]", todo.size(), progress);
-  std::atomic<size_t> next{0};
-  std::atomic<bool> failed{false};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto work = [&] {
-    while (!failed) {
-      const size_t i = next++;
-      if (i >= todo.size()) return;
-      try {
-        LoadOrCompute(dataset, todo[i], options);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-        failed = true;
-        return;
-      }
-      bar.Tick();
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
+  ParallelFor(todo.size(), threads, [&](size_t i) {
+    LoadOrCompute(dataset, todo[i], options);
+    bar.Tick();
+  });
   bar.Finish();
   return static_cast<int>(todo.size());
 }

@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/json_io.h"
+#include "core/parallel.h"
 #include "core/progress.h"
 #include "core/sha256.h"
 #include "localizers/cm/cm_options_io.h"
@@ -191,11 +192,13 @@ std::shared_ptr<const FrameCandidates> LoadOrExtractCandidates(const Dataset& ds
   const std::string path = dir + "/candidates.csv";
   if (std::filesystem::exists(path)) return std::make_shared<FrameCandidates>(ReadCandidates(path, ds.frame_count()));
   auto fc = std::make_shared<FrameCandidates>(ds.frame_count());
+  // Frames are independent (a DEM provider computes a missing stereo frame
+  // into its own cache folder): on all cores.
   Progress progress("cm rock extraction " + ds.name(), ds.frame_count(), show_progress);
-  for (int f = 0; f < ds.frame_count(); ++f) {
-    (*fc)[f] = ExtractRocks(dems(f), options);
+  ParallelFor(ds.frame_count(), 0, [&](size_t f) {
+    (*fc)[f] = ExtractRocks(dems(static_cast<int>(f)), options);
     progress.Tick();
-  }
+  });
   progress.Finish();
   SaveJsonFileAtomic(dir + "/key.json", key_json);
   WriteCandidates(path, *fc);

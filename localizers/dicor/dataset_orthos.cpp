@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "core/json_io.h"
+#include "core/parallel.h"
 #include "core/progress.h"
 #include "core/sha256.h"
 #include "stereo/ortho.h"
@@ -155,10 +156,12 @@ std::vector<LocalOrtho> LoadOrMakeDatasetOrthos(const Dataset& dataset,
   }
   std::vector<LocalOrtho> out(n);
   Progress progress("dicor orthoimages", static_cast<size_t>(missing), o.progress && missing > 0);
-  for (int i = 0; i < n; ++i) {
+  // Frames are independent, each written to its own files: on o.threads.
+  ParallelFor(n, o.threads, [&](size_t k) {
+    const int i = static_cast<int>(k);
     if (fs::exists(base(i) + ".json")) {
       out[i] = ToLocal(stereo::ReadOrtho(base(i)));
-      continue;
+      return;
     }
     out[i] = MakeDatasetOrtho(dataset, i, o);
     stereo::Orthoimage s;
@@ -168,7 +171,7 @@ std::vector<LocalOrtho> LoadOrMakeDatasetOrthos(const Dataset& dataset,
     s.valid = out[i].valid;
     stereo::WriteOrtho(base(i), s);  // .exr first, then .json: .json marks a complete frame
     progress.Tick();
-  }
+  });
   progress.Finish();
   return out;
 }
