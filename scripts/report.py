@@ -150,7 +150,10 @@ def figure_terrain_deviation(runs, thr, out_dir):
                 base = [r for r in rs if r["initial_offset_m"] == o]
                 sel = [r for r in base if tv in r["terrain"].split("|")]
                 dev.append(100 * (rate(sel) - rate(base)))
-            ax.plot(offsets, dev, "o-", label=tv.split(".")[-1])
+            # "scene.rocks.mean_distance_m=2.0" -> "mean_distance_m=2.0" (a split on
+            # every "." would keep only the value's decimals).
+            key, _, value = tv.partition("=")
+            ax.plot(offsets, dev, "o-", label=key.split(".")[-1] + "=" + value)
         ax.axhline(0, color="grey")
         ax.set_xlabel("initial position offset (m)")
         ax.set_ylabel("success-rate deviation (points)")
