@@ -19,6 +19,7 @@ std::string DicorOptions::Check() const {
     return "need 0 < min_window_m <= max_window_m";
   if (!(local_noise_dn >= 0)) return "local_noise_dn must be >= 0";
   if (confirmations < 0) return "confirmations must be >= 0";
+  if (!(max_heading_sigma_deg >= 0)) return "max_heading_sigma_deg must be >= 0";
   if (!(confirm_tolerance_m > 0)) return "confirm_tolerance_m must be > 0";
   return "";
 }
@@ -109,6 +110,16 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
   if (report_.mosaic_layers < o.buffer.min_entries && report_.mosaic_layers > 0)
     return fail("acquisition buffer filling: " + std::to_string(report_.mosaic_layers) + " of " +
                 std::to_string(o.buffer.min_entries) + " acquisitions");
+
+  const double sigma_yaw_deg = RadToDeg(std::sqrt(std::max(in.covariance(2, 2), 0.0)));
+  if (o.max_heading_sigma_deg > 0 && sigma_yaw_deg > o.max_heading_sigma_deg) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf,
+                  "heading too uncertain: std %.1f deg > %.1f deg (DICOR lays the mosaic out "
+                  "with the input heading)",
+                  sigma_yaw_deg, o.max_heading_sigma_deg);
+    return fail(buf);
+  }
 
   const auto t0 = std::chrono::steady_clock::now();
   mosaic_ = BuildMosaic(layers, factory_.orbital().georef(), o.search.coarse_factor);

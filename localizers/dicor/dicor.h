@@ -30,6 +30,12 @@ struct DicorOptions {
   int confirmations = 1;         // accepted estimates must be confirmed by this many later ones
                                  // (each after a new buffer entry) whose shift agrees
   double confirm_tolerance_m = 1.0;  // m, agreement of the shifts (estimate - input)
+  // deg: no estimate while the input heading's std exceeds this (0: no
+  // limit). DICOR does not estimate the yaw; the mosaic is laid out with the
+  // input heading, turned by its error (alper regress --level full: at 10 deg
+  // 4-9 % of the estimates were > 10 m off, at 20 deg 8 of 9; at 5 deg none
+  // in 1700 runs).
+  double max_heading_sigma_deg = 7.5;
   bool reject_uncertain = true;  // false: estimates the analysis rejects are returned `degraded`
   double local_noise_dn = 1.5;   // DN, noise std of the local orthoimages (contrast floor)
 

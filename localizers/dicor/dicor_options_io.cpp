@@ -90,6 +90,7 @@ struct Binders {
     top.Bind("window_margin_m", &o.window_margin_m);
     top.Bind("min_window_m", &o.min_window_m);
     top.Bind("max_window_m", &o.max_window_m);
+    top.Bind("max_heading_sigma_deg", &o.max_heading_sigma_deg);
     top.Bind("reject_uncertain", &o.reject_uncertain);
     top.Bind("confirmations", &o.confirmations);
     top.Bind("confirm_tolerance_m", &o.confirm_tolerance_m);

@@ -123,6 +123,37 @@ TEST(DicorLocalizer, AnOptimumIsReturnedOnlyOnceConfirmed) {
   EXPECT_NE(reasons.back().find("unconfirmed optimum"), std::string::npos) << reasons.back();
 }
 
+// DICOR keeps the input heading: past max_heading_sigma_deg it says so
+// instead of matching a turned mosaic; within it, it estimates.
+TEST(DicorLocalizer, AnUncertainHeadingGivesNoEstimate) {
+  const auto frames = synth::MakeLocalOrthos(Scene(), {45, 135}, {}, 1000);
+  auto first_estimate = [&](double heading_error_deg, double heading_sigma_deg, std::string* last_reason) {
+    DicorOptions o;
+    const DicorFactory f(Scene().orbital.image, Scene().orbital.georef, Scene().orbital.noise_sigma_dn, frames, o);
+    auto run = f.NewDicorRun(0);
+    double distance = 0;
+    for (int i = 0; i < 60; ++i) {
+      const Pose2 t = Scene().trajectory[i];
+      if (i > 0) distance += (t.translation() - Scene().trajectory[i - 1].translation()).norm();
+      loc::LocalizerInput in;
+      in.frame = i;
+      in.world_from_rover = Pose2(t.x + 3.0, t.y - 2.0, t.yaw + DegToRad(heading_error_deg));
+      in.covariance = Eigen::Vector3d(16, 16, std::pow(DegToRad(heading_sigma_deg), 2)).asDiagonal();
+      in.distance_m = distance;
+      const loc::LocalizerEstimate e = run->Process(in);
+      if (e.estimated) return (e.world_from_rover.translation() - t.translation()).norm();
+      *last_reason = e.reason;
+    }
+    return -1.0;
+  };
+  std::string reason;
+  EXPECT_EQ(first_estimate(10, 10, &reason), -1.0);
+  EXPECT_NE(reason.find("heading too uncertain: std 10.0 deg > 7.5 deg"), std::string::npos) << reason;
+  const double error = first_estimate(2, 2, &reason);
+  ASSERT_GE(error, 0) << reason;
+  EXPECT_LT(error, 0.5);
+}
+
 TEST(DicorLocalizer, AFrameWithoutOrthoimageGivesNoEstimate) {
   const DicorFactory& f = Factory(45);
   auto run = f.NewDicorRun(0);
