@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   alper::apps::AddDicorBenchCommand(app);
   alper::apps::AddCmBenchCommand(app);
   alper::apps::AddCmLandmarksCommand(app);
+  alper::apps::AddCmExtractCommand(app);
   alper::apps::AddTptBenchCommand(app);
   alper::apps::AddStereoCommands(app);
   alper::apps::AddCampaignCommands(app);

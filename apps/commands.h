@@ -15,6 +15,7 @@ namespace alper::apps {
 void AddCheckCommand(CLI::App& app);
 void AddCmBenchCommand(CLI::App& app);  // bench cm (apps/bench_cm.cpp)
 void AddCmLandmarksCommand(CLI::App& app);  // cm-landmarks (apps/cmd_cm.cpp)
+void AddCmExtractCommand(CLI::App& app);    // cm-extract (apps/cmd_cm.cpp)
 void AddCampaignCommands(CLI::App& app);  // campaign, campaign merge, report
 void AddLocalizeCommand(CLI::App& app);
 void AddRegressCommand(CLI::App& app);

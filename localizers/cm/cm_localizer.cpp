@@ -234,12 +234,29 @@ Raster DemFromDepth(const Dataset& ds, int frame, double res, double max_range) 
   return dem;
 }
 
-std::unique_ptr<loc::LocalizerFactory> MakeCmFactory(const Dataset& ds, const CmOptions& options,
-                                                     const DemProvider& dems, const std::string& dem_key) {
+CmOptions WithDatasetDefaults(const Dataset& ds, const CmOptions& options) {
   CmOptions o = options;
   if (o.extraction.sensor_in_level.isZero() && !ds.calib().ptu.empty())
     o.extraction.sensor_in_level = ds.calib().ptu[0].rover_from_camera.translation.head<2>();
   o.Check();
+  return o;
+}
+
+Raster StereoDem(const Dataset& ds, const stereo::StereoOptions& so, int f) {
+  if (!stereo::IsCached(ds, so, f)) stereo::LoadOrCompute(ds, f, so);
+  stereo::LocalDem dem = stereo::ReadDem(stereo::FrameCacheDir(ds, so, f) + "/dem_L");
+  if (dem.frame != "L")
+    throw Error(stereo::FrameCacheDir(ds, so, f) + "/dem_L: DEM in frame " + dem.frame + ", expected L");
+  Raster r = dem.Height();
+  r.data = r.data.clone();
+  // Hole-filled cells are interpolated, not measured: no-data for CM.
+  if (!dem.filled.empty()) r.data.setTo(std::numeric_limits<float>::quiet_NaN(), dem.filled);
+  return r;
+}
+
+std::unique_ptr<loc::LocalizerFactory> MakeCmFactory(const Dataset& ds, const CmOptions& options,
+                                                     const DemProvider& dems, const std::string& dem_key) {
+  const CmOptions o = WithDatasetDefaults(ds, options);
   auto candidates = LoadOrExtractCandidates(ds, dems, dem_key, o.extraction);
   std::shared_ptr<const OrbitalNetwork> fixed;
   if (o.orbital_source == OrbitalSource::kLandmarkFile) {
@@ -260,19 +277,7 @@ std::unique_ptr<loc::LocalizerFactory> MakeCmFactory(const Dataset& ds, const Cm
   const stereo::StereoOptions so = options.stereo;
   so.Check();
   return MakeCmFactory(
-      ds, options,
-      [&ds, so](int f) {
-        if (!stereo::IsCached(ds, so, f)) stereo::LoadOrCompute(ds, f, so);
-        stereo::LocalDem dem = stereo::ReadDem(stereo::FrameCacheDir(ds, so, f) + "/dem_L");
-        if (dem.frame != "L")
-          throw Error(stereo::FrameCacheDir(ds, so, f) + "/dem_L: DEM in frame " + dem.frame + ", expected L");
-        Raster r = dem.Height();
-        r.data = r.data.clone();
-        // Hole-filled cells are interpolated, not measured: no-data for CM.
-        if (!dem.filled.empty()) r.data.setTo(std::numeric_limits<float>::quiet_NaN(), dem.filled);
-        return r;
-      },
-      "stereo/" + so.Key());
+      ds, options, [&ds, so](int f) { return StereoDem(ds, so, f); }, "stereo/" + so.Key());
 }
 
 }  // namespace alper::cm

@@ -136,6 +136,14 @@ std::unique_ptr<loc::LocalizerFactory> MakeCmFactory(const Dataset& dataset, con
 std::unique_ptr<loc::LocalizerFactory> MakeCmFactory(const Dataset& dataset, const CmOptions& options,
                                                      const DemProvider& dems, const std::string& dem_key);
 
+// `options` with what the dataset implies where they leave it open (the
+// sensor position for ranges: the first camera's), Check()ed.
+CmOptions WithDatasetDefaults(const Dataset& dataset, const CmOptions& options);
+
+// The stereo DEM of a frame in L (computed into the stereo cache when
+// missing), hole-filled cells as no-data: what CM extracts rocks from.
+Raster StereoDem(const Dataset& dataset, const stereo::StereoOptions& stereo, int frame);
+
 // A local DEM in L from a frame's depth map (ground-truth depth, no stereo
 // noise): every pixel back-projected with the ground-truth attitude (roll,
 // pitch: the IMU's), gridded at `resolution_m` keeping the highest point per

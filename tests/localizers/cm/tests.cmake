@@ -6,3 +6,6 @@ alper_add_test(localizers cm_orbital_network_test SOURCES ${_cm}/orbital_network
 alper_add_test(localizers cm_local_network_test SOURCES ${_cm}/local_network_test.cpp LIBS alper_cm)
 alper_add_test(localizers cm_constellation_matching_test SOURCES ${_cm}/constellation_matching_test.cpp LIBS alper_cm)
 alper_add_test(localizers cm_localizer_test SOURCES ${_cm}/cm_localizer_test.cpp LIBS alper_cm alper_test_support)
+alper_add_test(localizers cm_extract_test SOURCES ${_cm}/cm_extract_test.cpp LIBS alper_test_support)
+set_tests_properties(localizers/cm_extract_test PROPERTIES FIXTURES_REQUIRED tiny_dataset)
+add_dependencies(localizers_cm_extract_test alper)

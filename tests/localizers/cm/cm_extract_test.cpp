@@ -1,0 +1,59 @@
+// `alper cm-extract` on the shared tiny dataset (rendered by the real
+// generator): the picture and the blob table it announces, and a clear
+// error for a frame the dataset does not have.
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/csv.h"
+#include "tests/core/test_dataset.h"
+
+namespace alper {
+namespace {
+
+const std::string kTiny = std::string(ALPER_BINARY_DIR) + "/test-data/tiny";
+
+int RunAlper(const std::string& args, std::string* output) {
+  const std::string log = testing::FreshDir("cm_extract_log") + "/out.txt";
+  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper " + args + " > " + log + " 2>&1";
+  const int status = WEXITSTATUS(std::system(cmd.c_str()));
+  std::ifstream in(log);
+  *output = std::string(std::istreambuf_iterator<char>(in), {});
+  return status;
+}
+
+TEST(CmExtract, WritesThePictureAndTheBlobTable) {
+  const std::string out = testing::FreshDir("cm_extract");
+  std::string log;
+  ASSERT_EQ(RunAlper("cm-extract " + kTiny + " --frame 1 --scale 2 --out " + out, &log), 0) << log;
+  int blobs = -1, kept = -1, on_rock = -1, found = -1, visible = -1;
+  const size_t at = log.find("frame 1: ");
+  ASSERT_NE(at, std::string::npos) << log;
+  ASSERT_EQ(std::sscanf(log.c_str() + at, "frame 1: %d blobs, %d kept, %d of them within 0.5 m of a catalogued rock; "
+                                          "%d of %d catalogued rocks",
+                        &blobs, &kept, &on_rock, &found, &visible),
+            5)
+      << log;
+  EXPECT_LE(kept, blobs);
+  EXPECT_LE(on_rock, kept);
+  EXPECT_LE(found, visible);
+  const cv::Mat img = cv::imread(out + "/frame_000001_extraction.png");
+  ASSERT_FALSE(img.empty());
+  EXPECT_EQ(img.rows % 2, 0);  // DEM cells x --scale
+  const CsvTable t = CsvTable::Read(out + "/frame_000001_blobs.csv");
+  EXPECT_EQ(static_cast<int>(t.num_rows()), blobs);
+  int kept_rows = 0;
+  for (size_t r = 0; r < t.num_rows(); ++r) kept_rows += t.Cell(r, t.Column("verdict")) == "kept";
+  EXPECT_EQ(kept_rows, kept);
+
+  EXPECT_NE(RunAlper("cm-extract " + kTiny + " --frame 999 --out " + out, &log), 0);
+  EXPECT_NE(log.find("--frame 999 is not in 0.."), std::string::npos) << log;
+}
+
+}  // namespace
+}  // namespace alper
