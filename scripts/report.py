@@ -53,13 +53,17 @@ def fmt(x, unit=""):
 
 def metrics_table(title, groups):
     out = [f"### {title}", "",
-           "| group | runs | estimation rate | success rate | mean error (m) | std (m) | median (m) | mean yaw error (deg) | > 10 m | runs/s/core |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+           "| group | runs | estimation rate | success rate | mean error (m) | std (m) | median (m) | mean yaw error (deg) "
+           "| > 10 m, of the estimates | > 10 m, of the runs | runs/s/core |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, m in groups:
+        # The targets count wrong estimates over the runs (the regress
+        # baselines' wrong_rate_runs); the repartition is over the estimates.
+        wrong_runs = m.get("wrong_rate_runs")
         out.append(f"| {name} | {m['runs']} | {pct(m['estimation_rate'])} | {pct(m['success_rate'])} | "
                    f"{fmt(m['mean_error_m'])} | {fmt(m['std_error_m'])} | {fmt(m['median_error_m'])} | "
                    f"{fmt(m['mean_yaw_error_deg'])} | {pct(m['repartition']['above_10m'])} | "
-                   f"{fmt(m.get('runs_per_core_second'))} |")
+                   f"{'–' if wrong_runs is None else f'{100 * wrong_runs:.2f} %'} | {fmt(m.get('runs_per_core_second'))} |")
     return out + [""]
 
 
