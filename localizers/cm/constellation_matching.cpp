@@ -127,7 +127,7 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   }
   if (rep.num_orbital_in_window == 0) return finish(false, "no orbital landmark in the search window");
 
-  if (!index->Covers(centre, roi_r)) {
+  if (!index->Covers(orbital, centre, roi_r)) {
     const auto ti = Clock::now();
     std::string msg;
     const bool ok = index->Build(orbital, centre, roi_r + o.index_margin_m, o.index, &msg);

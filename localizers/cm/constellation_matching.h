@@ -100,7 +100,8 @@ struct ConstellationMatchingReport {
   double index_ms = 0, ms = 0;        // wall-clock: index (re)build, whole estimation
 };
 
-// `index` is a cache: rebuilt when it does not cover the search window.
+// `index` is a cache: rebuilt when it does not cover the search window or
+// was built on another network.
 // Never throws on content (no landmark, empty orbital network, degenerate
 // geometry): reports. Throws alper::Error on invalid options or a non-finite
 // input covariance.

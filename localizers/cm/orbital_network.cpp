@@ -124,6 +124,7 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
                          const TripletIndexOptions& o, std::string* message) {
   o.Check();
   network_ = &net;
+  network_size_ = net.size();
   roi_.clear();
   start_.clear();
   entries_.clear();

@@ -89,9 +89,12 @@ class TripletIndex {
   const Eigen::Vector2d& roi_centre() const { return roi_centre_; }
   double roi_radius_m() const { return roi_radius_m_; }
   bool built() const { return built_; }
-  // True when a disk (centre, radius) lies inside the indexed region.
-  bool Covers(const Eigen::Vector2d& centre, double radius_m) const {
-    return built_ && (centre - roi_centre_).norm() + radius_m <= roi_radius_m_;
+  // True when the index was built on `network` (the same object, of the same
+  // size: it keeps a pointer to it) and a disk (centre, radius) lies inside
+  // the indexed region.
+  bool Covers(const OrbitalNetwork& network, const Eigen::Vector2d& centre, double radius_m) const {
+    return built_ && network_ == &network && network_size_ == network.size() &&
+           (centre - roi_centre_).norm() + radius_m <= roi_radius_m_;
   }
 
  private:
@@ -100,6 +103,7 @@ class TripletIndex {
     int32_t k;  // neighbour
   };
   const OrbitalNetwork* network_ = nullptr;
+  size_t network_size_ = 0;
   std::vector<int> roi_;            // indexed landmarks, ascending
   std::vector<int> row_of_;         // per network landmark: its row in roi_, or -1
   std::vector<uint32_t> start_;     // roi_.size() + 1: landmark roi_[i]'s list

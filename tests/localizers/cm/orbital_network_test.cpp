@@ -164,8 +164,10 @@ TEST(TripletIndex, CapAndCoverage) {
   EXPECT_FALSE(index.built());
   o.max_entries = 100000000;
   ASSERT_TRUE(index.Build(net, {0, 0}, 5, o));
-  EXPECT_TRUE(index.Covers({1, 1}, 2));
-  EXPECT_FALSE(index.Covers({1, 1}, 5));
+  EXPECT_TRUE(index.Covers(net, {1, 1}, 2));
+  EXPECT_FALSE(index.Covers(net, {1, 1}, 5));
+  const OrbitalNetwork other(RandomNetwork(rng, 300, 10));
+  EXPECT_FALSE(index.Covers(other, {1, 1}, 2));  // built on another network: rebuild
 }
 
 }  // namespace
