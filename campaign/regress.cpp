@@ -5,10 +5,10 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <thread>
 
 #include "core/error.h"
 #include "core/json_io.h"
+#include "core/parallel.h"
 
 namespace alper::campaign {
 namespace {
@@ -114,10 +114,8 @@ double CalibrationMs(int threads) {
   std::vector<double> ms;
   for (int rep = 0; rep < 5; ++rep) {
     const auto t0 = std::chrono::steady_clock::now();
-    std::vector<std::thread> pool;
     std::vector<double> sink(threads);
-    for (int t = 0; t < threads; ++t) pool.emplace_back([&, t] { sink[t] = work(1000 + t); });
-    for (auto& th : pool) th.join();
+    ParallelFor(threads, threads, [&](size_t t) { sink[t] = work(1000 + t); });
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   std::sort(ms.begin(), ms.end());

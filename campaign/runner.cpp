@@ -1,13 +1,11 @@
 #include "campaign/runner.h"
 
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <map>
 #include <mutex>
 #include <set>
-#include <thread>
 
 #include "campaign/metrics.h"
 #include "core/csv.h"
@@ -260,36 +258,20 @@ CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& 
   CsvWriter writer(runs_path, RunColumns(), /*append=*/true);
   std::mutex write_mutex;
   Progress progress("campaign", pending.size(), opt.progress);
-  std::atomic<size_t> next{0};
   std::vector<RunRecord> fresh;
-  std::exception_ptr failure;
-  auto worker = [&] {
-    while (true) {
-      const size_t i = next.fetch_add(1);
-      if (i >= pending.size()) return;
-      try {
-        const RunKey k = DecodeRunId(config, pending[i]);
-        RunRecord r = RunOne(config, k, datasets[k.dataset], *factories.at({k.dataset, k.method}),
-                             terrains[k.dataset]);
-        std::lock_guard<std::mutex> lock(write_mutex);
-        writer.WriteRow(r.ToCells());
-        fresh.push_back(std::move(r));
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(write_mutex);
-        if (!failure) failure = std::current_exception();
-        next = pending.size();
-        return;
-      }
-      progress.Tick();
+  // The first failure stops the handing out of runs; the finished ones are
+  // in runs.csv already (a --resume continues from them).
+  ParallelFor(pending.size(), opt.threads, [&](size_t i) {
+    const RunKey k = DecodeRunId(config, pending[i]);
+    RunRecord r = RunOne(config, k, datasets[k.dataset], *factories.at({k.dataset, k.method}), terrains[k.dataset]);
+    {
+      std::lock_guard<std::mutex> lock(write_mutex);
+      writer.WriteRow(r.ToCells());
+      fresh.push_back(std::move(r));
     }
-  };
-  const int threads = DefaultThreads(opt.threads);
-  std::vector<std::thread> pool;
-  for (int t = 0; t < std::min<int>(threads, std::max<size_t>(1, pending.size())); ++t)
-    pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
+    progress.Tick();
+  });
   progress.Finish();
-  if (failure) std::rethrow_exception(failure);
   result.runs_done = fresh.size();
 
   std::vector<RunRecord> all = previous;

@@ -244,6 +244,11 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     for (int e = 0; e < 3; ++e) g.r2 = std::max(g.r2, (local.points[v[e]] - g.centroid).squaredNorm());
     return g;
   };
+  // A counterpart at squared distance d2 under variance var against "placed
+  // at random": the likelihood ratio N(d; var) / density, and landmark m's
+  // score term for it (scoring below).
+  auto chance_ratio = [&](double d2, double var) { return std::exp(-0.5 * d2 / var) / (2 * M_PI * var * density); };
+  auto term = [&](int m, double ratio) { return std::log(1 - p_in[m] + p_in[m] * ratio); };
   auto make_gates = [&](const std::array<int, 3>& tri_l, double tri_var, const Eigen::Vector2d& tri_c, double tri_r2,
                         Gates* g) {
     g->var.assign(n, 0.0);
@@ -264,7 +269,7 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
       }
       g->var[m] = var;
       g->radius[m] = o.gate_sigmas * std::sqrt(var);
-      g->upper[m] = std::log(1 - p_in[m] + p_in[m] / (2 * M_PI * var * density));
+      g->upper[m] = term(m, chance_ratio(0, var));
     }
     for (int m = n - 1; m >= 0; --m) g->tail[m] = g->tail[m + 1] + std::max(g->upper[m], 0.0);
   };
@@ -293,8 +298,8 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
         s += log_miss[m];
         continue;
       }
-      const double ratio = std::exp(-0.5 * d2 / g.var[m]) / (2 * M_PI * g.var[m] * density);
-      s += std::log(1 - p_in[m] + p_in[m] * ratio);
+      const double ratio = chance_ratio(d2, g.var[m]);
+      s += term(m, ratio);
       if (ratio <= 1) continue;  // no better than chance: not a match
       ++*extra;
       used.push_back(k);
@@ -508,8 +513,7 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
         loo += log_miss[m];
         continue;
       }
-      const double ratio = std::exp(-0.5 * d2 / gates.var[m]) / (2 * M_PI * gates.var[m] * density);
-      loo += std::log(1 - p_in[m] + p_in[m] * ratio);
+      loo += term(m, chance_ratio(d2, gates.var[m]));
     }
     double prior_nll = 0;
     if (o.use_prior) {

@@ -136,8 +136,6 @@ ShiftRange MakeRange(const SampleSet& s, int origin_col, int origin_row, int col
   return g;
 }
 
-// Mean ZNCC of the samples at one shift; NaN when too few samples have
-// orbital texture under them.
 // Sum of v[i][j] * o[i][j] over a size x size patch (v packed, o with a
 // row stride). Per-column partial sums, added at the end: with the size
 // known at compile time the compiler keeps them in SIMD registers (-O2, no
@@ -160,6 +158,8 @@ inline float DotAnySize(const float* v, const float* o, size_t stride, int size)
   return acc;
 }
 
+// Mean ZNCC of the samples at one shift; NaN when too few samples have
+// orbital texture under them.
 class Scorer {
  public:
   Scorer(const OrbitalReference::Level& level, const SampleSet& samples, int origin_col,
