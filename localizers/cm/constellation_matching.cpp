@@ -115,12 +115,14 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   centre /= n;
   double roi_r = 0;
   for (int m = 0; m < n; ++m) roi_r = std::max(roi_r, (local.points[m] - centre).norm() + window_r[m]);
+  // Each local landmark's window, found once: the first vertices of the
+  // triangles on it.
+  std::vector<std::vector<int>> in_window(n);
   {
-    std::vector<int> near, all;
+    std::vector<int> all;
     for (int m = 0; m < n; ++m) {
-      near.clear();
-      orbital.Near(local.points[m], window_r[m], &near);
-      all.insert(all.end(), near.begin(), near.end());
+      orbital.Near(local.points[m], window_r[m], &in_window[m]);
+      all.insert(all.end(), in_window[m].begin(), in_window[m].end());
     }
     std::sort(all.begin(), all.end());
     rep.num_orbital_in_window = static_cast<int>(std::unique(all.begin(), all.end()) - all.begin());
@@ -344,8 +346,8 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     const double cos_gate = yaw_gate < M_PI ? std::cos(yaw_gate) : -2.0;
     const double window2 = o.window_sigmas * o.window_sigmas;
     const double tri_window_r[3] = {window_r[tri.v[0]], window_r[tri.v[1]], window_r[tri.v[2]]};
-    index->Query(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(), tri_window_r,
-                 [&](int v0, int v1, int v2) {
+    index->QueryFrom(in_window[tri.v[0]], tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2],
+                     src.data(), tri_window_r, [&](int v0, int v1, int v2) {
                    if (budget_spent) return;
                    const int ov[3] = {v0, v1, v2};
                    // The least-squares rigid transform of the triangle onto

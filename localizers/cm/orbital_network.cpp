@@ -9,7 +9,7 @@
 namespace alper::cm {
 
 OrbitalNetwork::OrbitalNetwork(std::vector<loc::OrbitalLandmark> landmarks, double cell_m)
-    : landmarks_(std::move(landmarks)), cell_(cell_m) {
+    : landmarks_(std::move(landmarks)), cell_(cell_m), inv_cell_(1.0 / cell_m) {
   if (!(cell_m > 0)) throw Error("OrbitalNetwork: cell_m must be > 0, got " + std::to_string(cell_m));
   if (landmarks_.empty()) return;
   Eigen::Vector2d mn = landmarks_[0].point_in_world, mx = mn;
@@ -25,8 +25,8 @@ OrbitalNetwork::OrbitalNetwork(std::vector<loc::OrbitalLandmark> landmarks, doub
   y0_ = mn.y();
   x1_ = mx.x();
   y1_ = mx.y();
-  nx_ = static_cast<int>((mx.x() - x0_) / cell_) + 1;
-  ny_ = static_cast<int>((mx.y() - y0_) / cell_) + 1;
+  nx_ = static_cast<int>((mx.x() - x0_) * inv_cell_) + 1;
+  ny_ = static_cast<int>((mx.y() - y0_) * inv_cell_) + 1;
   if (static_cast<double>(nx_) * ny_ > 5e7)
     throw Error("OrbitalNetwork: the network spans too large an area for a " + std::to_string(cell_m) +
                 " m grid");
@@ -35,8 +35,9 @@ OrbitalNetwork::OrbitalNetwork(std::vector<loc::OrbitalLandmark> landmarks, doub
   cell_start_.assign(static_cast<size_t>(nx_) * ny_ + 1, 0);
   std::vector<int> cell_of(landmarks_.size());
   for (size_t k = 0; k < landmarks_.size(); ++k) {
-    const int i = static_cast<int>((landmarks_[k].point_in_world.x() - x0_) / cell_);
-    const int j = static_cast<int>((landmarks_[k].point_in_world.y() - y0_) / cell_);
+    // (times the inverse, as the queries: the same monotone rounding)
+    const int i = static_cast<int>((landmarks_[k].point_in_world.x() - x0_) * inv_cell_);
+    const int j = static_cast<int>((landmarks_[k].point_in_world.y() - y0_) * inv_cell_);
     cell_of[k] = CellIndex(std::min(i, nx_ - 1), std::min(j, ny_ - 1));
     ++cell_start_[cell_of[k] + 1];
   }
@@ -48,21 +49,6 @@ OrbitalNetwork::OrbitalNetwork(std::vector<loc::OrbitalLandmark> landmarks, doub
   for (const auto& l : landmarks_) points_.push_back(l.point_in_world);
 }
 
-bool OrbitalNetwork::CellRange(const Eigen::Vector2d& p, double radius, int* i0, int* i1, int* j0, int* j1) const {
-  if (landmarks_.empty()) return false;
-  // The grid starts at the network's minimum, so a box entirely below or
-  // above it is empty; otherwise the clamp does floor()'s work (the hot path
-  // of scoring).
-  const double u0 = (p.x() - radius - x0_) / cell_, u1 = (p.x() + radius - x0_) / cell_;
-  const double v0 = (p.y() - radius - y0_) / cell_, v1 = (p.y() + radius - y0_) / cell_;
-  if (!(u1 >= 0 && v1 >= 0 && u0 < nx_ && v0 < ny_)) return false;
-  *i0 = u0 > 0 ? static_cast<int>(u0) : 0;
-  *i1 = std::min(nx_ - 1, static_cast<int>(u1));
-  *j0 = v0 > 0 ? static_cast<int>(v0) : 0;
-  *j1 = std::min(ny_ - 1, static_cast<int>(v1));
-  return true;
-}
-
 void OrbitalNetwork::Near(const Eigen::Vector2d& p, double radius, std::vector<int>* out) const {
   int i0, i1, j0, j1;
   if (!CellRange(p, radius, &i0, &i1, &j0, &j1)) return;
@@ -72,27 +58,6 @@ void OrbitalNetwork::Near(const Eigen::Vector2d& p, double radius, std::vector<i
       const int k = cell_items_[c];
       if ((points_[k] - p).squaredNorm() <= r2) out->push_back(k);
     }
-}
-
-int OrbitalNetwork::Nearest(const Eigen::Vector2d& p, double radius, double* d2) const {
-  int best = -1;
-  double best_d2 = radius * radius;
-  if (d2) *d2 = best_d2;
-  int i0, i1, j0, j1;
-  if (!CellRange(p, radius, &i0, &i1, &j0, &j1)) return -1;
-  for (int j = j0; j <= j1; ++j) {
-    const int* first = cell_items_.data() + cell_start_[CellIndex(i0, j)];
-    const int* last = cell_items_.data() + cell_start_[CellIndex(i1, j) + 1];
-    for (const int* it = first; it != last; ++it) {
-      const double d = (points_[*it] - p).squaredNorm();
-      if (d <= best_d2) {
-        best_d2 = d;
-        best = *it;
-      }
-    }
-  }
-  if (d2) *d2 = best_d2;
-  return best;
 }
 
 double OrbitalNetwork::AreaWithin(const Eigen::Vector2d& c, double r) const {
@@ -128,6 +93,7 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
   roi_.clear();
   start_.clear();
   entries_.clear();
+  metre_start_.clear();
   built_ = false;
   roi_centre_ = roi_centre;
   roi_radius_m_ = roi_radius;
@@ -144,6 +110,9 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
   const double roi2 = roi_radius * roi_radius;
   start_.reserve(roi_.size() + 1);
   start_.push_back(0);
+  metres_ = static_cast<int>(std::ceil(o.max_side_m)) + 1;
+  metre_start_.clear();
+  metre_start_.reserve(roi_.size() * metres_);
   std::vector<int> nb;
   for (int i : roi_) {
     nb.clear();
@@ -162,10 +131,17 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
       row_of_.clear();
       start_.clear();
       entries_.clear();
+      metre_start_.clear();
       return false;
     }
     std::sort(entries_.begin() + first, entries_.end(),
               [](const Entry& x, const Entry& y) { return x.d < y.d || (x.d == y.d && x.k < y.k); });
+    // Where each metre of the list starts (entries with d >= m).
+    size_t e = first;
+    for (int m = 0; m < metres_; ++m) {
+      while (e < entries_.size() && entries_[e].d < static_cast<float>(m)) ++e;
+      metre_start_.push_back(static_cast<uint32_t>(e));
+    }
     start_.push_back(static_cast<uint32_t>(entries_.size()));
   }
   built_ = true;

@@ -28,7 +28,27 @@ class OrbitalNetwork {
   // Indices of the landmarks within `radius_m` of `p` (appended).
   void Near(const Eigen::Vector2d& p, double radius_m, std::vector<int>* out) const;
   // Nearest landmark within `radius_m`, or -1; its squared distance in *d2.
-  int Nearest(const Eigen::Vector2d& p, double radius_m, double* d2) const;
+  // Inline: the hot path of CM's scoring.
+  int Nearest(const Eigen::Vector2d& p, double radius_m, double* d2) const {
+    int best = -1;
+    double best_d2 = radius_m * radius_m;
+    if (d2) *d2 = best_d2;
+    int i0, i1, j0, j1;
+    if (!CellRange(p, radius_m, &i0, &i1, &j0, &j1)) return -1;
+    for (int j = j0; j <= j1; ++j) {
+      const int* it = cell_items_.data() + cell_start_[CellIndex(i0, j)];
+      const int* last = cell_items_.data() + cell_start_[CellIndex(i1, j) + 1];
+      for (; it != last; ++it) {
+        const double d = (points_[*it] - p).squaredNorm();
+        if (d <= best_d2) {
+          best_d2 = d;
+          best = *it;
+        }
+      }
+    }
+    if (d2) *d2 = best_d2;
+    return best;
+  }
   // Landmarks per m^2 over the bounding box of the network (0 if empty).
   double density_per_m2() const { return density_; }
   // Area (m^2) of the disk (centre, radius) inside the network's bounding
@@ -38,10 +58,22 @@ class OrbitalNetwork {
 
  private:
   int CellIndex(int i, int j) const { return j * nx_ + i; }
-  // Grid cells covering the box of half-side `radius` around p; false when none.
-  bool CellRange(const Eigen::Vector2d& p, double radius, int* i0, int* i1, int* j0, int* j1) const;
+  // Grid cells covering the box of half-side `radius` around p; false when
+  // none. The grid starts at the network's minimum, so a box entirely below
+  // or above it is empty; otherwise the clamp does floor()'s work.
+  bool CellRange(const Eigen::Vector2d& p, double radius, int* i0, int* i1, int* j0, int* j1) const {
+    if (landmarks_.empty()) return false;
+    const double u0 = (p.x() - radius - x0_) * inv_cell_, u1 = (p.x() + radius - x0_) * inv_cell_;
+    const double v0 = (p.y() - radius - y0_) * inv_cell_, v1 = (p.y() + radius - y0_) * inv_cell_;
+    if (!(u1 >= 0 && v1 >= 0 && u0 < nx_ && v0 < ny_)) return false;
+    *i0 = u0 > 0 ? static_cast<int>(u0) : 0;
+    *i1 = std::min(nx_ - 1, static_cast<int>(u1));
+    *j0 = v0 > 0 ? static_cast<int>(v0) : 0;
+    *j1 = std::min(ny_ - 1, static_cast<int>(v1));
+    return true;
+  }
   std::vector<loc::OrbitalLandmark> landmarks_;
-  double cell_ = 2.0, x0_ = 0, y0_ = 0, x1_ = 0, y1_ = 0, density_ = 0;
+  double cell_ = 2.0, inv_cell_ = 0.5, x0_ = 0, y0_ = 0, x1_ = 0, y1_ = 0, density_ = 0;
   int nx_ = 0, ny_ = 0;
   std::vector<int> cell_start_, cell_items_;  // CSR grid, cells in row-major order
   std::vector<Eigen::Vector2d> points_;      // landmarks_[k].point_in_world, packed for the queries
@@ -79,7 +111,17 @@ class TripletIndex {
   // window_r[e] of window[e]. Deterministic order.
   template <typename Visit>
   void Query(double a, double b, double c, double ta, double tb, double tc, const Eigen::Vector2d* window,
-             const double* window_r, Visit&& visit) const;
+             const double* window_r, Visit&& visit) const {
+    std::vector<int> first;
+    if (built_) network_->Near(window[0], window_r[0], &first);
+    QueryFrom(first, a, b, c, ta, tb, tc, window, window_r, visit);
+  }
+  // The same with the landmarks of v0's window given: those of
+  // OrbitalNetwork::Near(window[0], window_r[0]) in its order, which a caller
+  // querying many triangles on one vertex finds once.
+  template <typename Visit>
+  void QueryFrom(const std::vector<int>& first_vertices, double a, double b, double c, double ta, double tb,
+                 double tc, const Eigen::Vector2d* window, const double* window_r, Visit&& visit) const;
 
   size_t size() const { return entries_.size(); }
   int num_landmarks() const { return num_landmarks_; }
@@ -108,6 +150,20 @@ class TripletIndex {
   std::vector<int> row_of_;         // per network landmark: its row in roi_, or -1
   std::vector<uint32_t> start_;     // roi_.size() + 1: landmark roi_[i]'s list
   std::vector<Entry> entries_;      // per list, by distance then index
+  // metre_start_[row * metres_ + m]: the first entry of the row's list at
+  // m metres or more (m < metres_, past max_side_m), where the search for a
+  // distance starts instead of a binary search.
+  std::vector<uint32_t> metre_start_;
+  int metres_ = 0;
+  // The first entry of `row` at distance >= d.
+  const Entry* LowerBound(int row, float d) const {
+    const Entry* last = entries_.data() + start_[row + 1];
+    const int m = d > 0 ? static_cast<int>(d) : 0;
+    if (m >= metres_) return last;
+    const Entry* e = entries_.data() + metre_start_[static_cast<size_t>(row) * metres_ + m];
+    while (e != last && e->d < d) ++e;
+    return e;
+  }
   double min_side2_ = 0, max_side2_ = 0, cos2_min_ = 1;
   double density_ = 0;
   int num_landmarks_ = 0;
@@ -117,8 +173,9 @@ class TripletIndex {
 };
 
 template <typename Visit>
-void TripletIndex::Query(double a, double b, double c, double ta, double tb, double tc, const Eigen::Vector2d* window,
-                         const double* window_r, Visit&& visit) const {
+void TripletIndex::QueryFrom(const std::vector<int>& first_vertices, double a, double b, double c, double ta,
+                             double tb, double tc, const Eigen::Vector2d* window, const double* window_r,
+                             Visit&& visit) const {
   if (!built_ || entries_.empty()) return;
   const OrbitalNetwork& net = *network_;
   const double w1 = window_r[1] * window_r[1], w2 = window_r[2] * window_r[2];
@@ -127,7 +184,6 @@ void TripletIndex::Query(double a, double b, double c, double ta, double tb, dou
   const double blo = std::max(std::sqrt(min_side2_), b - tb), bhi = std::min(std::sqrt(max_side2_), b + tb);
   if (!(alo <= ahi && clo <= chi && blo <= bhi)) return;
   const double blo2 = blo * blo, bhi2 = bhi * bhi;
-  auto by_d = [](const Entry& e, float v) { return e.d < v; };
   // The angle at a vertex is at least min_angle when the dot product of its
   // two sides is at most cos(min_angle) times their lengths' product; on
   // squared lengths, without square roots.
@@ -137,23 +193,20 @@ void TripletIndex::Query(double a, double b, double c, double ta, double tb, dou
     Eigen::Vector2d v;  // p -> r
     double dv2;
   };
-  std::vector<int> first_vertices;
-  net.Near(window[0], window_r[0], &first_vertices);
   std::vector<Third> thirds;
   for (const int p : first_vertices) {
     const int row = row_of_[p];
     if (row < 0) continue;
     const Eigen::Vector2d& pp = net.point(p);
-    const Entry* first = entries_.data() + start_[row];
     const Entry* last = entries_.data() + start_[row + 1];
     // The third vertices at c +- tc from p inside their window, once per p.
     thirds.clear();
-    for (const Entry* er = std::lower_bound(first, last, clo, by_d); er != last && er->d <= chi; ++er) {
+    for (const Entry* er = LowerBound(row, clo); er != last && er->d <= chi; ++er) {
       const Eigen::Vector2d& pr = net.point(er->k);
       if ((pr - window[2]).squaredNorm() <= w2) thirds.push_back({er->k, pr - pp, (pr - pp).squaredNorm()});
     }
     if (thirds.empty()) continue;
-    for (const Entry* eq = std::lower_bound(first, last, alo, by_d); eq != last && eq->d <= ahi; ++eq) {
+    for (const Entry* eq = LowerBound(row, alo); eq != last && eq->d <= ahi; ++eq) {
       const Eigen::Vector2d& pq = net.point(eq->k);
       if ((pq - window[1]).squaredNorm() > w1) continue;
       const Eigen::Vector2d u = pq - pp;
