@@ -50,7 +50,8 @@ DicorFactory::DicorFactory(const cv::Mat1f& orbital, const Georef& orbital_geore
   const auto t0 = std::chrono::steady_clock::now();
   const cv::Mat1f pre = Preprocess(options.preprocess, orbital, cv::Mat1b(),
                                    orbital_georef.resolution_m, orbital_noise_dn);
-  orbital_ = OrbitalReference(pre, orbital_georef, options.search.coarse_factor);
+  orbital_ = OrbitalReference(pre, orbital_georef, options.search.coarse_factor,
+                              options.search.coarse_sample_px);
   frames_.reserve(frames.size());
   for (size_t i = 0; i < frames.size(); ++i) {
     if (!frames[i].empty() &&

@@ -109,7 +109,10 @@ Mosaic BuildMosaic(const std::vector<MosaicLayer>& layers, const Georef& orbital
   m.valid = cv::Mat1b(h, w, uchar(0));
   m.layer = cv::Mat1b(h, w, uchar(255));
 
-  for (size_t li = 0; li < layers.size(); ++li) {
+  // A pixel takes the last layer that covers it: layers from the top down,
+  // each filling only what the ones above left (the same mosaic as painting
+  // them bottom up, without resampling the overlaps).
+  for (size_t li = layers.size(); li-- > 0;) {
     const PreparedFrame& f = *layers[li].frame;
     if (f.empty()) continue;
     const Pose2 level_from_world = layers[li].world_from_level.Inverse();
@@ -142,6 +145,7 @@ Mosaic BuildMosaic(const std::vector<MosaicLayer>& layers, const Georef& orbital
     const Eigen::Vector2d drow = to_layer(m.georef.PixelToWorld(0, 1)) - q00;
     for (int r = r_begin; r <= r_end; ++r) {
       for (int c = c_begin; c <= c_end; ++c) {
+        if (m.valid(r, c)) continue;
         const Eigen::Vector2d q = q00 + c * dcol + r * drow;
         const int x0 = static_cast<int>(std::floor(q.x())), y0 = static_cast<int>(std::floor(q.y()));
         const double fx = q.x() - x0, fy = q.y() - y0;

@@ -15,6 +15,7 @@ namespace alper::dicor {
 namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+constexpr int kLevelPadPx = 4;  // readable columns past a level image's right edge
 
 double Seconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
@@ -27,12 +28,37 @@ std::string Fmt(const char* format, double a, double b = 0, double c = 0, double
   return buf;
 }
 
-OrbitalReference::Level MakeLevel(const cv::Mat1f& image, int factor, double resolution_m) {
+// Variance of the size x size window at (r, c) from the integral images
+// (inv_n = 1 / size^2): the one formula of the map and of the scorer.
+inline double WindowVariance(const double* sum, const double* sq, size_t istride, int r, int c,
+                             int size, double inv_n) {
+  const size_t a = r * istride + c, b = a + size, cc = (r + size) * istride + c, d = cc + size;
+  const double s1 = sum[d] - sum[b] - sum[cc] + sum[a];
+  const double s2 = sq[d] - sq[b] - sq[cc] + sq[a];
+  const double mean = s1 * inv_n;
+  return s2 * inv_n - mean * mean;
+}
+
+OrbitalReference::Level MakeLevel(const cv::Mat1f& image, int factor, double resolution_m,
+                                  int window_px = 0) {
   OrbitalReference::Level l;
   l.factor = factor;
   l.resolution_m = resolution_m;
-  l.image = image;
-  cv::integral(image, l.sum, l.sqsum, CV_64F, CV_64F);
+  // Zero columns past the right edge, so that a sample's rows can be read a
+  // SIMD width at a time (SampleSet::pitch) at every shift.
+  cv::Mat1f padded(image.rows, image.cols + kLevelPadPx, 0.f);
+  image.copyTo(padded(cv::Rect(0, 0, image.cols, image.rows)));
+  l.image = padded(cv::Rect(0, 0, image.cols, image.rows));
+  cv::integral(l.image, l.sum, l.sqsum, CV_64F, CV_64F);
+  if (window_px > 0 && window_px <= image.rows && window_px <= image.cols) {
+    l.window_px = window_px;
+    l.window_var = cv::Mat1d(image.rows - window_px + 1, image.cols - window_px + 1);
+    const double inv_n = 1.0 / (window_px * window_px);
+    for (int r = 0; r < l.window_var.rows; ++r)
+      for (int c = 0; c < l.window_var.cols; ++c)
+        l.window_var(r, c) = WindowVariance(l.sum.ptr<double>(0), l.sqsum.ptr<double>(0),
+                                            l.sum.step1(), r, c, window_px, inv_n);
+  }
   return l;
 }
 
@@ -63,11 +89,13 @@ void Downsample(const cv::Mat1f& image, const cv::Mat1b& valid, int f, cv::Mat1f
 
 // Samples of one pyramid level: zero-mean values (0 where invalid) and
 // 1 / (|m - mean| sqrt(n)), so that a ZNCC is cross * inv_norm / orbital_std.
+// A sample's rows are `pitch` values apart, zeros past `size`: the 6 px
+// coarse samples are read as rows of 8, two SIMD registers wide.
 struct SampleSet {
-  int size = 0;
+  int size = 0, pitch = 0;
   std::vector<int> col, row;
   std::vector<float> inv_norm;
-  std::vector<float> values;  // size * size per sample
+  std::vector<float> values;  // size * pitch per sample
   int min_col = 0, max_col_end = 0, min_row = 0, max_row_end = 0;
   int count() const { return static_cast<int>(col.size()); }
 };
@@ -76,11 +104,12 @@ SampleSet MakeSamples(const cv::Mat1f& image, const cv::Mat1b& valid, int size,
                       const SearchOptions& o) {
   SampleSet s;
   s.size = size;
+  s.pitch = size == 6 ? 8 : size;
   const int n_pix = size * size;
   const int need = static_cast<int>(std::ceil(o.min_sample_valid * n_pix));
   s.min_col = s.min_row = std::numeric_limits<int>::max();
   s.max_col_end = s.max_row_end = std::numeric_limits<int>::min();
-  std::vector<float> v(n_pix);
+  std::vector<float> v(static_cast<size_t>(size) * s.pitch, 0.f);
   for (int r = 0; r + size <= image.rows; r += size) {
     for (int c = 0; c + size <= image.cols; c += size) {
       int n = 0;
@@ -98,7 +127,7 @@ SampleSet MakeSamples(const cv::Mat1f& image, const cv::Mat1b& valid, int size,
         for (int j = 0; j < size; ++j) {
           const bool ok = valid(r + i, c + j) != 0;
           const double d = ok ? image(r + i, c + j) - mean : 0.0;
-          v[i * size + j] = static_cast<float>(d);
+          v[i * s.pitch + j] = static_cast<float>(d);
           ss += d * d;
         }
       if (std::sqrt(ss / n) < o.min_sample_std) continue;  // too little texture
@@ -136,16 +165,18 @@ ShiftRange MakeRange(const SampleSet& s, int origin_col, int origin_row, int col
   return g;
 }
 
-// Sum of v[i][j] * o[i][j] over a size x size patch (v packed, o with a
-// row stride). Per-column partial sums, added at the end: with the size
-// known at compile time the compiler keeps them in SIMD registers (-O2, no
-// -march), 3-4x fewer instructions than one running sum, the hot loop of
-// every DICOR estimate.
-template <int N>
+// Sum of v[i][j] * o[i][j] over an N x N patch (v with rows P apart, zeros
+// past N; o with a row stride, readable P columns wide). Per-column partial
+// sums, added at the end: with the sizes known at compile time the compiler
+// keeps them in SIMD registers (-O2, no -march), 3-4x fewer instructions
+// than one running sum, the hot loop of every DICOR estimate. P a multiple
+// of 4 (6 read as 8: 4.2 -> 1.1 instructions per product); the padding
+// columns add zeros to partial sums that are left out.
+template <int N, int P>
 inline float Dot(const float* v, const float* o, size_t stride) {
-  float col[N] = {};
-  for (int i = 0; i < N; ++i, o += stride, v += N)
-    for (int j = 0; j < N; ++j) col[j] += v[j] * o[j];
+  float col[P] = {};
+  for (int i = 0; i < N; ++i, o += stride, v += P)
+    for (int j = 0; j < P; ++j) col[j] += v[j] * o[j];
   float acc = 0.f;
   for (int j = 0; j < N; ++j) acc += col[j];
   return acc;
@@ -177,20 +208,20 @@ class Scorer {
     const size_t istride = level_.sum.step1();
     const double* sum = level_.sum.ptr<double>(0);
     const double* sq = level_.sqsum.ptr<double>(0);
+    const bool mapped = level_.window_px == size;
+    const double* var_map = mapped ? level_.window_var.ptr<double>(0) : nullptr;
+    const size_t vstride = mapped ? level_.window_var.step1() : 0;
     double total = 0;
     int count = 0;
     for (int k = 0; k < s_.count(); ++k) {
       const int c = oc_ + dc + s_.col[k], r = or_ + dr + s_.row[k];
-      const size_t a = r * istride + c, b = a + size, cc = (r + size) * istride + c, d = cc + size;
-      const double s1 = sum[d] - sum[b] - sum[cc] + sum[a];
-      const double s2 = sq[d] - sq[b] - sq[cc] + sq[a];
-      const double mean = s1 * inv_n;
-      const double var = s2 * inv_n - mean * mean;
+      const double var =
+          mapped ? var_map[r * vstride + c] : WindowVariance(sum, sq, istride, r, c, size, inv_n);
       if (var < min_var_) continue;
-      const float* v = &s_.values[static_cast<size_t>(k) * n_pix];
+      const float* v = &s_.values[static_cast<size_t>(k) * size * s_.pitch];
       const float* o = img + r * stride + c;
-      const float acc = size == 8   ? Dot<8>(v, o, stride)
-                        : size == 6 ? Dot<6>(v, o, stride)
+      const float acc = size == 8   ? Dot<8, 8>(v, o, stride)
+                        : size == 6 ? Dot<6, 8>(v, o, stride)
                                     : DotAnySize(v, o, stride, size);
       const double z = acc * s_.inv_norm[k] / std::sqrt(var);
       if (per_sample) (*per_sample)[k] = static_cast<float>(z);
@@ -217,7 +248,7 @@ int MinCount(const SearchOptions& o, const SampleSet& s) {
 }  // namespace
 
 OrbitalReference::OrbitalReference(const cv::Mat1f& preprocessed, const Georef& georef,
-                                   int coarse_factor)
+                                   int coarse_factor, int coarse_sample_px)
     : georef_(georef) {
   georef.Validate("OrbitalReference");
   if (preprocessed.rows != georef.height || preprocessed.cols != georef.width)
@@ -230,7 +261,7 @@ OrbitalReference::OrbitalReference(const cv::Mat1f& preprocessed, const Georef& 
   cv::Mat1f coarse;
   cv::resize(preprocessed(cv::Rect(0, 0, georef.width / f * f, georef.height / f * f)), coarse,
              cv::Size(georef.width / f, georef.height / f), 0, 0, cv::INTER_AREA);
-  coarse_ = MakeLevel(coarse, f, georef.resolution_m * f);
+  coarse_ = MakeLevel(coarse, f, georef.resolution_m * f, coarse_sample_px);
 }
 
 std::string SearchOptions::Check() const {

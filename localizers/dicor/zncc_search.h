@@ -21,10 +21,19 @@ class OrbitalReference {
     double resolution_m = 0;  // m
     cv::Mat1f image;          // pre-processed
     cv::Mat1d sum, sqsum;     // integral images, (rows + 1) x (cols + 1)
+    // The variance under every window_px x window_px window (element (r, c):
+    // the window at row r, column c), from the integral images: what the
+    // coarse search's every sample at every shift divides by, looked up
+    // instead of recomputed (empty: computed per sample).
+    int window_px = 0;
+    cv::Mat1d window_var;
   };
   OrbitalReference() = default;
-  // `preprocessed` is the pre-processed orbital orthoimage on `georef`.
-  OrbitalReference(const cv::Mat1f& preprocessed, const Georef& georef, int coarse_factor);
+  // `preprocessed` is the pre-processed orbital orthoimage on `georef`;
+  // with coarse_sample_px > 0 the coarse level keeps the variance under
+  // windows of that size.
+  OrbitalReference(const cv::Mat1f& preprocessed, const Georef& georef, int coarse_factor,
+                   int coarse_sample_px = 0);
   const Georef& georef() const { return georef_; }
   const Level& fine() const { return fine_; }
   const Level& coarse() const { return coarse_; }
