@@ -143,8 +143,28 @@ Mosaic BuildMosaic(const std::vector<MosaicLayer>& layers, const Georef& orbital
     const Eigen::Vector2d q00 = to_layer(o_w);
     const Eigen::Vector2d dcol = to_layer(m.georef.PixelToWorld(1, 0)) - q00;
     const Eigen::Vector2d drow = to_layer(m.georef.PixelToWorld(0, 1)) - q00;
+    // Per row, the columns whose layer position has a neighbour inside the
+    // valid box (x in [b.x - 1, b.x + b.width), y likewise), widened by a
+    // pixel: outside them no neighbour is valid and the pixel stays empty.
+    auto span = [](double base, double step, double lo, double hi, double* c0, double* c1) {
+      if (step == 0) {
+        if (base < lo || base >= hi) *c1 = -1e30;
+        return;
+      }
+      double a = (lo - base) / step, z = (hi - base) / step;
+      if (a > z) std::swap(a, z);
+      *c0 = std::max(*c0, a - 1);
+      *c1 = std::min(*c1, z + 1);
+    };
     for (int r = r_begin; r <= r_end; ++r) {
-      for (int c = c_begin; c <= c_end; ++c) {
+      const Eigen::Vector2d row0 = q00 + r * drow;
+      double s0 = c_begin, s1 = c_end;
+      span(row0.x(), dcol.x(), b.x - 1.0, b.x + b.width, &s0, &s1);
+      span(row0.y(), dcol.y(), b.y - 1.0, b.y + b.height, &s0, &s1);
+      if (!(s0 <= s1)) continue;
+      const int first = std::max(c_begin, static_cast<int>(std::floor(s0)));
+      const int last = std::min(c_end, static_cast<int>(std::ceil(s1)));
+      for (int c = first; c <= last; ++c) {
         if (m.valid(r, c)) continue;
         const Eigen::Vector2d q = q00 + c * dcol + r * drow;
         const int x0 = static_cast<int>(std::floor(q.x())), y0 = static_cast<int>(std::floor(q.y()));
