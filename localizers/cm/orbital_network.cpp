@@ -111,7 +111,6 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
   start_.reserve(roi_.size() + 1);
   start_.push_back(0);
   metres_ = static_cast<int>(std::ceil(o.max_side_m)) + 1;
-  metre_start_.clear();
   metre_start_.reserve(roi_.size() * metres_);
   std::vector<int> nb;
   for (int i : roi_) {

@@ -54,10 +54,10 @@ OrbitalReference::Level MakeLevel(const cv::Mat1f& image, int factor, double res
     l.window_px = window_px;
     l.window_var = cv::Mat1d(image.rows - window_px + 1, image.cols - window_px + 1);
     const double inv_n = 1.0 / (window_px * window_px);
+    const double *sum = l.sum.ptr<double>(0), *sq = l.sqsum.ptr<double>(0);
     for (int r = 0; r < l.window_var.rows; ++r)
       for (int c = 0; c < l.window_var.cols; ++c)
-        l.window_var(r, c) = WindowVariance(l.sum.ptr<double>(0), l.sqsum.ptr<double>(0),
-                                            l.sum.step1(), r, c, window_px, inv_n);
+        l.window_var(r, c) = WindowVariance(sum, sq, l.sum.step1(), r, c, window_px, inv_n);
   }
   return l;
 }
@@ -104,7 +104,7 @@ SampleSet MakeSamples(const cv::Mat1f& image, const cv::Mat1b& valid, int size,
                       const SearchOptions& o) {
   SampleSet s;
   s.size = size;
-  s.pitch = size == 6 ? 8 : size;
+  s.pitch = size == 6 ? 8 : size;  // the sizes Scorer reads SIMD-wide: 6 as 8 (kLevelPadPx >= 2)
   const int n_pix = size * size;
   const int need = static_cast<int>(std::ceil(o.min_sample_valid * n_pix));
   s.min_col = s.min_row = std::numeric_limits<int>::max();
@@ -182,9 +182,9 @@ inline float Dot(const float* v, const float* o, size_t stride) {
   return acc;
 }
 
-inline float DotAnySize(const float* v, const float* o, size_t stride, int size) {
+inline float DotAnySize(const float* v, const float* o, size_t stride, int size, int pitch) {
   float acc = 0.f;
-  for (int i = 0; i < size; ++i, o += stride, v += size)
+  for (int i = 0; i < size; ++i, o += stride, v += pitch)
     for (int j = 0; j < size; ++j) acc += v[j] * o[j];
   return acc;
 }
@@ -222,7 +222,7 @@ class Scorer {
       const float* o = img + r * stride + c;
       const float acc = size == 8   ? Dot<8, 8>(v, o, stride)
                         : size == 6 ? Dot<6, 8>(v, o, stride)
-                                    : DotAnySize(v, o, stride, size);
+                                    : DotAnySize(v, o, stride, size, s_.pitch);
       const double z = acc * s_.inv_norm[k] / std::sqrt(var);
       if (per_sample) (*per_sample)[k] = static_cast<float>(z);
       total += z;
