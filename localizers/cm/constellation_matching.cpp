@@ -346,54 +346,67 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     const double cos_gate = yaw_gate < M_PI ? std::cos(yaw_gate) : -2.0;
     const double window2 = o.window_sigmas * o.window_sigmas;
     const double tri_window_r[3] = {window_r[tri.v[0]], window_r[tri.v[1]], window_r[tri.v[2]]};
-    index->QueryFrom(in_window[tri.v[0]], tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2],
-                     src.data(), tri_window_r, [&](int v0, int v1, int v2) {
-                   if (budget_spent) return;
-                   const int ov[3] = {v0, v1, v2};
-                   // The least-squares rigid transform of the triangle onto
-                   // the triplet, in closed form.
-                   const Eigen::Vector2d qc = (orbital.point(ov[0]) + orbital.point(ov[1]) + orbital.point(ov[2])) / 3.0;
-                   double sdot = 0, scross = 0;
-                   for (int e = 0; e < 3; ++e) {
-                     const Eigen::Vector2d b = orbital.point(ov[e]) - qc;
-                     sdot += arm[e].dot(b);
-                     scross += arm[e].x() * b.y() - arm[e].y() * b.x();
-                   }
-                   const double norm = std::sqrt(sdot * sdot + scross * scross);  // not hypot(): a libm call, no overflow here
-                   if (!(norm > 0)) return;
-                   const double ct = sdot / norm, st = scross / norm;
-                   if (ct < cos_gate) return;  // |yaw| beyond the heading gate
-                   const Eigen::Vector2d tr(qc.x() - (ct * tri_c.x() - st * tri_c.y()),
-                                            qc.y() - (st * tri_c.x() + ct * tri_c.y()));
-                   const Eigen::Vector2d rover(ct * c.x() - st * c.y() + tr.x(), st * c.x() + ct * c.y() + tr.y());
-                   const Eigen::Vector2d dt = rover - c;
-                   if (dt.dot(hp_xy_inv * dt) > window2) return;
-                   if (++rep.hypotheses >= o.max_hypotheses) budget_spent = true;
-                   const double yaw = std::atan2(scross, sdot);
-                   Hypothesis h;
-                   h.world_from_odom = Pose2(tr.x(), tr.y(), yaw);
-                   h.rover = rover;
-                   h.centroid = Eigen::Vector2d(ct * centre.x() - st * centre.y() + tr.x(),
-                                                st * centre.x() + ct * centre.y() + tr.y());
-                   h.yaw = WrapAngle(yaw + local.odom_from_rover.yaw);
-                   h.tri_local = tri.v;
-                   h.tri_orbital = {ov[0], ov[1], ov[2]};
-                   // Bayesian weighting by the input pose prior (relative to
-                   // its peak): far hypotheses need more evidence.
-                   double prior_nll = 0;
-                   if (o.use_prior) {
-                     const Eigen::Vector3d d(dt.x(), dt.y(), yaw);
-                     prior_nll = 0.5 * d.dot(hp_inv * d);
-                   }
-                   const double bar = top.empty() ? o.min_score : std::max(top[0].score, o.min_score);
-                   const double cutoff = bar - prune_margin + prior_nll;
-                   h.score = score(tr, ct, st, h.tri_orbital, gates, cutoff, &h.extra, nullptr) - prior_nll;
-                   if (!std::isfinite(h.score)) {
-                     ++rep.pruned;
-                     return;
-                   }
-                   insert(h);
-                 });
+    auto visit = [&](int v0, int v1, int v2) {
+      if (budget_spent) return;
+      const int ov[3] = {v0, v1, v2};
+      // The least-squares rigid transform of the triangle onto the triplet,
+      // in closed form.
+      const Eigen::Vector2d qc = (orbital.point(ov[0]) + orbital.point(ov[1]) + orbital.point(ov[2])) / 3.0;
+      double sdot = 0, scross = 0;
+      for (int e = 0; e < 3; ++e) {
+        const Eigen::Vector2d b = orbital.point(ov[e]) - qc;
+        sdot += arm[e].dot(b);
+        scross += arm[e].x() * b.y() - arm[e].y() * b.x();
+      }
+      const double norm = std::sqrt(sdot * sdot + scross * scross);  // not hypot(): a libm call, no overflow here
+      if (!(norm > 0)) return;
+      const double ct = sdot / norm, st = scross / norm;
+      if (ct < cos_gate) return;  // |yaw| beyond the heading gate
+      const Eigen::Vector2d tr(qc.x() - (ct * tri_c.x() - st * tri_c.y()),
+                               qc.y() - (st * tri_c.x() + ct * tri_c.y()));
+      const Eigen::Vector2d rover(ct * c.x() - st * c.y() + tr.x(), st * c.x() + ct * c.y() + tr.y());
+      const Eigen::Vector2d dt = rover - c;
+      if (dt.dot(hp_xy_inv * dt) > window2) return;
+      if (++rep.hypotheses >= o.max_hypotheses) budget_spent = true;
+      const double yaw = std::atan2(scross, sdot);
+      Hypothesis h;
+      h.world_from_odom = Pose2(tr.x(), tr.y(), yaw);
+      h.rover = rover;
+      h.centroid = Eigen::Vector2d(ct * centre.x() - st * centre.y() + tr.x(),
+                                   st * centre.x() + ct * centre.y() + tr.y());
+      h.yaw = WrapAngle(yaw + local.odom_from_rover.yaw);
+      h.tri_local = tri.v;
+      h.tri_orbital = {ov[0], ov[1], ov[2]};
+      // Bayesian weighting by the input pose prior (relative to its peak):
+      // far hypotheses need more evidence.
+      double prior_nll = 0;
+      if (o.use_prior) {
+        const Eigen::Vector3d d(dt.x(), dt.y(), yaw);
+        prior_nll = 0.5 * d.dot(hp_inv * d);
+      }
+      const double bar = top.empty() ? o.min_score : std::max(top[0].score, o.min_score);
+      const double cutoff = bar - prune_margin + prior_nll;
+      h.score = score(tr, ct, st, h.tri_orbital, gates, cutoff, &h.extra, nullptr) - prior_nll;
+      if (!std::isfinite(h.score)) {
+        ++rep.pruned;
+        return;
+      }
+      insert(h);
+    };
+    // A triangle of the same landmarks is asked again at every attempt of
+    // the run: the index answers it from its cache (the same visits).
+    const int id0 = local.landmarks[tri.v[0]].id, id1 = local.landmarks[tri.v[1]].id,
+              id2 = local.landmarks[tri.v[2]].id;
+    constexpr int kIdBits = 21;
+    if (std::max({id0, id1, id2}) < (1 << kIdBits) && std::min({id0, id1, id2}) >= 0) {
+      const uint64_t key = (static_cast<uint64_t>(id0) << (2 * kIdBits)) | (static_cast<uint64_t>(id1) << kIdBits) |
+                           static_cast<uint64_t>(id2);
+      index->QueryCached(key, tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(),
+                         tri_window_r, visit);
+    } else {
+      index->QueryFrom(in_window[tri.v[0]], tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2],
+                       src.data(), tri_window_r, visit);
+    }
   }
   if (top.empty() && rep.hypotheses > 0)
     return finish(false, "no consistent match: all " + std::to_string(rep.hypotheses) + " hypotheses score below " +

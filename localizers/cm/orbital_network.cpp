@@ -1,6 +1,7 @@
 #include "localizers/cm/orbital_network.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -10,6 +11,8 @@ namespace alper::cm {
 
 OrbitalNetwork::OrbitalNetwork(std::vector<loc::OrbitalLandmark> landmarks, double cell_m)
     : landmarks_(std::move(landmarks)), cell_(cell_m), inv_cell_(1.0 / cell_m) {
+  static std::atomic<uint64_t> next_serial{1};
+  serial_ = next_serial++;
   if (!(cell_m > 0)) throw Error("OrbitalNetwork: cell_m must be > 0, got " + std::to_string(cell_m));
   if (landmarks_.empty()) return;
   Eigen::Vector2d mn = landmarks_[0].point_in_world, mx = mn;
@@ -88,8 +91,13 @@ void TripletIndexOptions::Check() const {
 bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_centre, double roi_radius,
                          const TripletIndexOptions& o, std::string* message) {
   o.Check();
+  const double cos_min = std::cos(o.min_angle_deg * M_PI / 180.0);
+  // The cached queries hold landmark indices and the shape rules' verdicts.
+  if (network_serial_ != net.serial() || min_side2_ != o.min_side_m * o.min_side_m ||
+      max_side2_ != o.max_side_m * o.max_side_m || cos2_min_ != cos_min * cos_min)
+    cache_.clear();
   network_ = &net;
-  network_size_ = net.size();
+  network_serial_ = net.serial();
   roi_.clear();
   start_.clear();
   entries_.clear();
@@ -99,7 +107,6 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
   roi_radius_m_ = roi_radius;
   min_side2_ = o.min_side_m * o.min_side_m;
   max_side2_ = o.max_side_m * o.max_side_m;
-  const double cos_min = std::cos(o.min_angle_deg * M_PI / 180.0);
   cos2_min_ = cos_min * cos_min;
   net.Near(roi_centre, roi_radius, &roi_);
   std::sort(roi_.begin(), roi_.end());

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include <Eigen/Core>
@@ -24,6 +25,10 @@ class OrbitalNetwork {
   size_t size() const { return landmarks_.size(); }
   bool empty() const { return landmarks_.empty(); }
   const Eigen::Vector2d& point(int i) const { return points_[i]; }
+  // Distinct for every network constructed in the process (a copy keeps
+  // it): what the triplet index recognises its network by, where an address
+  // could be reused.
+  uint64_t serial() const { return serial_; }
 
   // Indices of the landmarks within `radius_m` of `p` (appended).
   void Near(const Eigen::Vector2d& p, double radius_m, std::vector<int>* out) const;
@@ -73,6 +78,7 @@ class OrbitalNetwork {
     return true;
   }
   std::vector<loc::OrbitalLandmark> landmarks_;
+  uint64_t serial_ = 0;
   double cell_ = 2.0, inv_cell_ = 0.5, x0_ = 0, y0_ = 0, x1_ = 0, y1_ = 0, density_ = 0;
   int nx_ = 0, ny_ = 0;
   std::vector<int> cell_start_, cell_items_;  // CSR grid, cells in row-major order
@@ -121,7 +127,38 @@ class TripletIndex {
   // querying many triangles on one vertex finds once.
   template <typename Visit>
   void QueryFrom(const std::vector<int>& first_vertices, double a, double b, double c, double ta, double tb,
-                 double tc, const Eigen::Vector2d* window, const double* window_r, Visit&& visit) const;
+                 double tc, const Eigen::Vector2d* window, const double* window_r, Visit&& visit) const {
+    const SideBounds s = Bounds(a, b, c, ta, tb, tc);
+    if (!built_ || entries_.empty() || s.empty) return;
+    Enumerate(first_vertices, s, window, window_r, [&](int p, int q, int r, float, float) { visit(p, q, r); });
+  }
+  // The same visits as Query, through a cache of wider queries: a caller
+  // that asks for nearly the same triangle again and again (CM: the same
+  // local triangle at every estimation attempt of a run, its windows and
+  // tolerances a little wider each time) names it by `key`. A query inside
+  // the cached one of its key (each window inside the cached window, each
+  // side interval inside the cached interval) is answered by filtering the
+  // cached triplets with the tests the enumeration applies, in the order it
+  // visits them; otherwise a query widened by the CachedQueryWidening is
+  // enumerated and cached under the key first. The key only finds a
+  // candidate entry: containment decides, so a reused key cannot give a
+  // wrong answer. An entry also remembers the region it was enumerated in,
+  // so it serves after a Build() on the same network (same options) only
+  // for windows inside that region; another network or options empty it.
+  template <typename Visit>
+  void QueryCached(uint64_t key, double a, double b, double c, double ta, double tb, double tc,
+                   const Eigen::Vector2d* window, const double* window_r, Visit&& visit);
+  // How a cached query is widened: tolerance t -> t * factor + add_m, window
+  // radius r -> r * factor + add_m.
+  struct CachedQueryWidening {
+    double tolerance_factor = 1.1, tolerance_add_m = 0.02;
+    double window_factor = 1.08, window_add_m = 0.2;
+  };
+  void set_cache_widening(const CachedQueryWidening& w) { widening_ = w; }
+  struct CacheStats {
+    long long hits = 0, misses = 0;
+  };
+  const CacheStats& cache_stats() const { return cache_stats_; }
 
   size_t size() const { return entries_.size(); }
   int num_landmarks() const { return num_landmarks_; }
@@ -131,11 +168,11 @@ class TripletIndex {
   const Eigen::Vector2d& roi_centre() const { return roi_centre_; }
   double roi_radius_m() const { return roi_radius_m_; }
   bool built() const { return built_; }
-  // True when the index was built on `network` (the same object, of the same
-  // size: it keeps a pointer to it) and a disk (centre, radius) lies inside
-  // the indexed region.
+  // True when the index was built on `network` (the same one: it keeps a
+  // pointer to it, which must stay valid) and a disk (centre, radius) lies
+  // inside the indexed region.
   bool Covers(const OrbitalNetwork& network, const Eigen::Vector2d& centre, double radius_m) const {
-    return built_ && network_ == &network && network_size_ == network.size() &&
+    return built_ && network_ == &network && network_serial_ == network.serial() &&
            (centre - roi_centre_).norm() + radius_m <= roi_radius_m_;
   }
 
@@ -145,7 +182,7 @@ class TripletIndex {
     int32_t k;  // neighbour
   };
   const OrbitalNetwork* network_ = nullptr;
-  size_t network_size_ = 0;
+  uint64_t network_serial_ = 0;  // OrbitalNetwork::serial(): 0 = none
   std::vector<int> roi_;            // indexed landmarks, ascending
   std::vector<int> row_of_;         // per network landmark: its row in roi_, or -1
   std::vector<uint32_t> start_;     // roi_.size() + 1: landmark roi_[i]'s list
@@ -164,6 +201,44 @@ class TripletIndex {
     while (e != last && e->d < d) ++e;
     return e;
   }
+  // A query's side intervals as the enumeration compares them (float
+  // distances of the lists for the sides at v0, squared doubles for the
+  // third side, clipped to the indexed sides).
+  struct SideBounds {
+    float alo = 0, ahi = 0, clo = 0, chi = 0;
+    double blo2 = 0, bhi2 = 0;
+    bool empty = true;
+  };
+  SideBounds Bounds(double a, double b, double c, double ta, double tb, double tc) const {
+    SideBounds s;
+    s.alo = static_cast<float>(a - ta), s.ahi = static_cast<float>(a + ta);
+    s.clo = static_cast<float>(c - tc), s.chi = static_cast<float>(c + tc);
+    const double blo = std::max(std::sqrt(min_side2_), b - tb), bhi = std::min(std::sqrt(max_side2_), b + tb);
+    s.empty = !(s.alo <= s.ahi && s.clo <= s.chi && blo <= bhi);
+    s.blo2 = blo * blo, s.bhi2 = bhi * bhi;
+    return s;
+  }
+  // visit(p, q, r, |p q|, |p r|) for the triangles of the query, p from
+  // `first_vertices` in its order, then q and r in list order.
+  template <typename Visit>
+  void Enumerate(const std::vector<int>& first_vertices, const SideBounds& s, const Eigen::Vector2d* window,
+                 const double* window_r, Visit&& visit) const;
+  struct CachedTriplet {
+    int p, q, r;
+    float dq, dr;  // |p q|, |p r| as the lists hold them
+  };
+  struct CachedQuery {
+    SideBounds s;
+    Eigen::Vector2d window[3];
+    double window_r[3] = {0, 0, 0};
+    Eigen::Vector2d roi_centre = Eigen::Vector2d::Zero();  // the region it was enumerated in
+    double roi_radius_m = 0;
+    std::vector<CachedTriplet> triplets;  // in enumeration order
+  };
+  static constexpr size_t kMaxCachedQueries = 8192;  // then the cache starts afresh (long traverses)
+  std::unordered_map<uint64_t, CachedQuery> cache_;
+  CachedQueryWidening widening_;
+  CacheStats cache_stats_;
   double min_side2_ = 0, max_side2_ = 0, cos2_min_ = 1;
   double density_ = 0;
   int num_landmarks_ = 0;
@@ -173,23 +248,19 @@ class TripletIndex {
 };
 
 template <typename Visit>
-void TripletIndex::QueryFrom(const std::vector<int>& first_vertices, double a, double b, double c, double ta,
-                             double tb, double tc, const Eigen::Vector2d* window, const double* window_r,
-                             Visit&& visit) const {
-  if (!built_ || entries_.empty()) return;
+void TripletIndex::Enumerate(const std::vector<int>& first_vertices, const SideBounds& s,
+                             const Eigen::Vector2d* window, const double* window_r, Visit&& visit) const {
   const OrbitalNetwork& net = *network_;
   const double w1 = window_r[1] * window_r[1], w2 = window_r[2] * window_r[2];
-  const float alo = static_cast<float>(a - ta), ahi = static_cast<float>(a + ta);
-  const float clo = static_cast<float>(c - tc), chi = static_cast<float>(c + tc);
-  const double blo = std::max(std::sqrt(min_side2_), b - tb), bhi = std::min(std::sqrt(max_side2_), b + tb);
-  if (!(alo <= ahi && clo <= chi && blo <= bhi)) return;
-  const double blo2 = blo * blo, bhi2 = bhi * bhi;
+  const float alo = s.alo, ahi = s.ahi, clo = s.clo, chi = s.chi;
+  const double blo2 = s.blo2, bhi2 = s.bhi2;
   // The angle at a vertex is at least min_angle when the dot product of its
   // two sides is at most cos(min_angle) times their lengths' product; on
   // squared lengths, without square roots.
   auto angle_ok = [&](double dot, double l2a, double l2b) { return dot <= 0 || dot * dot <= cos2_min_ * l2a * l2b; };
   struct Third {
     int k;
+    float d;
     Eigen::Vector2d v;  // p -> r
     double dv2;
   };
@@ -203,7 +274,7 @@ void TripletIndex::QueryFrom(const std::vector<int>& first_vertices, double a, d
     thirds.clear();
     for (const Entry* er = LowerBound(row, clo); er != last && er->d <= chi; ++er) {
       const Eigen::Vector2d& pr = net.point(er->k);
-      if ((pr - window[2]).squaredNorm() <= w2) thirds.push_back({er->k, pr - pp, (pr - pp).squaredNorm()});
+      if ((pr - window[2]).squaredNorm() <= w2) thirds.push_back({er->k, er->d, pr - pp, (pr - pp).squaredNorm()});
     }
     if (thirds.empty()) continue;
     for (const Entry* eq = LowerBound(row, alo); eq != last && eq->d <= ahi; ++eq) {
@@ -218,9 +289,74 @@ void TripletIndex::QueryFrom(const std::vector<int>& first_vertices, double a, d
         if (dw2 < blo2 || dw2 > bhi2) continue;
         if (!angle_ok(u.dot(t.v), du2, t.dv2) || !angle_ok(-u.dot(w), du2, dw2) || !angle_ok(t.v.dot(w), t.dv2, dw2))
           continue;
-        visit(p, eq->k, t.k);
+        visit(p, eq->k, t.k, eq->d, t.d);
       }
     }
+  }
+}
+
+template <typename Visit>
+void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, double ta, double tb, double tc,
+                               const Eigen::Vector2d* window, const double* window_r, Visit&& visit) {
+  const SideBounds s = Bounds(a, b, c, ta, tb, tc);
+  if (!built_ || entries_.empty() || s.empty) return;
+  // A window is inside the cached one with a micrometre to spare, so that
+  // no rounding of the squared distances can admit a landmark the cached
+  // enumeration left out.
+  auto inside = [&](const CachedQuery& e) {
+    if (s.alo < e.s.alo || s.ahi > e.s.ahi || s.clo < e.s.clo || s.chi > e.s.chi || s.blo2 < e.s.blo2 ||
+        s.bhi2 > e.s.bhi2)
+      return false;
+    for (int v = 0; v < 3; ++v)
+      if ((window[v] - e.window[v]).norm() + window_r[v] > e.window_r[v] - 1e-6 ||
+          (window[v] - e.roi_centre).norm() + window_r[v] > e.roi_radius_m - 1e-6)
+        return false;
+    return true;
+  };
+  auto it = cache_.find(key);
+  if (it != cache_.end() && inside(it->second)) {
+    ++cache_stats_.hits;
+  } else {
+    ++cache_stats_.misses;
+    if (it == cache_.end()) {
+      if (cache_.size() >= kMaxCachedQueries) cache_.clear();
+      it = cache_.emplace(key, CachedQuery()).first;
+    }
+    CachedQuery& e = it->second;
+    const CachedQueryWidening& wd = widening_;
+    const double tf = wd.tolerance_factor, ta_m = wd.tolerance_add_m;
+    e.s = Bounds(a, b, c, ta * tf + ta_m, tb * tf + ta_m, tc * tf + ta_m);
+    for (int v = 0; v < 3; ++v) {
+      e.window[v] = window[v];
+      e.window_r[v] = window_r[v] * wd.window_factor + wd.window_add_m;
+    }
+    e.roi_centre = roi_centre_;
+    e.roi_radius_m = roi_radius_m_;
+    e.triplets.clear();
+    std::vector<int> first;
+    network_->Near(e.window[0], e.window_r[0], &first);
+    Enumerate(first, e.s, e.window, e.window_r,
+              [&](int p, int q, int r, float dq, float dr) { e.triplets.push_back({p, q, r, dq, dr}); });
+  }
+  // The exact query's tests on the cached triplets (shape and orientation
+  // do not depend on the query): p in v0's window as OrbitalNetwork::Near
+  // tests it, the list distances against the float intervals, q and r in
+  // their windows, the third side against its squared interval.
+  const OrbitalNetwork& net = *network_;
+  const double w0 = window_r[0] * window_r[0], w1 = window_r[1] * window_r[1], w2 = window_r[2] * window_r[2];
+  for (const CachedTriplet& t : it->second.triplets) {
+    if (t.dq < s.alo || t.dq > s.ahi || t.dr < s.clo || t.dr > s.chi) continue;
+    // In this index's region (rebuilt since, it may have moved): as its lists.
+    if (row_of_[t.p] < 0 || row_of_[t.q] < 0 || row_of_[t.r] < 0) continue;
+    const Eigen::Vector2d& pp = net.point(t.p);
+    const Eigen::Vector2d& pq = net.point(t.q);
+    const Eigen::Vector2d& pr = net.point(t.r);
+    if ((pp - window[0]).squaredNorm() > w0 || (pq - window[1]).squaredNorm() > w1 ||
+        (pr - window[2]).squaredNorm() > w2)
+      continue;
+    const double dw2 = ((pr - pp) - (pq - pp)).squaredNorm();
+    if (dw2 < s.blo2 || dw2 > s.bhi2) continue;
+    visit(t.p, t.q, t.r);
   }
 }
 

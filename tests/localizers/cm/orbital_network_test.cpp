@@ -1,6 +1,7 @@
 #include "localizers/cm/orbital_network.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <set>
 #include <tuple>
@@ -134,6 +135,68 @@ TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
     answers += got.size();
   }
   EXPECT_GT(answers, 100u);  // the queries were not all empty
+}
+
+// The cached queries visit exactly what a fresh query visits, in its order,
+// along what CM asks at the attempts of a run: the same triangles again with
+// windows a little wider and shifted, tolerances up or down, the index
+// rebuilt on a moved region in between, and keys reused for other triangles.
+TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
+  Rng rng(12);
+  const OrbitalNetwork net(RandomNetwork(rng, 400, 30));
+  TripletIndexOptions o;
+  TripletIndex index;
+  ASSERT_TRUE(index.Build(net, {-6, 0}, 24, o));
+  struct Triangle {
+    double s[3], t[3];
+    Eigen::Vector2d window[3];
+    double window_r[3];
+  };
+  // Each around three landmarks 2-10 m apart (shifted windows of 3-8 m).
+  std::vector<Triangle> tris;
+  while (tris.size() < 40) {
+    const int v[3] = {static_cast<int>(rng.UniformInt(400)), static_cast<int>(rng.UniformInt(400)),
+                      static_cast<int>(rng.UniformInt(400))};
+    Triangle tri;
+    bool ok = true;
+    for (int e = 0; e < 3; ++e) {
+      tri.s[e] = (net.point(v[e]) - net.point(v[(e + 1) % 3])).norm();
+      ok = ok && tri.s[e] >= 2 && tri.s[e] <= 10;
+      tri.t[e] = rng.Uniform(0.3, 1.0);
+      tri.window[e] = net.point(v[e]) + Eigen::Vector2d(rng.Uniform(-2, 2), rng.Uniform(-2, 2));
+      tri.window_r[e] = rng.Uniform(3, 8);
+    }
+    if (ok) tris.push_back(tri);
+  }
+  size_t visits = 0;
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    // The region moves (windows that were inside the old one reach past
+    // it), then shrinks (cached vertices fall outside it).
+    if (attempt == 4) ASSERT_TRUE(index.Build(net, {6, 0}, 24, o));
+    if (attempt == 6) ASSERT_TRUE(index.Build(net, {6, 0}, 12, o));
+    const bool rebuilt = attempt == 4 || attempt == 6;
+    for (size_t i = 0; i < tris.size(); ++i) {
+      Triangle& tri = tris[i];
+      // (unchanged right after a rebuild: answered from the old region's entries)
+      for (int e = 0; e < 3 && !rebuilt; ++e) {
+        tri.window_r[e] *= rng.Uniform(1.0, 1.06);
+        tri.window[e] += Eigen::Vector2d(rng.Uniform(-0.05, 0.05), rng.Uniform(-0.05, 0.05));
+        tri.t[e] *= rng.Uniform(0.97, 1.03);
+        tri.s[e] += rng.Uniform(-0.02, 0.02);
+      }
+      std::vector<std::array<int, 3>> want, got;
+      index.Query(tri.s[0], tri.s[1], tri.s[2], tri.t[0], tri.t[1], tri.t[2], tri.window, tri.window_r,
+                  [&](int a, int b, int c) { want.push_back({a, b, c}); });
+      // Keys 0-29 name one triangle each; 30-39 share key 30.
+      index.QueryCached(std::min<uint64_t>(i, 30), tri.s[0], tri.s[1], tri.s[2], tri.t[0], tri.t[1], tri.t[2],
+                        tri.window, tri.window_r, [&](int a, int b, int c) { got.push_back({a, b, c}); });
+      ASSERT_EQ(got, want) << "triangle " << i << ", attempt " << attempt;
+      visits += got.size();
+    }
+  }
+  EXPECT_GT(visits, 200u);                    // the queries were not empty
+  EXPECT_GT(index.cache_stats().hits, 30);     // answered from the cache
+  EXPECT_GT(index.cache_stats().misses, 40);   // and enumerated again when it did not contain them
 }
 
 // One rock per 4 m^2 over 80 m x 80 m: the table of every triangle within
