@@ -216,6 +216,10 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     return (a.centroid - b.centroid).norm() + dyaw * spread > o.distinct_m || dyaw > distinct_yaw;
   };
   auto insert = [&](const Hypothesis& h) {
+    // Full, and h no better than the last: whether h is distinct from every
+    // entry (it would be sorted last and dropped) or not (an entry at least
+    // as good covers it), nothing changes.
+    if (top.size() >= kTop && h.score <= top.back().score) return;
     for (const auto& t : top)
       if (!distinct(t, h) && t.score >= h.score) return;
     top.erase(std::remove_if(top.begin(), top.end(), [&](const Hypothesis& t) { return !distinct(t, h); }),
