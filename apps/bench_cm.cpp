@@ -75,7 +75,7 @@ void RunTiming(const BenchCmArgs& a) {
   };
   for (int f = 0; f < warm; ++f) loc.ProcessDem(input(f), dems[f]);
   double grid = 0, plane = 0, blob = 0, extraction = 0, network = 0, estimation = 0, total = 0;
-  int estimates = 0, landmarks = 0, hypotheses = 0, triangles = 0;
+  int estimates = 0, landmarks = 0, hypotheses = 0, triangles = 0, cached = 0, enumerated = 0;
   std::map<std::string, int> reasons;  // of the cycles without estimate
   for (int i = 0; i < a.repeat; ++i) {
     const int f = warm + i % cycle_frames;
@@ -95,6 +95,8 @@ void RunTiming(const BenchCmArgs& a) {
     landmarks += r.network.confirmed;
     hypotheses += r.matching.hypotheses;
     triangles += r.matching.triangles_tried;
+    cached += r.matching.cached_queries;
+    enumerated += r.matching.enumerated_queries;
   }
   const double n = std::max(1, a.repeat);
   std::printf("alper bench cm: %d cycles on the built-in synthetic input (seed %llu), %.1f confirmed landmarks, "
@@ -102,6 +104,9 @@ void RunTiming(const BenchCmArgs& a) {
               a.repeat, static_cast<unsigned long long>(a.seed), landmarks / n, triangles / n, hypotheses / n, estimates,
               a.repeat);
   for (const auto& [why, count] : reasons) std::printf("  no estimate (%d cycles): %s\n", count, why.c_str());
+  // The cycles are a run's steady state: each asks the triangles of the
+  // previous attempts again (docs/cm.md, Speed).
+  std::printf("  triplet queries answered from the index's cache: %d of %d\n", cached, cached + enumerated);
   std::printf("%-22s %12s %7s\n", "function", "mean (ms)", "%");
   auto row = [&](const char* name, double v) { std::printf("%-22s %12.3f %7.1f\n", name, v / n, total > 0 ? 100 * v / total : 0.0); };
   row("Rock extraction", extraction);

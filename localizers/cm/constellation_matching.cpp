@@ -326,6 +326,7 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   Gates gates;
 
   bool budget_spent = false;
+  const TripletIndex::CacheStats stats0 = index->cache_stats();
   for (const auto& tri : tris) {
     if (budget_spent || (!top.empty() && top[0].score >= o.early_stop_score)) break;
     ++rep.triangles_tried;
@@ -412,6 +413,8 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
                        src.data(), tri_window_r, visit);
     }
   }
+  rep.cached_queries = static_cast<int>(index->cache_stats().hits - stats0.hits);
+  rep.enumerated_queries = static_cast<int>(index->cache_stats().misses - stats0.misses);
   if (top.empty() && rep.hypotheses > 0)
     return finish(false, "no consistent match: all " + std::to_string(rep.hypotheses) + " hypotheses score below " +
                              Fmt("%.1f", o.min_score - prune_margin));

@@ -88,6 +88,9 @@ struct ConstellationMatchingReport {
   int num_orbital_in_window = 0;      // orbital landmarks in the search window
   int local_triangles = 0;            // well-shaped local triangles
   int triangles_tried = 0, hypotheses = 0;
+  // Triplet queries of the tried triangles answered from the index's cache
+  // (asked at an earlier attempt) and enumerated (TripletIndex::QueryCached).
+  int cached_queries = 0, enumerated_queries = 0;
   int pruned = 0;                     // hypotheses whose scoring stopped early (could not compete)
   double best_score = 0, second_score = 0;  // nats
   int best_extra = 0;                 // matches of the best hypothesis beyond its triangle

@@ -155,6 +155,12 @@ class TripletIndex {
     double window_factor = 1.08, window_add_m = 0.2;
   };
   void set_cache_widening(const CachedQueryWidening& w) { widening_ = w; }
+  // Off: QueryCached enumerates every query as Query does (and caches
+  // nothing): the reference the cache is checked against.
+  void set_caching(bool on) {
+    caching_ = on;
+    cache_.clear();
+  }
   struct CacheStats {
     long long hits = 0, misses = 0;
   };
@@ -238,6 +244,7 @@ class TripletIndex {
   static constexpr size_t kMaxCachedQueries = 8192;  // then the cache starts afresh (long traverses)
   std::unordered_map<uint64_t, CachedQuery> cache_;
   CachedQueryWidening widening_;
+  bool caching_ = true;
   CacheStats cache_stats_;
   double min_side2_ = 0, max_side2_ = 0, cos2_min_ = 1;
   double density_ = 0;
@@ -300,6 +307,12 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
                                const Eigen::Vector2d* window, const double* window_r, Visit&& visit) {
   const SideBounds s = Bounds(a, b, c, ta, tb, tc);
   if (!built_ || entries_.empty() || s.empty) return;
+  if (!caching_) {
+    std::vector<int> first;
+    network_->Near(window[0], window_r[0], &first);
+    Enumerate(first, s, window, window_r, [&](int p, int q, int r, float, float) { visit(p, q, r); });
+    return;
+  }
   // A window is inside the cached one with a micrometre to spare, so that
   // no rounding of the squared distances can admit a landmark the cached
   // enumeration left out.

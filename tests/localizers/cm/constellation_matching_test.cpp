@@ -117,6 +117,39 @@ TEST(MatchConstellation, DenseFieldWideWindow) {
   EXPECT_GE(estimated, 2);  // 30 precise landmarks: the truth stands out
 }
 
+// The attempts of a run share one index, whose cache answers the triangles
+// asked before: every attempt gives what the same index without its cache
+// gives, to the bit, while the network grows and the window widens.
+TEST(MatchConstellation, ACachedIndexAnswersAsAnUncachedOne) {
+  Rng rng(31);
+  Scenario s = MakeScenario(rng, 12, 3, 1.0 / 16, 0.1, Pose2(6, -4, DegToRad(5)));
+  for (size_t m = 0; m < s.local.landmarks.size(); ++m) s.local.landmarks[m].id = static_cast<int>(m);
+  TripletIndex shared, uncached;
+  uncached.set_caching(false);
+  int cached = 0;
+  for (int attempt = 0; attempt < 6; ++attempt) {
+    LocalConstellation local = s.local;
+    const size_t n = 10 + attempt;  // one more landmark per attempt
+    local.points.resize(std::min(n, local.points.size()));
+    local.landmarks.resize(local.points.size());
+    const double sigma = 4.0 + 0.2 * attempt;  // m, the input pose uncertainty grows
+    const Eigen::Matrix3d cov = Eigen::Vector3d(sigma * sigma, sigma * sigma, std::pow(DegToRad(6), 2)).asDiagonal();
+    ConstellationMatchingReport with_cache, fresh_rep;
+    const bool a = MatchConstellation(local, s.orbital, &shared, cov, ConstellationMatchingOptions(), &with_cache);
+    const bool b = MatchConstellation(local, s.orbital, &uncached, cov, ConstellationMatchingOptions(), &fresh_rep);
+    ASSERT_EQ(a, b) << "attempt " << attempt;
+    EXPECT_EQ(with_cache.message, fresh_rep.message);
+    EXPECT_EQ(with_cache.hypotheses, fresh_rep.hypotheses);
+    EXPECT_EQ(with_cache.pruned, fresh_rep.pruned);
+    EXPECT_EQ(with_cache.best_score, fresh_rep.best_score);
+    EXPECT_EQ(with_cache.best_world_from_rover.x, fresh_rep.best_world_from_rover.x);
+    EXPECT_EQ(with_cache.best_world_from_rover.yaw, fresh_rep.best_world_from_rover.yaw);
+    EXPECT_EQ(fresh_rep.cached_queries, 0);
+    cached += with_cache.cached_queries;
+  }
+  EXPECT_GT(cached, 50);  // later attempts were answered from the cache
+}
+
 TEST(MatchConstellation, ReportsWhyThereIsNoEstimate) {
   Rng rng(5);
   Scenario s = MakeScenario(rng, 8, 0, 1.0 / 16, 0.05, Pose2(1, 1, 0.1));

@@ -172,8 +172,12 @@ TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
   for (int attempt = 0; attempt < 8; ++attempt) {
     // The region moves (windows that were inside the old one reach past
     // it), then shrinks (cached vertices fall outside it).
-    if (attempt == 4) ASSERT_TRUE(index.Build(net, {6, 0}, 24, o));
-    if (attempt == 6) ASSERT_TRUE(index.Build(net, {6, 0}, 12, o));
+    if (attempt == 4) {
+      ASSERT_TRUE(index.Build(net, {6, 0}, 24, o));
+    }
+    if (attempt == 6) {
+      ASSERT_TRUE(index.Build(net, {6, 0}, 12, o));
+    }
     const bool rebuilt = attempt == 4 || attempt == 6;
     for (size_t i = 0; i < tris.size(); ++i) {
       Triangle& tri = tris[i];
