@@ -182,6 +182,25 @@ inline float Dot(const float* v, const float* o, size_t stride) {
   return acc;
 }
 
+// Dot<N, P> at 8 consecutive shifts along a row: out[s] = Dot<N, P>(v,
+// o + s, stride), each lane the same products and sums in the same order
+// (bit-identical), with each sample value multiplied into 8 shifts at once.
+// Reads N + 7 columns of o per row: within the N columns of the last shift.
+template <int N, int P>
+inline void Dot8(const float* v, const float* o, size_t stride, float* out) {
+  float col[N][8] = {};
+  for (int i = 0; i < N; ++i, o += stride, v += P)
+    for (int j = 0; j < N; ++j) {
+      const float vj = v[j];
+      for (int s = 0; s < 8; ++s) col[j][s] += vj * o[j + s];
+    }
+  for (int s = 0; s < 8; ++s) {
+    float acc = 0.f;
+    for (int j = 0; j < N; ++j) acc += col[j][s];
+    out[s] = acc;
+  }
+}
+
 inline float DotAnySize(const float* v, const float* o, size_t stride, int size, int pitch) {
   float acc = 0.f;
   for (int i = 0; i < size; ++i, o += stride, v += pitch)
@@ -231,6 +250,31 @@ class Scorer {
     if (used) *used = count;
     if (count < min_count_) return kNaN;
     return static_cast<float>(total / count);
+  }
+
+  // Score at the 8 shifts (dc .. dc + 7, dr) into out[0..7], exactly as 8
+  // calls of Score: for 6 px samples with the variance map (the coarse
+  // level of the defaults), Batchable().
+  bool Batchable() const { return s_.size == 6 && s_.pitch == 8 && level_.window_px == 6; }
+  void Score8(int dc, int dr, float* out) const {
+    const size_t stride = level_.image.step1();
+    const float* img = level_.image.ptr<float>(0);
+    const double* var_map = level_.window_var.ptr<double>(0);
+    const size_t vstride = level_.window_var.step1();
+    double total[8] = {};
+    int count[8] = {};
+    float acc[8];
+    for (int k = 0; k < s_.count(); ++k) {
+      const int c = oc_ + dc + s_.col[k], r = or_ + dr + s_.row[k];
+      const double* var = var_map + r * vstride + c;
+      Dot8<6, 8>(&s_.values[static_cast<size_t>(k) * 6 * s_.pitch], img + r * stride + c, stride, acc);
+      for (int l = 0; l < 8; ++l) {
+        if (var[l] < min_var_) continue;
+        total[l] += acc[l] * s_.inv_norm[k] / std::sqrt(var[l]);
+        ++count[l];
+      }
+    }
+    for (int l = 0; l < 8; ++l) out[l] = count[l] < min_count_ ? kNaN : static_cast<float>(total[l] / count[l]);
   }
 
  private:
@@ -357,11 +401,14 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
   const int nc = cr.c_max - cr.c_min + 1, nr = cr.r_max - cr.r_min + 1;
   cv::Mat1f cmap(nr, nc, kNaN);
   int valid_cells = 0;
-  for (int r = 0; r < nr; ++r)
-    for (int c = 0; c < nc; ++c) {
-      cmap(r, c) = coarse_scorer.Score(cr.c_min + c, cr.r_min + r);
-      if (std::isfinite(cmap(r, c))) ++valid_cells;
-    }
+  const bool batch = coarse_scorer.Batchable();
+  for (int r = 0; r < nr; ++r) {
+    int c = 0;
+    if (batch)
+      for (; c + 8 <= nc; c += 8) coarse_scorer.Score8(cr.c_min + c, cr.r_min + r, &cmap(r, c));
+    for (; c < nc; ++c) cmap(r, c) = coarse_scorer.Score(cr.c_min + c, cr.r_min + r);
+    for (c = 0; c < nc; ++c) valid_cells += std::isfinite(cmap(r, c));
+  }
   rep->coarse_shifts = nc * nr;
   rep->coarse_map = cmap;
   rep->coarse_map_origin = {cr.c_min, cr.r_min};

@@ -40,15 +40,11 @@ const Site& TheSite() {
 }
 
 // Mosaic of the drive seen under `sun`, placed with every pose shifted by
-// `offset` (the input error), matched with a +-window_m window.
-MatchReport MatchDrive(double sun_elevation_deg, const Eigen::Vector2d& offset, double window_m,
-                       const DicorOptions& o = DicorOptions()) {
+// `offset` (the input error).
+Mosaic DriveMosaic(double sun_elevation_deg, const Eigen::Vector2d& offset, const DicorOptions& o) {
   const Site& s = TheSite();
   const cv::Mat1f radiance = synth::Render(s.terrain, {sun_elevation_deg, 135});
   const synth::LocalOrthoMaker maker(s.terrain, radiance, {});
-  const OrbitalReference orbital(
-      Preprocess(o.preprocess, s.orbital.image, {}, 0.25, s.orbital.noise_sigma_dn),
-      s.orbital.georef, o.search.coarse_factor);
   std::vector<PreparedFrame> frames;
   for (size_t i = 0; i < s.drive.size(); i += 4)  // one every 1.2 m, as the buffer keeps them
     frames.push_back(PrepareFrame(static_cast<int>(i), maker.Make(s.drive[i], 100 + i),
@@ -60,10 +56,49 @@ MatchReport MatchDrive(double sun_elevation_deg, const Eigen::Vector2d& offset, 
     input.y += offset.y();
     layers.push_back({&frames[k], input});
   }
-  const Mosaic m = BuildMosaic(layers, s.orbital.georef, o.search.coarse_factor);
+  return BuildMosaic(layers, s.orbital.georef, o.search.coarse_factor);
+}
+
+// The orbital reference; with `coarse_sample_px` its coarse variance map
+// (as the DICOR factory builds it), without it the variances computed per
+// sample and shift.
+OrbitalReference Orbital(const DicorOptions& o, int coarse_sample_px = 0) {
+  const Site& s = TheSite();
+  return OrbitalReference(Preprocess(o.preprocess, s.orbital.image, {}, 0.25, s.orbital.noise_sigma_dn),
+                          s.orbital.georef, o.search.coarse_factor, coarse_sample_px);
+}
+
+// The drive's mosaic matched with a +-window_m window.
+MatchReport MatchDrive(double sun_elevation_deg, const Eigen::Vector2d& offset, double window_m,
+                       const DicorOptions& o = DicorOptions()) {
   MatchReport r;
-  MatchMosaic(o.search, o.analysis, orbital, m, window_m, window_m, &r);
+  MatchMosaic(o.search, o.analysis, Orbital(o), DriveMosaic(sun_elevation_deg, offset, o), window_m, window_m, &r);
   return r;
+}
+
+// The coarse search as campaigns run it (the variance map, 8 shifts of a
+// row scored at once) gives the coarse map and the estimate of the plain
+// search (one shift at a time, variances from the integral images), to the
+// bit.
+TEST(DicorMatch, TheBatchedCoarseSearchScoresAsTheShiftByShiftOne) {
+  const DicorOptions o;
+  const Mosaic m = DriveMosaic(45, {3.1, -2.3}, o);
+  MatchReport batched, plain;
+  ASSERT_TRUE(MatchMosaic(o.search, o.analysis, Orbital(o, o.search.coarse_sample_px), m, 12, 12, &batched))
+      << batched.reason;
+  ASSERT_TRUE(MatchMosaic(o.search, o.analysis, Orbital(o), m, 12, 12, &plain)) << plain.reason;
+  ASSERT_EQ(batched.coarse_map.size(), plain.coarse_map.size());
+  ASSERT_GT(batched.coarse_map.total(), 64u);  // a window of many 8-shift batches
+  int finite = 0;
+  for (int r = 0; r < plain.coarse_map.rows; ++r)
+    for (int c = 0; c < plain.coarse_map.cols; ++c) {
+      const float a = batched.coarse_map(r, c), b = plain.coarse_map(r, c);
+      ASSERT_TRUE(a == b || (std::isnan(a) && std::isnan(b))) << "shift (" << r << ", " << c << "): " << a << " vs " << b;
+      finite += std::isfinite(a);
+    }
+  EXPECT_GT(finite, 500);
+  EXPECT_EQ(batched.shift_m.x(), plain.shift_m.x());
+  EXPECT_EQ(batched.shift_m.y(), plain.shift_m.y());
 }
 
 TEST(DicorMatch, RecoversTheInputOffsetUnderEverySunOfTable1) {
