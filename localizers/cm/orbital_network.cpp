@@ -94,8 +94,10 @@ bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_c
   const double cos_min = std::cos(o.min_angle_deg * M_PI / 180.0);
   // The cached queries hold landmark indices and the shape rules' verdicts.
   if (network_serial_ != net.serial() || min_side2_ != o.min_side_m * o.min_side_m ||
-      max_side2_ != o.max_side_m * o.max_side_m || cos2_min_ != cos_min * cos_min)
+      max_side2_ != o.max_side_m * o.max_side_m || cos2_min_ != cos_min * cos_min) {
     cache_.clear();
+    cached_triplets_ = 0;
+  }
   network_ = &net;
   network_serial_ = net.serial();
   roi_.clear();

@@ -160,6 +160,7 @@ class TripletIndex {
   void set_caching(bool on) {
     caching_ = on;
     cache_.clear();
+    cached_triplets_ = 0;
   }
   struct CacheStats {
     long long hits = 0, misses = 0;
@@ -241,8 +242,12 @@ class TripletIndex {
     double roi_radius_m = 0;
     std::vector<CachedTriplet> triplets;  // in enumeration order
   };
-  static constexpr size_t kMaxCachedQueries = 8192;  // then the cache starts afresh (long traverses)
+  // Beyond either the cache starts afresh: entries of landmarks long gone
+  // pile up along a traverse, and a wide window's triangle holds thousands
+  // of triplets (2 M of them: 40 MB).
+  static constexpr size_t kMaxCachedQueries = 8192, kMaxCachedTriplets = 2000000;
   std::unordered_map<uint64_t, CachedQuery> cache_;
+  size_t cached_triplets_ = 0;
   CachedQueryWidening widening_;
   bool caching_ = true;
   CacheStats cache_stats_;
@@ -331,10 +336,13 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
     ++cache_stats_.hits;
   } else {
     ++cache_stats_.misses;
-    if (it == cache_.end()) {
-      if (cache_.size() >= kMaxCachedQueries) cache_.clear();
-      it = cache_.emplace(key, CachedQuery()).first;
+    if (it != cache_.end()) cached_triplets_ -= it->second.triplets.size();
+    if (cache_.size() >= kMaxCachedQueries || cached_triplets_ >= kMaxCachedTriplets) {
+      cache_.clear();
+      cached_triplets_ = 0;
+      it = cache_.end();
     }
+    if (it == cache_.end()) it = cache_.emplace(key, CachedQuery()).first;
     CachedQuery& e = it->second;
     const CachedQueryWidening& wd = widening_;
     const double tf = wd.tolerance_factor, ta_m = wd.tolerance_add_m;
@@ -350,6 +358,7 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
     network_->Near(e.window[0], e.window_r[0], &first);
     Enumerate(first, e.s, e.window, e.window_r,
               [&](int p, int q, int r, float dq, float dr) { e.triplets.push_back({p, q, r, dq, dr}); });
+    cached_triplets_ += e.triplets.size();
   }
   // The exact query's tests on the cached triplets (shape and orientation
   // do not depend on the query): p in v0's window as OrbitalNetwork::Near
