@@ -115,15 +115,9 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   centre /= n;
   double roi_r = 0;
   for (int m = 0; m < n; ++m) roi_r = std::max(roi_r, (local.points[m] - centre).norm() + window_r[m]);
-  // Each local landmark's window, found once: the first vertices of the
-  // triangles on it.
-  std::vector<std::vector<int>> in_window(n);
   {
     std::vector<int> all;
-    for (int m = 0; m < n; ++m) {
-      orbital.Near(local.points[m], window_r[m], &in_window[m]);
-      all.insert(all.end(), in_window[m].begin(), in_window[m].end());
-    }
+    for (int m = 0; m < n; ++m) orbital.Near(local.points[m], window_r[m], &all);
     std::sort(all.begin(), all.end());
     rep.num_orbital_in_window = static_cast<int>(std::unique(all.begin(), all.end()) - all.begin());
   }
@@ -399,19 +393,14 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
       insert(h);
     };
     // A triangle of the same landmarks is asked again at every attempt of
-    // the run: the index answers it from its cache (the same visits).
-    const int id0 = local.landmarks[tri.v[0]].id, id1 = local.landmarks[tri.v[1]].id,
-              id2 = local.landmarks[tri.v[2]].id;
-    constexpr int kIdBits = 21;
-    if (std::max({id0, id1, id2}) < (1 << kIdBits) && std::min({id0, id1, id2}) >= 0) {
-      const uint64_t key = (static_cast<uint64_t>(id0) << (2 * kIdBits)) | (static_cast<uint64_t>(id1) << kIdBits) |
-                           static_cast<uint64_t>(id2);
-      index->QueryCached(key, tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(),
-                         tri_window_r, visit);
-    } else {
-      index->QueryFrom(in_window[tri.v[0]], tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2],
-                       src.data(), tri_window_r, visit);
-    }
+    // the run: the index answers it from its cache (the same visits). The
+    // key names the triangle by its landmark ids, 21 bits each (beyond, keys
+    // may collide: the cache then enumerates more, never answers wrong).
+    const uint64_t key = (static_cast<uint64_t>(local.landmarks[tri.v[0]].id) << 42) ^
+                         (static_cast<uint64_t>(local.landmarks[tri.v[1]].id) << 21) ^
+                         static_cast<uint64_t>(local.landmarks[tri.v[2]].id);
+    index->QueryCached(key, tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(),
+                       tri_window_r, visit);
   }
   rep.cached_queries = static_cast<int>(index->cache_stats().hits - stats0.hits);
   rep.enumerated_queries = static_cast<int>(index->cache_stats().misses - stats0.misses);

@@ -118,19 +118,11 @@ class TripletIndex {
   template <typename Visit>
   void Query(double a, double b, double c, double ta, double tb, double tc, const Eigen::Vector2d* window,
              const double* window_r, Visit&& visit) const {
-    std::vector<int> first;
-    if (built_) network_->Near(window[0], window_r[0], &first);
-    QueryFrom(first, a, b, c, ta, tb, tc, window, window_r, visit);
-  }
-  // The same with the landmarks of v0's window given: those of
-  // OrbitalNetwork::Near(window[0], window_r[0]) in its order, which a caller
-  // querying many triangles on one vertex finds once.
-  template <typename Visit>
-  void QueryFrom(const std::vector<int>& first_vertices, double a, double b, double c, double ta, double tb,
-                 double tc, const Eigen::Vector2d* window, const double* window_r, Visit&& visit) const {
     const SideBounds s = Bounds(a, b, c, ta, tb, tc);
     if (!built_ || entries_.empty() || s.empty) return;
-    Enumerate(first_vertices, s, window, window_r, [&](int p, int q, int r, float, float) { visit(p, q, r); });
+    std::vector<int> first;
+    network_->Near(window[0], window_r[0], &first);
+    Enumerate(first, s, window, window_r, [&](int p, int q, int r, float, float) { visit(p, q, r); });
   }
   // The same visits as Query, through a cache of wider queries: a caller
   // that asks for nearly the same triangle again and again (CM: the same
@@ -139,8 +131,8 @@ class TripletIndex {
   // the cached one of its key (each window inside the cached window, each
   // side interval inside the cached interval) is answered by filtering the
   // cached triplets with the tests the enumeration applies, in the order it
-  // visits them; otherwise a query widened by the CachedQueryWidening is
-  // enumerated and cached under the key first. The key only finds a
+  // visits them; otherwise a query widened by kWidening is enumerated and
+  // cached under the key first. The key only finds a
   // candidate entry: containment decides, so a reused key cannot give a
   // wrong answer. An entry also remembers the region it was enumerated in,
   // so it serves after a Build() on the same network (same options) only
@@ -148,13 +140,6 @@ class TripletIndex {
   template <typename Visit>
   void QueryCached(uint64_t key, double a, double b, double c, double ta, double tb, double tc,
                    const Eigen::Vector2d* window, const double* window_r, Visit&& visit);
-  // How a cached query is widened: tolerance t -> t * factor + add_m, window
-  // radius r -> r * factor + add_m.
-  struct CachedQueryWidening {
-    double tolerance_factor = 1.1, tolerance_add_m = 0.02;
-    double window_factor = 1.08, window_add_m = 0.2;
-  };
-  void set_cache_widening(const CachedQueryWidening& w) { widening_ = w; }
   // Off: QueryCached enumerates every query as Query does (and caches
   // nothing): the reference the cache is checked against.
   void set_caching(bool on) {
@@ -234,6 +219,13 @@ class TripletIndex {
     int p, q, r;
     float dq, dr;  // |p q|, |p r| as the lists hold them
   };
+  // How a cached query is widened: tolerance t -> t * factor + add_m, window
+  // radius r -> r * factor + add_m (docs/cm.md, Speed: wider or narrower
+  // margins cost more).
+  struct Widening {
+    double tolerance_factor, tolerance_add_m, window_factor, window_add_m;
+  };
+  static constexpr Widening kWidening = {1.1, 0.02, 1.08, 0.2};
   struct CachedQuery {
     SideBounds s;
     Eigen::Vector2d window[3];
@@ -248,7 +240,6 @@ class TripletIndex {
   static constexpr size_t kMaxCachedQueries = 8192, kMaxCachedTriplets = 2000000;
   std::unordered_map<uint64_t, CachedQuery> cache_;
   size_t cached_triplets_ = 0;
-  CachedQueryWidening widening_;
   bool caching_ = true;
   CacheStats cache_stats_;
   double min_side2_ = 0, max_side2_ = 0, cos2_min_ = 1;
@@ -312,12 +303,7 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
                                const Eigen::Vector2d* window, const double* window_r, Visit&& visit) {
   const SideBounds s = Bounds(a, b, c, ta, tb, tc);
   if (!built_ || entries_.empty() || s.empty) return;
-  if (!caching_) {
-    std::vector<int> first;
-    network_->Near(window[0], window_r[0], &first);
-    Enumerate(first, s, window, window_r, [&](int p, int q, int r, float, float) { visit(p, q, r); });
-    return;
-  }
+  if (!caching_) return Query(a, b, c, ta, tb, tc, window, window_r, visit);
   // A window is inside the cached one with a micrometre to spare, so that
   // no rounding of the squared distances can admit a landmark the cached
   // enumeration left out.
@@ -344,7 +330,7 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
     }
     if (it == cache_.end()) it = cache_.emplace(key, CachedQuery()).first;
     CachedQuery& e = it->second;
-    const CachedQueryWidening& wd = widening_;
+    const Widening& wd = kWidening;
     const double tf = wd.tolerance_factor, ta_m = wd.tolerance_add_m;
     e.s = Bounds(a, b, c, ta * tf + ta_m, tb * tf + ta_m, tc * tf + ta_m);
     for (int v = 0; v < 3; ++v) {
