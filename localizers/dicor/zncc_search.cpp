@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 
 #include <Eigen/Eigenvalues>
@@ -58,6 +59,9 @@ OrbitalReference::Level MakeLevel(const cv::Mat1f& image, int factor, double res
     for (int r = 0; r < l.window_var.rows; ++r)
       for (int c = 0; c < l.window_var.cols; ++c)
         l.window_var(r, c) = WindowVariance(sum, sq, l.sum.step1(), r, c, window_px, inv_n);
+    l.window_sd = cv::Mat1d(l.window_var.size());
+    std::transform(l.window_var.begin(), l.window_var.end(), l.window_sd.begin(),
+                   [](double v) { return std::sqrt(v); });
   }
   return l;
 }
@@ -182,23 +186,44 @@ inline float Dot(const float* v, const float* o, size_t stride) {
   return acc;
 }
 
-// Dot<N, P> at 8 consecutive shifts along a row: out[s] = Dot<N, P>(v,
-// o + s, stride), each lane the same products and sums in the same order
-// (bit-identical), with each sample value multiplied into 8 shifts at once.
-// Reads N + 7 columns of o per row: within the N columns of the last shift.
-template <int N, int P>
-inline void Dot8(const float* v, const float* o, size_t stride, float* out) {
-  float col[N][8] = {};
-  for (int i = 0; i < N; ++i, o += stride, v += P)
+// Four floats, two doubles, two 64-bit masks in one SIMD register (GCC /
+// Clang vector extensions: SSE2 at -O2 on x86-64, plain code elsewhere).
+typedef float F4 __attribute__((vector_size(16)));
+typedef double D2 __attribute__((vector_size(16)));
+typedef long long M2 __attribute__((vector_size(16)));
+template <typename V>
+inline V LoadV(const void* p) {
+  V r;
+  std::memcpy(&r, p, sizeof r);
+  return r;
+}
+
+// Dot<N, P> at 8 consecutive shifts along a row: lanes s of (lo, hi) =
+// Dot<N, P>(v, o + s, stride), each lane the same products and sums in the
+// same order (bit-identical), each sample value multiplied into 8 shifts at
+// once. `vb` holds the sample's N x N values each broadcast to 4 lanes
+// (row-major, no padding). The 2N per-column partial sums stay in
+// registers. Reads N + 7 columns of o per row: within the N columns of the
+// last shift.
+template <int N>
+inline void Dot8(const F4* vb, const float* o, size_t stride, F4* lo_out, F4* hi_out) {
+  F4 lo[N], hi[N];
+#pragma GCC unroll 8
+  for (int j = 0; j < N; ++j) lo[j] = hi[j] = F4{};
+  for (int i = 0; i < N; ++i, o += stride, vb += N)
+#pragma GCC unroll 8
     for (int j = 0; j < N; ++j) {
-      const float vj = v[j];
-      for (int s = 0; s < 8; ++s) col[j][s] += vj * o[j + s];
+      lo[j] += vb[j] * LoadV<F4>(o + j);
+      hi[j] += vb[j] * LoadV<F4>(o + j + 4);
     }
-  for (int s = 0; s < 8; ++s) {
-    float acc = 0.f;
-    for (int j = 0; j < N; ++j) acc += col[j][s];
-    out[s] = acc;
+  F4 a = F4{}, b = F4{};
+#pragma GCC unroll 8
+  for (int j = 0; j < N; ++j) {
+    a += lo[j];
+    b += hi[j];
   }
+  *lo_out = a;
+  *hi_out = b;
 }
 
 inline float DotAnySize(const float* v, const float* o, size_t stride, int size, int pitch) {
@@ -215,7 +240,17 @@ class Scorer {
   Scorer(const OrbitalReference::Level& level, const SampleSet& samples, int origin_col,
          int origin_row, double min_orbital_std, int min_count)
       : level_(level), s_(samples), oc_(origin_col), or_(origin_row),
-        min_var_(min_orbital_std * min_orbital_std), min_count_(min_count) {}
+        min_var_(min_orbital_std * min_orbital_std), min_count_(min_count) {
+    if (Batchable()) {
+      broadcast_.reserve(static_cast<size_t>(s_.count()) * 36);
+      for (int k = 0; k < s_.count(); ++k)
+        for (int i = 0; i < 6; ++i)
+          for (int j = 0; j < 6; ++j) {
+            const float v = s_.values[(k * 6 + i) * s_.pitch + j];
+            broadcast_.push_back(F4{v, v, v, v});
+          }
+    }
+  }
 
   // With `per_sample`, each sample's ZNCC (NaN where skipped) is returned too.
   float Score(int dc, int dr, int* used = nullptr, std::vector<float>* per_sample = nullptr) const {
@@ -254,27 +289,41 @@ class Scorer {
 
   // Score at the 8 shifts (dc .. dc + 7, dr) into out[0..7], exactly as 8
   // calls of Score: for 6 px samples with the variance map (the coarse
-  // level of the defaults), Batchable().
+  // level of the defaults), Batchable(). Two lanes at a time in doubles,
+  // each lane's sum in the order of Score; a sample skipped at a shift adds
+  // +0 to a sum that is never -0.
   bool Batchable() const { return s_.size == 6 && s_.pitch == 8 && level_.window_px == 6; }
   void Score8(int dc, int dr, float* out) const {
     const size_t stride = level_.image.step1();
     const float* img = level_.image.ptr<float>(0);
     const double* var_map = level_.window_var.ptr<double>(0);
+    const double* sd_map = level_.window_sd.ptr<double>(0);
     const size_t vstride = level_.window_var.step1();
-    double total[8] = {};
-    int count[8] = {};
-    float acc[8];
+    const D2 min_var = D2{} + min_var_;
+    D2 total[4] = {};
+    M2 count[4] = {};
     for (int k = 0; k < s_.count(); ++k) {
       const int c = oc_ + dc + s_.col[k], r = or_ + dr + s_.row[k];
-      const double* var = var_map + r * vstride + c;
-      Dot8<6, 8>(&s_.values[static_cast<size_t>(k) * 6 * s_.pitch], img + r * stride + c, stride, acc);
-      for (int l = 0; l < 8; ++l) {
-        if (var[l] < min_var_) continue;
-        total[l] += acc[l] * s_.inv_norm[k] / std::sqrt(var[l]);
-        ++count[l];
+      F4 lo, hi;
+      Dot8<6>(&broadcast_[static_cast<size_t>(k) * 36], img + r * stride + c, stride, &lo, &hi);
+      lo *= s_.inv_norm[k];  // the float products of Score
+      hi *= s_.inv_norm[k];
+      const D2 z[4] = {__builtin_convertvector(__builtin_shufflevector(lo, lo, 0, 1), D2),
+                       __builtin_convertvector(__builtin_shufflevector(lo, lo, 2, 3), D2),
+                       __builtin_convertvector(__builtin_shufflevector(hi, hi, 0, 1), D2),
+                       __builtin_convertvector(__builtin_shufflevector(hi, hi, 2, 3), D2)};
+      const size_t at = r * vstride + c;
+#pragma GCC unroll 4
+      for (int l = 0; l < 4; ++l) {
+        const M2 used = ~(LoadV<D2>(var_map + at + 2 * l) < min_var);
+        total[l] += (D2)((M2)(z[l] / LoadV<D2>(sd_map + at + 2 * l)) & used);
+        count[l] -= used;
       }
     }
-    for (int l = 0; l < 8; ++l) out[l] = count[l] < min_count_ ? kNaN : static_cast<float>(total[l] / count[l]);
+    for (int l = 0; l < 8; ++l) {
+      const long long n = count[l / 2][l % 2];
+      out[l] = n < min_count_ ? kNaN : static_cast<float>(total[l / 2][l % 2] / static_cast<int>(n));
+    }
   }
 
  private:
@@ -283,6 +332,7 @@ class Scorer {
   int oc_, or_;
   double min_var_;
   int min_count_;
+  std::vector<F4> broadcast_;  // Batchable(): each sample value in 4 lanes, 36 per sample
 };
 
 int MinCount(const SearchOptions& o, const SampleSet& s) {

@@ -27,6 +27,7 @@ class OrbitalReference {
     // instead of recomputed (empty: computed per sample).
     int window_px = 0;
     cv::Mat1d window_var;
+    cv::Mat1d window_sd;  // its square root, element by element
   };
   OrbitalReference() = default;
   // `preprocessed` is the pre-processed orbital orthoimage on `georef`;
