@@ -111,6 +111,7 @@ Fields<LocalNetworkOptions> NetworkFields() {
       .Add("merge_max_radius_m", &LocalNetworkOptions::merge_max_radius_m)
       .Add("min_observations", &LocalNetworkOptions::min_observations)
       .Add("unconfirmed_timeout_m", &LocalNetworkOptions::unconfirmed_timeout_m)
+      .Add("unconfirmed_timeout_steps", &LocalNetworkOptions::unconfirmed_timeout_steps)
       .Add("max_relative_sigma_m", &LocalNetworkOptions::max_relative_sigma_m)
       .Add("max_landmarks", &LocalNetworkOptions::max_landmarks)
       .Add("fragment_radius_m", &LocalNetworkOptions::fragment_radius_m);

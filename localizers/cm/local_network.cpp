@@ -24,6 +24,8 @@ void LocalNetworkOptions::Check() const {
     throw Error("LocalNetworkOptions: merge_max_radius_m must be >= merge_min_radius_m");
   if (min_observations < 1) throw Error("LocalNetworkOptions: min_observations must be >= 1");
   if (!(unconfirmed_timeout_m > 0)) throw Error("LocalNetworkOptions: unconfirmed_timeout_m must be > 0");
+  if (!(unconfirmed_timeout_steps >= 0))
+    throw Error("LocalNetworkOptions: unconfirmed_timeout_steps must be >= 0");
   if (!(max_relative_sigma_m > 0)) throw Error("LocalNetworkOptions: max_relative_sigma_m must be > 0");
   if (max_landmarks < 3) throw Error("LocalNetworkOptions: max_landmarks must be >= 3");
   if (!(fragment_radius_m >= 0)) throw Error("LocalNetworkOptions: fragment_radius_m must be >= 0");
@@ -129,6 +131,7 @@ void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& i
   const auto& d = options_.drift;
   if (started_) {
     const double ds = std::max(0.0, odometer_m - odometer_m_);
+    longest_step_m_ = std::max(longest_step_m_, ds);
     double dv = d.position_sigma_per_sqrt_m * d.position_sigma_per_sqrt_m * ds;
     double dw = d.heading_sigma_per_sqrt_m * d.heading_sigma_per_sqrt_m * ds;
     if (d.use_input_covariance && input_cov.allFinite()) {
@@ -248,11 +251,13 @@ void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& i
 
   // Removal: unconfirmed and not seen again; too uncertain; too many.
   const double max_var = options_.max_relative_sigma_m * options_.max_relative_sigma_m;
+  const double timeout_m =
+      std::max(options_.unconfirmed_timeout_m, options_.unconfirmed_timeout_steps * longest_step_m_);
   const size_t before = landmarks_.size();
   landmarks_.erase(std::remove_if(landmarks_.begin(), landmarks_.end(),
                                   [&](const LocalLandmark& l) {
                                     if (l.observations < options_.min_observations &&
-                                        odometer_m_ - l.odometer_m > options_.unconfirmed_timeout_m)
+                                        odometer_m_ - l.odometer_m > timeout_m)
                                       return true;
                                     return RoverVariance(l) > max_var;
                                   }),

@@ -39,7 +39,9 @@ struct LocalNetworkOptions {
   double merge_min_radius_m = 0.25;   // and always accepted within this distance (m)
   double merge_max_radius_m = 1.0;    // and never beyond (m)
   int min_observations = 3;           // observations before a landmark is used for matching
-  double unconfirmed_timeout_m = 1.5; // an unconfirmed landmark not seen again within this distance is dropped
+  double unconfirmed_timeout_m = 1.5; // an unconfirmed landmark not seen again within this distance is dropped,
+  double unconfirmed_timeout_steps = 2.2;  // or within this many of the longest step between two acquisitions
+                                           // so far, if longer (panoramas 1.5-2 m apart: one missed, not dropped)
   double max_relative_sigma_m = 1.2;  // landmarks more uncertain than this relative to the rover are dropped
   int max_landmarks = 80;             // beyond, the least recently seen are dropped
   // Rock extraction often splits a rock into several blobs (lit face, shadowed
@@ -113,6 +115,7 @@ class LocalNetwork {
   int next_id_ = 0;
   bool started_ = false;
   double clock_var_ = 0, clock_heading_var_ = 0, odometer_m_ = 0;
+  double longest_step_m_ = 0;  // between two acquisitions so far (kept by Clear: the data's spacing)
   Eigen::Matrix3d last_input_cov_ = Eigen::Matrix3d::Zero();
   Pose2 odom_from_rover_;
 };

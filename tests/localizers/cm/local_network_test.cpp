@@ -69,6 +69,31 @@ TEST(LocalNetwork, UncertaintyGrowsWithDistanceAndOldLandmarksGo) {
   EXPECT_TRUE(net.landmarks().empty());
 }
 
+// Panoramas: three acquisitions in one place, then 1.75 m on. A rock seen in
+// one pan of each panorama is seen again only 1.75 m later, past the 1.5 m
+// timeout of continuous acquisitions: the timeout follows the longest step
+// between acquisitions (2.2 of them), so the rock is confirmed at its third
+// panorama; with that rule off it is dropped at every step and never is.
+TEST(LocalNetwork, UnconfirmedLandmarksWaitForTheNextPanorama) {
+  for (const double steps : {2.2, 0.0}) {
+    LocalNetworkOptions o;
+    o.unconfirmed_timeout_steps = steps;
+    LocalNetwork net(o);
+    const Eigen::Vector2d rock_in_world(6, 2);
+    int frame = 0;
+    for (int pano = 0; pano < 3; ++pano)
+      for (int pan = 0; pan < 3; ++pan, ++frame) {
+        const Pose2 pose(1.75 * pano, 0, 0);
+        std::vector<RockCandidate> seen;
+        if (pan == 1) seen.push_back(Cand(pose.Inverse() * rock_in_world));
+        net.Update(pose, Eigen::Matrix3d::Zero(), 1.75 * pano, seen);
+      }
+    SCOPED_TRACE(steps);
+    EXPECT_EQ(net.NumConfirmed(), steps > 0 ? 1 : 0);
+    EXPECT_EQ(net.landmarks().size(), 1u);  // the last panorama's sighting, in both cases
+  }
+}
+
 // The clocks read the relative drift from the input covariance in both
 // conventions: a plain diagonal random walk (campaign/noise.cpp) and a full
 // propagation whose growth mostly comes from the heading uncertainty (which
