@@ -456,10 +456,13 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
     int c = 0;
     if (batch && nc >= 8) {
       for (; c + 8 <= nc; c += 8) coarse_scorer.Score8(cr.c_min + c, cr.r_min + r, &cmap(r, c));
-      // The row's last shifts as the 8 that end it: those already scored
-      // are written again with the same values.
-      if (c < nc) coarse_scorer.Score8(cr.c_min + nc - 8, cr.r_min + r, &cmap(r, nc - 8));
-      c = nc;
+      // Two or more last shifts as the 8 that end the row (those already
+      // scored are written again with the same values); one is cheaper
+      // alone (callgrind: bench and campaign runs, thresholds 1, 2, 4).
+      if (nc - c >= 2) {
+        coarse_scorer.Score8(cr.c_min + nc - 8, cr.r_min + r, &cmap(r, nc - 8));
+        c = nc;
+      }
     }
     for (; c < nc; ++c) cmap(r, c) = coarse_scorer.Score(cr.c_min + c, cr.r_min + r);
     for (c = 0; c < nc; ++c) valid_cells += std::isfinite(cmap(r, c));
