@@ -1,9 +1,11 @@
 // Matching a mosaic against the orbital orthoimage: accuracy under the three
 // sun elevations of Table 1, sub-pixel refinement, the score-map analysis
 // (spread and ambiguous optima) and bad input (no estimate, with the reason).
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <set>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
@@ -83,22 +85,34 @@ MatchReport MatchDrive(double sun_elevation_deg, const Eigen::Vector2d& offset, 
 TEST(DicorMatch, TheBatchedCoarseSearchScoresAsTheShiftByShiftOne) {
   const DicorOptions o;
   const Mosaic m = DriveMosaic(45, {3.1, -2.3}, o);
-  MatchReport batched, plain;
-  ASSERT_TRUE(MatchMosaic(o.search, o.analysis, Orbital(o, o.search.coarse_sample_px), m, 12, 12, &batched))
-      << batched.reason;
-  ASSERT_TRUE(MatchMosaic(o.search, o.analysis, Orbital(o), m, 12, 12, &plain)) << plain.reason;
-  ASSERT_EQ(batched.coarse_map.size(), plain.coarse_map.size());
-  ASSERT_GT(batched.coarse_map.total(), 64u);  // a window of many 8-shift batches
-  int finite = 0;
-  for (int r = 0; r < plain.coarse_map.rows; ++r)
-    for (int c = 0; c < plain.coarse_map.cols; ++c) {
-      const float a = batched.coarse_map(r, c), b = plain.coarse_map(r, c);
-      ASSERT_TRUE(a == b || (std::isnan(a) && std::isnan(b))) << "shift (" << r << ", " << c << "): " << a << " vs " << b;
-      finite += std::isfinite(a);
-    }
-  EXPECT_GT(finite, 500);
-  EXPECT_EQ(batched.shift_m.x(), plain.shift_m.x());
-  EXPECT_EQ(batched.shift_m.y(), plain.shift_m.y());
+  // Windows whose rows end on every kind of remainder: none, one shift
+  // (scored alone), several (a batch overlapping the previous one).
+  std::set<int> remainders;
+  for (const double window_m : {12.0, 13.0, 14.0, 15.0}) {
+    SCOPED_TRACE(window_m);
+    MatchReport batched, plain;
+    ASSERT_TRUE(MatchMosaic(o.search, o.analysis, Orbital(o, o.search.coarse_sample_px), m, window_m, window_m,
+                            &batched))
+        << batched.reason;
+    ASSERT_TRUE(MatchMosaic(o.search, o.analysis, Orbital(o), m, window_m, window_m, &plain)) << plain.reason;
+    ASSERT_EQ(batched.coarse_map.size(), plain.coarse_map.size());
+    ASSERT_GT(batched.coarse_map.total(), 64u);  // a window of many 8-shift batches
+    remainders.insert(plain.coarse_map.cols % 8);
+    int finite = 0;
+    for (int r = 0; r < plain.coarse_map.rows; ++r)
+      for (int c = 0; c < plain.coarse_map.cols; ++c) {
+        const float a = batched.coarse_map(r, c), b = plain.coarse_map(r, c);
+        ASSERT_TRUE(a == b || (std::isnan(a) && std::isnan(b)))
+            << "shift (" << r << ", " << c << "): " << a << " vs " << b;
+        finite += std::isfinite(a);
+      }
+    EXPECT_GT(finite, 500);
+    EXPECT_EQ(batched.shift_m.x(), plain.shift_m.x());
+    EXPECT_EQ(batched.shift_m.y(), plain.shift_m.y());
+  }
+  EXPECT_TRUE(remainders.count(1)) << "no window ends its rows on a single shift";
+  EXPECT_TRUE(std::any_of(remainders.begin(), remainders.end(), [](int k) { return k >= 2; }))
+      << "no window ends its rows on an overlapping batch";
 }
 
 TEST(DicorMatch, RecoversTheInputOffsetUnderEverySunOfTable1) {
