@@ -93,7 +93,7 @@ nlohmann::json GroupMetrics::ToJson() const {
 
 nlohmann::json Summarize(const std::vector<RunRecord>& runs, double thr) {
   std::map<std::string, std::vector<const RunRecord*>> by_method;
-  std::map<std::string, std::map<std::string, std::vector<const RunRecord*>>> by_noise, by_terrain;
+  std::map<std::string, std::map<std::string, std::vector<const RunRecord*>>> by_noise, by_terrain, by_dataset;
   std::map<std::string, nlohmann::json> noise_json;
   // In run-id order: the sums behind means and deviations then do not depend
   // on the order in which threads finished or shards were merged, so a
@@ -108,6 +108,7 @@ nlohmann::json Summarize(const std::vector<RunRecord>& runs, double thr) {
     by_method[r.method].push_back(&r);
     const std::string noise_key = std::to_string(r.noise_id);
     by_noise[r.method][noise_key].push_back(&r);
+    by_dataset[r.method][r.dataset].push_back(&r);
     noise_json[noise_key] = r.noise.ToJson();
     // "a=1|b=2": one group per characteristic value.
     size_t start = 0;
@@ -138,6 +139,11 @@ nlohmann::json Summarize(const std::vector<RunRecord>& runs, double thr) {
     m["per_terrain"] = nlohmann::json::object();
     for (const auto& [value, group] : by_terrain[method])
       m["per_terrain"][value] = ComputeMetrics(group, thr).ToJson();
+    // Datasets that share every terrain characteristic (two fields of one
+    // density, one of them seen in panoramas) are told apart only here.
+    m["per_dataset"] = nlohmann::json::object();
+    for (const auto& [dataset, group] : by_dataset[method])
+      m["per_dataset"][dataset] = ComputeMetrics(group, thr).ToJson();
     s["methods"][method] = m;
   }
   return s;

@@ -211,6 +211,9 @@ def main():
         md += metrics_table(f"{method}: per noise configuration",
                             [(noise_label(g["noise"]), g) for g in m["per_noise"]])
         md += metrics_table(f"{method}: per terrain characteristic", list(m["per_terrain"].items()))
+        if len(m.get("per_dataset", {})) > 1:
+            md += metrics_table(f"{method}: per dataset",
+                                [(os.path.basename(d.rstrip("/")) or d, g) for d, g in m["per_dataset"].items()])
     figures = (figure_error_vs_noise(summary, out_dir) + figure_repartition(summary, out_dir)
                + figure_terrain_deviation(runs, thr, out_dir) + figure_tpt_feature_noise(runs, out_dir))
     md += ["## Figures", ""] + [f"![{f}]({f})" for f in figures]

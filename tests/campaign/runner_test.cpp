@@ -121,6 +121,14 @@ TEST(Campaign, DeadReckoningErrorsAreTheInputErrors) {
   EXPECT_NEAR(dr["per_noise"][0]["mean_error_m"].get<double>(), 5.0, 1e-9);
   EXPECT_DOUBLE_EQ(dr["per_noise"][0]["success_rate"].get<double>(), 0.0);  // 5 m > 1.25 m
   EXPECT_EQ(dr["per_terrain"]["scene.terrain.relief=flat"]["runs"], 60);
+  // Per dataset: both traverses, 30 runs each, their estimates adding up.
+  ASSERT_EQ(dr["per_dataset"].size(), 2u);
+  int estimates = 0;
+  for (const auto& [dataset, g] : dr["per_dataset"].items()) {
+    EXPECT_EQ(g["runs"], 30) << dataset;
+    estimates += g["estimates"].get<int>();
+  }
+  EXPECT_EQ(estimates, dr["estimates"].get<int>());
 }
 
 TEST(Campaign, ResumeRecoversACutLineAndRedoesOnlyMissingRuns) {
