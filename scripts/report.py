@@ -60,9 +60,11 @@ def metrics_table(title, groups):
         # The targets count wrong estimates over the runs (the regress
         # baselines' wrong_rate_runs); the repartition is over the estimates.
         wrong_runs = m.get("wrong_rate_runs")
-        out.append(f"| {name} | {m['runs']} | {pct(m['estimation_rate'])} | {pct(m['success_rate'])} | "
+        # Shares of the estimates mean nothing without one (summary.json holds 0).
+        of_estimates = pct if m["estimates"] else (lambda x: "–")
+        out.append(f"| {name} | {m['runs']} | {pct(m['estimation_rate'])} | {of_estimates(m['success_rate'])} | "
                    f"{fmt(m['mean_error_m'])} | {fmt(m['std_error_m'])} | {fmt(m['median_error_m'])} | "
-                   f"{fmt(m['mean_yaw_error_deg'])} | {pct(m['repartition']['above_10m'])} | "
+                   f"{fmt(m['mean_yaw_error_deg'])} | {of_estimates(m['repartition']['above_10m'])} | "
                    f"{'–' if wrong_runs is None else f'{100 * wrong_runs:.2f} %'} | {fmt(m.get('runs_per_core_second'))} |")
     return out + [""]
 
