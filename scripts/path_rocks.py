@@ -59,9 +59,7 @@ def main():
         pop = rocks.populations(spec, Terrain(spec), path)
         r = spec["rocks"]
         main = (pop["kind"] == 1) & (pop["diameter"] >= a.min_diameter_m)
-        pts = path[::5]
-        near = sum(np.hypot(pts[:, 0] - x, pts[:, 1] - y).min() <= a.radius_m
-                   for x, y in zip(pop["x"][main], pop["y"][main]))
+        near = int(np.sum(rocks._path_distance(path, pop["x"][main], pop["y"][main]) <= a.radius_m))
         # Area within the radius of the path: length x width plus the end caps.
         length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
         area = 2 * a.radius_m * length + math.pi * a.radius_m ** 2
