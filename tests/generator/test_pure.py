@@ -188,6 +188,31 @@ class RockTest(unittest.TestCase):
         self.assertLess(np.abs(herrs).max(), 1e-9)
 
 
+class PathRocksTest(unittest.TestCase):
+    def test_counts_average_to_the_expectation_over_seeds(self):
+        # scripts/path_rocks.py: over 8 seeds of the 6 m study field the rocks
+        # of >= 0.6 m near the path average to what the density promises
+        # (Poisson: the mean of 8 counts of ~13.5 is within 10 % at 1 sigma;
+        # leaving out the share of sizes above the limit, one half, would be
+        # 50 % off), and a bad seed range is refused with the value named.
+        import subprocess
+        tool = os.path.join(REPO, "scripts", "path_rocks.py")
+        scene = os.path.join(REPO, "scenes", "studies", "cm_sparse.json")
+        out = subprocess.run([sys.executable, tool, scene, "--seeds", "27-34", "--min-diameter-m", "0.6"], capture_output=True, text=True,
+                             check=True).stdout.splitlines()
+        self.assertEqual(len(out), 8)
+        counts, expected = [], []
+        for line in out:
+            words = line.split()
+            counts.append(int(words[2]))
+            expected.append(float(words[words.index("expected") - 1]))
+        self.assertAlmostEqual(min(expected), max(expected))  # the same field size and path
+        self.assertLess(abs(np.mean(counts) / expected[0] - 1), 0.25)
+        bad = subprocess.run([sys.executable, tool, scene, "--seeds", "5-3"], capture_output=True, text=True)
+        self.assertNotEqual(bad.returncode, 0)
+        self.assertIn("'5-3' ends before it starts", bad.stderr)
+
+
 class CraterTest(unittest.TestCase):
     def test_fresh_profile_depth_and_rim(self):
         s = spec.resolve({"terrain": {"relief": "cratered", "size_x_m": 200, "size_y_m": 200,
