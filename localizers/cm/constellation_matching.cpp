@@ -125,10 +125,8 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
 
   if (!index->Covers(orbital, centre, roi_r)) {
     const auto ti = Clock::now();
-    std::string msg;
-    const bool ok = index->Build(orbital, centre, roi_r + o.index_margin_m, o.index, &msg);
+    index->Build(orbital, centre, roi_r + o.index_margin_m, o.index);
     rep.index_ms = std::chrono::duration<double, std::milli>(Clock::now() - ti).count();
-    if (!ok) return finish(false, msg);
   }
   // Landmarks per m^2 where landmarks can be: over the whole search region
   // a wide window reaches past the mapped area, and a diluted density

@@ -100,7 +100,7 @@ struct ConstellationMatchingReport {
   int inliers = 0;                    // local landmarks matched by the final pose
   double rms_m = 0;                   // residual of the final fit (m)
   std::vector<std::pair<int, int>> matches;  // (local index, orbital index)
-  double index_ms = 0, ms = 0;        // wall-clock: index (re)build, whole estimation
+  double index_ms = 0, ms = 0;        // wall-clock: index region (re)set, whole estimation
 };
 
 // `index` is a cache: rebuilt when it does not cover the search window or

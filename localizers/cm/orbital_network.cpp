@@ -88,73 +88,71 @@ void TripletIndexOptions::Check() const {
   if (max_entries < 2) throw Error("TripletIndexOptions: max_entries must be >= 2");
 }
 
-bool TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_centre, double roi_radius,
-                         const TripletIndexOptions& o, std::string* message) {
+void TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_centre, double roi_radius,
+                         const TripletIndexOptions& o) {
   o.Check();
   const double cos_min = std::cos(o.min_angle_deg * M_PI / 180.0);
-  // The cached queries hold landmark indices and the shape rules' verdicts.
-  if (network_serial_ != net.serial() || min_side2_ != o.min_side_m * o.min_side_m ||
-      max_side2_ != o.max_side_m * o.max_side_m || cos2_min_ != cos_min * cos_min) {
+  // The lists hold landmark indices at the sides' distances; the cached
+  // queries hold indices and the shape rules' verdicts.
+  const bool same_lists = network_serial_ == net.serial() && min_side2_ == o.min_side_m * o.min_side_m &&
+                          max_side2_ == o.max_side_m * o.max_side_m;
+  if (!same_lists || cos2_min_ != cos_min * cos_min) {
     cache_.clear();
     cached_triplets_ = 0;
   }
   network_ = &net;
   network_serial_ = net.serial();
-  roi_.clear();
-  start_.clear();
-  entries_.clear();
-  metre_start_.clear();
-  built_ = false;
   roi_centre_ = roi_centre;
   roi_radius_m_ = roi_radius;
   min_side2_ = o.min_side_m * o.min_side_m;
   max_side2_ = o.max_side_m * o.max_side_m;
   cos2_min_ = cos_min * cos_min;
-  net.Near(roi_centre, roi_radius, &roi_);
-  std::sort(roi_.begin(), roi_.end());
-  num_landmarks_ = static_cast<int>(roi_.size());
-  density_ = std::max(num_landmarks_, 1) / std::max(net.AreaWithin(roi_centre, roi_radius), 1.0);
-  row_of_.assign(net.size(), -1);
-  for (size_t r = 0; r < roi_.size(); ++r) row_of_[roi_[r]] = static_cast<int>(r);
-  const double roi2 = roi_radius * roi_radius;
-  start_.reserve(roi_.size() + 1);
-  start_.push_back(0);
-  metres_ = static_cast<int>(std::ceil(o.max_side_m)) + 1;
-  metre_start_.reserve(roi_.size() * metres_);
-  std::vector<int> nb;
-  for (int i : roi_) {
-    nb.clear();
-    net.Near(net.point(i), o.max_side_m, &nb);
-    const size_t first = entries_.size();
-    for (int k : nb) {
-      const double d2 = (net.point(k) - net.point(i)).squaredNorm();
-      if (k == i || d2 < min_side2_ || (net.point(k) - roi_centre).squaredNorm() > roi2) continue;
-      entries_.push_back({static_cast<float>(std::sqrt(d2)), k});
-    }
-    if (entries_.size() > o.max_entries) {
-      if (message)
-        *message = "triplet index: more than " + std::to_string(o.max_entries) + " neighbour entries for " +
-                   std::to_string(roi_.size()) + " landmarks; reduce the search window or max_side_m";
-      roi_.clear();
-      row_of_.clear();
-      start_.clear();
-      entries_.clear();
-      metre_start_.clear();
-      return false;
-    }
-    std::sort(entries_.begin() + first, entries_.end(),
-              [](const Entry& x, const Entry& y) { return x.d < y.d || (x.d == y.d && x.k < y.k); });
-    // Where each metre of the list starts (entries with d >= m).
-    size_t e = first;
-    for (int m = 0; m < metres_; ++m) {
-      while (e < entries_.size() && entries_[e].d < static_cast<float>(m)) ++e;
-      metre_start_.push_back(static_cast<uint32_t>(e));
-    }
-    start_.push_back(static_cast<uint32_t>(entries_.size()));
+  max_side_m_ = o.max_side_m;
+  max_entries_ = o.max_entries;
+  if (!same_lists || lists_.size() != net.size()) {
+    metres_ = static_cast<int>(std::ceil(o.max_side_m)) + 1;
+    lists_.assign(net.size(), List());
+    DropLists();
   }
+  near_.clear();
+  net.Near(roi_centre, roi_radius, &near_);
+  num_landmarks_ = static_cast<int>(near_.size());
+  density_ = std::max(num_landmarks_, 1) / std::max(net.AreaWithin(roi_centre, roi_radius), 1.0);
+  in_roi_.assign(net.size(), 0);
+  for (int k : near_) in_roi_[k] = 1;
   built_ = true;
-  if (message) message->clear();
-  return true;
+}
+
+void TripletIndex::DropLists() {
+  for (List& l : lists_) l = List();
+  entries_.clear();
+  metre_start_.clear();
+}
+
+const TripletIndex::List& TripletIndex::EnsureList(int k) {
+  if (lists_[k].metre != kNotBuilt) return lists_[k];
+  const OrbitalNetwork& net = *network_;
+  near_.clear();
+  net.Near(net.point(k), max_side_m_, &near_);
+  if (entries_.size() + near_.size() > max_entries_) DropLists();
+  List& l = lists_[k];
+  l.begin = static_cast<uint32_t>(entries_.size());
+  for (int j : near_) {
+    const double d2 = (net.point(j) - net.point(k)).squaredNorm();
+    if (j == k || d2 < min_side2_) continue;
+    entries_.push_back({static_cast<float>(std::sqrt(d2)), j});
+  }
+  l.end = static_cast<uint32_t>(entries_.size());
+  std::sort(entries_.begin() + l.begin, entries_.end(),
+            [](const Entry& x, const Entry& y) { return x.d < y.d || (x.d == y.d && x.k < y.k); });
+  // Where each metre of the list starts (entries with d >= m).
+  l.metre = static_cast<uint32_t>(metre_start_.size());
+  uint32_t e = l.begin;
+  for (int m = 0; m < metres_; ++m) {
+    while (e < l.end && entries_[e].d < static_cast<float>(m)) ++e;
+    metre_start_.push_back(e);
+  }
+  return l;
 }
 
 }  // namespace alper::cm

@@ -89,13 +89,20 @@ struct TripletIndexOptions {
   double min_side_m = 1.0;       // shortest side of an indexed triangle (m)
   double max_side_m = 16.0;      // longest side (m): the extent of a local network
   double min_angle_deg = 12.0;   // smallest angle: near-collinear triplets match anything
-  size_t max_entries = 6000000;  // memory cap on the neighbour lists (8 bytes per entry)
+  // Memory cap on the neighbour lists held (8 bytes per entry): beyond it
+  // the lists built so far are dropped and built again when a query needs
+  // them (so at most this plus one landmark's list).
+  size_t max_entries = 6000000;
   void Check() const;
 };
 
 // The orbital triangles for DARCES, indexed on their side lengths through
-// their vertices: every landmark of a region of interest keeps its neighbours
-// at min_side_m..max_side_m (inside the region) sorted by distance. A query
+// their vertices: an orbital landmark's neighbours at min_side_m..max_side_m
+// sorted by distance, its list, built the first time a query takes it as a
+// first vertex and kept for the network (a region's lists cost more to build
+// than a campaign run spends querying them: most landmarks of the region are
+// never a first vertex). The triangles are those of the landmarks of a region
+// of interest, which also gives the density. A query
 // for a local triangle (sides a = |v0 v1|, b = |v1 v2|, c = |v2 v0|, each
 // vertex with its own search window) takes each orbital landmark p in v0's
 // window, binary-searches p's list for the q at a +- ta and the r at c +- tc,
@@ -105,11 +112,11 @@ struct TripletIndexOptions {
 // 4 m^2).
 class TripletIndex {
  public:
-  // Indexes the landmarks within `roi_radius_m` of `roi_centre`. Returns
-  // false (and says why in *message) when the cap max_entries would be
-  // exceeded; the index is then empty.
-  bool Build(const OrbitalNetwork& network, const Eigen::Vector2d& roi_centre, double roi_radius_m,
-             const TripletIndexOptions& options, std::string* message = nullptr);
+  // Indexes the landmarks within `roi_radius_m` of `roi_centre`: the
+  // triangles of the queries have their vertices among them. Keeps the lists
+  // built on the same network with the same sides.
+  void Build(const OrbitalNetwork& network, const Eigen::Vector2d& roi_centre, double roi_radius_m,
+             const TripletIndexOptions& options);
 
   // Calls visit(v0, v1, v2) for every counter-clockwise triangle of indexed
   // landmarks that meets the shape rules, with |v0 v1| within ta of a,
@@ -117,9 +124,9 @@ class TripletIndex {
   // window_r[e] of window[e]. Deterministic order.
   template <typename Visit>
   void Query(double a, double b, double c, double ta, double tb, double tc, const Eigen::Vector2d* window,
-             const double* window_r, Visit&& visit) const {
+             const double* window_r, Visit&& visit) {
     const SideBounds s = Bounds(a, b, c, ta, tb, tc);
-    if (!built_ || entries_.empty() || s.empty) return;
+    if (!built_ || num_landmarks_ < 3 || s.empty) return;
     std::vector<int> first;
     network_->Near(window[0], window_r[0], &first);
     Enumerate(first, s, window, window_r, [&](int p, int q, int r, float, float) { visit(p, q, r); });
@@ -152,6 +159,7 @@ class TripletIndex {
   };
   const CacheStats& cache_stats() const { return cache_stats_; }
 
+  // Neighbour entries held (the lists built so far).
   size_t size() const { return entries_.size(); }
   int num_landmarks() const { return num_landmarks_; }
   // Indexed landmarks per m^2 of the region inside the network's bounding
@@ -175,21 +183,32 @@ class TripletIndex {
   };
   const OrbitalNetwork* network_ = nullptr;
   uint64_t network_serial_ = 0;  // OrbitalNetwork::serial(): 0 = none
-  std::vector<int> roi_;            // indexed landmarks, ascending
-  std::vector<int> row_of_;         // per network landmark: its row in roi_, or -1
-  std::vector<uint32_t> start_;     // roi_.size() + 1: landmark roi_[i]'s list
-  std::vector<Entry> entries_;      // per list, by distance then index
-  // metre_start_[row * metres_ + m]: the first entry of the row's list at
-  // m metres or more (m < metres_, past max_side_m), where the search for a
-  // distance starts instead of a binary search.
+  std::vector<char> in_roi_;        // per network landmark
+  // A landmark's list: entries_[begin, end), by distance then index;
+  // metre_start_[metre + m] is its first entry at m metres or more (m <
+  // metres_, past max_side_m), where the search for a distance starts
+  // instead of a binary search.
+  struct List {
+    uint32_t begin = 0, end = 0, metre = kNotBuilt;
+  };
+  static constexpr uint32_t kNotBuilt = 0xffffffffu;
+  std::vector<List> lists_;         // per network landmark
+  std::vector<Entry> entries_;
   std::vector<uint32_t> metre_start_;
   int metres_ = 0;
-  // The first entry of `row` at distance >= d.
-  const Entry* LowerBound(int row, float d) const {
-    const Entry* last = entries_.data() + start_[row + 1];
+  double max_side_m_ = 0;
+  size_t max_entries_ = 0;
+  std::vector<int> near_;           // scratch of EnsureList
+  // Landmark k's list, built if needed (entries_ may move: take pointers
+  // after the call).
+  const List& EnsureList(int k);
+  void DropLists();
+  // The first entry of list l at distance >= d.
+  const Entry* LowerBound(const List& l, float d) const {
+    const Entry* last = entries_.data() + l.end;
     const int m = d > 0 ? static_cast<int>(d) : 0;
     if (m >= metres_) return last;
-    const Entry* e = entries_.data() + metre_start_[static_cast<size_t>(row) * metres_ + m];
+    const Entry* e = entries_.data() + metre_start_[l.metre + m];
     while (e != last && e->d < d) ++e;
     return e;
   }
@@ -214,7 +233,7 @@ class TripletIndex {
   // `first_vertices` in its order, then q and r in list order.
   template <typename Visit>
   void Enumerate(const std::vector<int>& first_vertices, const SideBounds& s, const Eigen::Vector2d* window,
-                 const double* window_r, Visit&& visit) const;
+                 const double* window_r, Visit&& visit);
   struct CachedTriplet {
     int p, q, r;
     float dq, dr;  // |p q|, |p r| as the lists hold them
@@ -252,7 +271,7 @@ class TripletIndex {
 
 template <typename Visit>
 void TripletIndex::Enumerate(const std::vector<int>& first_vertices, const SideBounds& s,
-                             const Eigen::Vector2d* window, const double* window_r, Visit&& visit) const {
+                             const Eigen::Vector2d* window, const double* window_r, Visit&& visit) {
   const OrbitalNetwork& net = *network_;
   const double w1 = window_r[1] * window_r[1], w2 = window_r[2] * window_r[2];
   const float alo = s.alo, ahi = s.ahi, clo = s.clo, chi = s.chi;
@@ -269,20 +288,21 @@ void TripletIndex::Enumerate(const std::vector<int>& first_vertices, const SideB
   };
   std::vector<Third> thirds;
   for (const int p : first_vertices) {
-    const int row = row_of_[p];
-    if (row < 0) continue;
+    if (!in_roi_[p]) continue;
+    const List& list = EnsureList(p);
     const Eigen::Vector2d& pp = net.point(p);
-    const Entry* last = entries_.data() + start_[row + 1];
+    const Entry* last = entries_.data() + list.end;
     // The third vertices at c +- tc from p inside their window, once per p.
     thirds.clear();
-    for (const Entry* er = LowerBound(row, clo); er != last && er->d <= chi; ++er) {
+    for (const Entry* er = LowerBound(list, clo); er != last && er->d <= chi; ++er) {
       const Eigen::Vector2d& pr = net.point(er->k);
-      if ((pr - window[2]).squaredNorm() <= w2) thirds.push_back({er->k, er->d, pr - pp, (pr - pp).squaredNorm()});
+      if ((pr - window[2]).squaredNorm() <= w2 && in_roi_[er->k])
+        thirds.push_back({er->k, er->d, pr - pp, (pr - pp).squaredNorm()});
     }
     if (thirds.empty()) continue;
-    for (const Entry* eq = LowerBound(row, alo); eq != last && eq->d <= ahi; ++eq) {
+    for (const Entry* eq = LowerBound(list, alo); eq != last && eq->d <= ahi; ++eq) {
       const Eigen::Vector2d& pq = net.point(eq->k);
-      if ((pq - window[1]).squaredNorm() > w1) continue;
+      if ((pq - window[1]).squaredNorm() > w1 || !in_roi_[eq->k]) continue;
       const Eigen::Vector2d u = pq - pp;
       const double du2 = u.squaredNorm();
       for (const Third& t : thirds) {
@@ -302,7 +322,7 @@ template <typename Visit>
 void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, double ta, double tb, double tc,
                                const Eigen::Vector2d* window, const double* window_r, Visit&& visit) {
   const SideBounds s = Bounds(a, b, c, ta, tb, tc);
-  if (!built_ || entries_.empty() || s.empty) return;
+  if (!built_ || num_landmarks_ < 3 || s.empty) return;
   if (!caching_) return Query(a, b, c, ta, tb, tc, window, window_r, visit);
   // A window is inside the cached one with a micrometre to spare, so that
   // no rounding of the squared distances can admit a landmark the cached
@@ -355,7 +375,7 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
   for (const CachedTriplet& t : it->second.triplets) {
     if (t.dq < s.alo || t.dq > s.ahi || t.dr < s.clo || t.dr > s.chi) continue;
     // In this index's region (rebuilt since, it may have moved): as its lists.
-    if (row_of_[t.p] < 0 || row_of_[t.q] < 0 || row_of_[t.r] < 0) continue;
+    if (!in_roi_[t.p] || !in_roi_[t.q] || !in_roi_[t.r]) continue;
     const Eigen::Vector2d& pp = net.point(t.p);
     const Eigen::Vector2d& pq = net.point(t.q);
     const Eigen::Vector2d& pr = net.point(t.r);

@@ -66,9 +66,9 @@ TEST(TripletIndex, DensityIsOverTheMappedPart) {
   Rng rng(5);
   const OrbitalNetwork net(RandomNetwork(rng, 1000, 25));  // 1000 in 50 m x 50 m: 0.4 per m^2
   TripletIndex index;
-  ASSERT_TRUE(index.Build(net, {20, 0}, 80, TripletIndexOptions()));
+  index.Build(net, {20, 0}, 80, TripletIndexOptions());
   EXPECT_NEAR(index.density_per_m2(), 0.4, 0.02);
-  ASSERT_TRUE(index.Build(net, {0, 0}, 10, TripletIndexOptions()));
+  index.Build(net, {0, 0}, 10, TripletIndexOptions());
   EXPECT_NEAR(index.density_per_m2(), 0.4, 0.08);  // ~125 landmarks: Poisson noise
 }
 
@@ -80,7 +80,7 @@ TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
   TripletIndexOptions o;
   o.max_side_m = 12;
   TripletIndex index;
-  ASSERT_TRUE(index.Build(net, {0, 0}, 40, o));
+  index.Build(net, {0, 0}, 40, o);
   EXPECT_EQ(index.num_landmarks(), 120);
   // Brute force: every CCW-oriented triplet with valid sides and angles, in
   // its three rotations.
@@ -146,7 +146,7 @@ TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
   const OrbitalNetwork net(RandomNetwork(rng, 400, 30));
   TripletIndexOptions o;
   TripletIndex index;
-  ASSERT_TRUE(index.Build(net, {-6, 0}, 24, o));
+  index.Build(net, {-6, 0}, 24, o);
   struct Triangle {
     double s[3], t[3];
     Eigen::Vector2d window[3];
@@ -173,10 +173,10 @@ TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
     // The region moves (windows that were inside the old one reach past
     // it), then shrinks (cached vertices fall outside it).
     if (attempt == 4) {
-      ASSERT_TRUE(index.Build(net, {6, 0}, 24, o));
+      index.Build(net, {6, 0}, 24, o);
     }
     if (attempt == 6) {
-      ASSERT_TRUE(index.Build(net, {6, 0}, 12, o));
+      index.Build(net, {6, 0}, 12, o);
     }
     const bool rebuilt = attempt == 4 || attempt == 6;
     for (size_t i = 0; i < tris.size(); ++i) {
@@ -205,36 +205,54 @@ TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
 
 // One rock per 4 m^2 over 80 m x 80 m: the table of every triangle within
 // 16 m would hold ~1600 x C(200, 2) entries; the neighbour lists hold each
-// landmark's ~200 neighbours, so the default cap is far away.
+// landmark's ~200 neighbours, so the default cap is far away. A list is
+// built when a query first takes its landmark as a first vertex.
 TEST(TripletIndex, DenseNetworkFitsTheDefaultCap) {
   Rng rng(3);
   const OrbitalNetwork net(RandomNetwork(rng, 1600, 40));
-  TripletIndexOptions o;
   TripletIndex index;
-  std::string msg;
-  ASSERT_TRUE(index.Build(net, {0, 0}, 60, o, &msg)) << msg;
+  index.Build(net, {0, 0}, 60, TripletIndexOptions());
   EXPECT_EQ(index.num_landmarks(), 1600);
+  EXPECT_EQ(index.size(), 0u);
+  const Eigen::Vector2d window[3] = {{0, 0}, {0, 0}, {0, 0}};
+  const double window_r[3] = {100, 100, 100};
+  size_t visits = 0;
+  index.Query(5, 5, 5, 0.3, 0.3, 0.3, window, window_r, [&](int, int, int) { ++visits; });
+  EXPECT_GT(visits, 0u);
   EXPECT_LT(index.size(), 1600u * 210u);  // within 16 m of an inner landmark: ~200 at 0.25 per m^2
   EXPECT_GT(index.size(), 1600u * 80u);   // border landmarks have fewer
 }
 
+// Beyond the cap the lists are dropped and built again: the same visits,
+// at most the cap plus one list held.
 TEST(TripletIndex, CapAndCoverage) {
   Rng rng(2);
   const OrbitalNetwork net(RandomNetwork(rng, 300, 10));
-  TripletIndexOptions o;
-  o.max_entries = 1000;
-  TripletIndex index;
-  std::string msg;
-  EXPECT_FALSE(index.Build(net, {0, 0}, 20, o, &msg));
-  EXPECT_NE(msg.find("more than 1000 neighbour entries"), std::string::npos) << msg;
-  EXPECT_EQ(index.size(), 0u);
-  EXPECT_FALSE(index.built());
-  o.max_entries = 100000000;
-  ASSERT_TRUE(index.Build(net, {0, 0}, 5, o));
-  EXPECT_TRUE(index.Covers(net, {1, 1}, 2));
-  EXPECT_FALSE(index.Covers(net, {1, 1}, 5));
+  TripletIndexOptions small;
+  small.max_entries = 1000;
+  TripletIndex capped, uncapped;
+  capped.Build(net, {0, 0}, 20, small);
+  uncapped.Build(net, {0, 0}, 20, TripletIndexOptions());
+  size_t visits = 0, longest = 0;
+  for (int q = 0; q < 30; ++q) {
+    const Eigen::Vector2d window[3] = {{rng.Uniform(-8, 8), rng.Uniform(-8, 8)}, {0, 0}, {0, 0}};
+    const double window_r[3] = {rng.Uniform(2, 6), 30, 30};
+    const double a = rng.Uniform(2, 8), b = rng.Uniform(2, 8), c = rng.Uniform(2, 8);
+    std::vector<std::array<int, 3>> got, want;
+    capped.Query(a, b, c, 0.3, 0.3, 0.3, window, window_r, [&](int x, int y, int z) { got.push_back({x, y, z}); });
+    uncapped.Query(a, b, c, 0.3, 0.3, 0.3, window, window_r, [&](int x, int y, int z) { want.push_back({x, y, z}); });
+    ASSERT_EQ(got, want) << "query " << q;
+    visits += got.size();
+    EXPECT_LE(capped.size(), 1000u + 300u);
+    longest = std::max(longest, uncapped.size());
+  }
+  EXPECT_GT(visits, 100u);
+  EXPECT_GT(longest, 3000u);  // the lists the capped index dropped
+  uncapped.Build(net, {0, 0}, 5, TripletIndexOptions());
+  EXPECT_TRUE(uncapped.Covers(net, {1, 1}, 2));
+  EXPECT_FALSE(uncapped.Covers(net, {1, 1}, 5));
   const OrbitalNetwork other(RandomNetwork(rng, 300, 10));
-  EXPECT_FALSE(index.Covers(other, {1, 1}, 2));  // built on another network: rebuild
+  EXPECT_FALSE(uncapped.Covers(other, {1, 1}, 2));  // built on another network: rebuild
 }
 
 }  // namespace
