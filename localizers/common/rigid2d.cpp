@@ -29,11 +29,13 @@ void CheckPsd(const Eigen::Matrix2d& m, size_t index, const char* what) {
   if (std::abs(m(0, 1) - m(1, 0)) > 1e-9 * (1.0 + m.cwiseAbs().maxCoeff()))
     throw Error("FitRigid2d: correspondence " + std::to_string(index) + ": " + what +
                 " is not symmetric");
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(m);
-  if (es.eigenvalues().minCoeff() < -tol)
+  // The smaller eigenvalue of a symmetric 2x2, in closed form (an eigen
+  // solver per correspondence was a quarter of CM's refinement).
+  const double half_trace = 0.5 * (m(0, 0) + m(1, 1)), half_diff = 0.5 * (m(0, 0) - m(1, 1));
+  const double emin = half_trace - std::sqrt(half_diff * half_diff + m(0, 1) * m(1, 0));
+  if (emin < -tol)
     throw Error("FitRigid2d: correspondence " + std::to_string(index) + ": " + what +
-                " is not positive semi-definite (eigenvalue " +
-                std::to_string(es.eigenvalues().minCoeff()) + ")");
+                " is not positive semi-definite (eigenvalue " + std::to_string(emin) + ")");
 }
 
 // Information (inverse covariance) of a residual; `weight` when no covariance

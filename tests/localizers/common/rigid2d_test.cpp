@@ -122,6 +122,17 @@ TEST(FitRigid2d, WeightsWithoutCovariancesAndFailures) {
 
   c[0].src_covariance << 1, 0, 0, -1;  // not PSD: a contract violation
   EXPECT_THROW(FitRigid2d(c), Error);
+  c[0].src_covariance << 1, 2, 2, 1;  // positive diagonal, eigenvalues 3 and -1
+  try {
+    FitRigid2d(c);
+    ADD_FAILURE() << "accepted a covariance with eigenvalue -1";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("correspondence 0: src_covariance is not positive semi-definite (eigenvalue -1"),
+              std::string::npos)
+        << e.what();
+  }
+  c[0].src_covariance << 1, 0.999, 0.999, 1;  // eigenvalues 1.999 and 0.001
+  EXPECT_TRUE(FitRigid2d(c).success);
   c[0].src_covariance.setZero();
   c[0].dst.x() = NAN;
   EXPECT_THROW(FitRigid2d(c), Error);
