@@ -85,9 +85,9 @@ loc::LocalizerEstimate CmLocalizer::ProcessCandidates(const loc::LocalizerInput&
   const int fresh = network_.NumNewConfirmed();
   const int needed = estimated_once_ ? options_.min_new_landmarks_after_estimate : options_.min_new_landmarks;
   const auto t1 = Clock::now();
-  if (confirmed < options_.matching.min_landmarks) {
+  if (confirmed < options_.matching.MinLandmarks()) {
     est.reason = "too few landmarks: " + std::to_string(confirmed) + " < " +
-                 std::to_string(options_.matching.min_landmarks);
+                 std::to_string(options_.matching.MinLandmarks());
   } else if (!force_ && fresh < needed) {
     est.reason = "waiting for new landmarks: " + std::to_string(fresh) + " new < " + std::to_string(needed);
   } else {

@@ -86,8 +86,8 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     return ok;
   };
   if (orbital.empty()) return finish(false, "empty orbital network");
-  if (n < o.min_landmarks)
-    return finish(false, "too few landmarks: " + std::to_string(n) + " < " + std::to_string(o.min_landmarks));
+  if (n < o.MinLandmarks())
+    return finish(false, "too few landmarks: " + std::to_string(n) + " < " + std::to_string(o.MinLandmarks()));
 
   // -- search window from the input pose covariance (pivot: the rover).
   const Eigen::Vector2d c = local.odom_from_rover.translation();
@@ -123,11 +123,9 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   }
   if (rep.num_orbital_in_window == 0) return finish(false, "no orbital landmark in the search window");
 
-  if (!index->Covers(orbital, centre, roi_r)) {
-    const auto ti = Clock::now();
-    index->Build(orbital, centre, roi_r + o.index_margin_m, o.index);
-    rep.index_ms = std::chrono::duration<double, std::milli>(Clock::now() - ti).count();
-  }
+  // This attempt's region, whatever an earlier attempt's was: the density
+  // below is counted over it.
+  index->SetRegion(orbital, centre, roi_r + o.index_margin_m, o.index);
   // Landmarks per m^2 where landmarks can be: over the whole search region
   // a wide window reaches past the mapped area, and a diluted density
   // credited every chance match (1 rock / 4 m^2 read as 1 / 11 m^2: about a

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <algorithm>
 #include <string>
 #include <utility>
 #include <vector>
@@ -25,9 +26,9 @@ namespace alper::cm {
 // refined by weighted least squares on all its matches.
 
 struct ConstellationMatchingOptions {
-  int min_landmarks = 4;              // confirmed local landmarks needed to try
+  int min_landmarks = 4;              // confirmed local landmarks needed to try (but see MinLandmarks())
   TripletIndexOptions index;          // orbital triangles; also the shape rules of local triangles
-  double index_margin_m = 8.0;        // the index covers the search window plus this (m): rebuilt rarely
+  double index_margin_m = 8.0;        // the index's region is the search window plus this (m)
   int max_local_triangles = 250;      // local triangles tried at most (RANSAC-like bound)
   int max_hypotheses = 20000;         // transforms scored at most
   double side_tolerance_sigmas = 3.0; // side lengths agree within this many sigmas
@@ -75,6 +76,10 @@ struct ConstellationMatchingOptions {
   // the matches (false: on the score under the triangle's own transform).
   bool rescore_refined = true;
   loc::Rigid2dFitOptions fit;         // final least-squares refinement
+  // The landmarks an attempt needs: min_landmarks, and at least the
+  // triangle plus min_extra_inliers (fewer can give no estimate, and an
+  // attempt on them was an eighth of a campaign's matching).
+  int MinLandmarks() const { return std::max(min_landmarks, 3 + min_extra_inliers); }
   void Check() const;
 };
 
@@ -100,11 +105,11 @@ struct ConstellationMatchingReport {
   int inliers = 0;                    // local landmarks matched by the final pose
   double rms_m = 0;                   // residual of the final fit (m)
   std::vector<std::pair<int, int>> matches;  // (local index, orbital index)
-  double index_ms = 0, ms = 0;        // wall-clock: index region (re)set, whole estimation
+  double ms = 0;                      // wall-clock of the whole estimation
 };
 
-// `index` is a cache: rebuilt when it does not cover the search window or
-// was built on another network.
+// `index` is a cache kept across the attempts of a run: its neighbour
+// lists and triplet queries serve again (its region is set at each attempt).
 // Never throws on content (no landmark, empty orbital network, degenerate
 // geometry): reports. Throws alper::Error on invalid options or a non-finite
 // input covariance.

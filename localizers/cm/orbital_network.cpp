@@ -88,8 +88,8 @@ void TripletIndexOptions::Check() const {
   if (max_entries < 2) throw Error("TripletIndexOptions: max_entries must be >= 2");
 }
 
-void TripletIndex::Build(const OrbitalNetwork& net, const Eigen::Vector2d& roi_centre, double roi_radius,
-                         const TripletIndexOptions& o) {
+void TripletIndex::SetRegion(const OrbitalNetwork& net, const Eigen::Vector2d& roi_centre, double roi_radius,
+                             const TripletIndexOptions& o) {
   o.Check();
   const double cos_min = std::cos(o.min_angle_deg * M_PI / 180.0);
   // The lists hold landmark indices at the sides' distances; the cached

@@ -112,11 +112,12 @@ struct TripletIndexOptions {
 // 4 m^2).
 class TripletIndex {
  public:
-  // Indexes the landmarks within `roi_radius_m` of `roi_centre`: the
-  // triangles of the queries have their vertices among them. Keeps the lists
-  // built on the same network with the same sides.
-  void Build(const OrbitalNetwork& network, const Eigen::Vector2d& roi_centre, double roi_radius_m,
-             const TripletIndexOptions& options);
+  // The region of interest: the landmarks within `roi_radius_m` of
+  // `roi_centre`, among which the queries' triangles have their vertices.
+  // Cheap (the lists built on the same network with the same sides are
+  // kept); `network` must outlive the index's use of it.
+  void SetRegion(const OrbitalNetwork& network, const Eigen::Vector2d& roi_centre, double roi_radius_m,
+                 const TripletIndexOptions& options);
 
   // Calls visit(v0, v1, v2) for every counter-clockwise triangle of indexed
   // landmarks that meets the shape rules, with |v0 v1| within ta of a,
@@ -142,7 +143,7 @@ class TripletIndex {
   // cached under the key first. The key only finds a
   // candidate entry: containment decides, so a reused key cannot give a
   // wrong answer. An entry also remembers the region it was enumerated in,
-  // so it serves after a Build() on the same network (same options) only
+  // so it serves after a SetRegion() on the same network (same options) only
   // for windows inside that region; another network or options empty it.
   template <typename Visit>
   void QueryCached(uint64_t key, double a, double b, double c, double ta, double tb, double tc,
@@ -167,14 +168,7 @@ class TripletIndex {
   double density_per_m2() const { return density_; }
   const Eigen::Vector2d& roi_centre() const { return roi_centre_; }
   double roi_radius_m() const { return roi_radius_m_; }
-  bool built() const { return built_; }
-  // True when the index was built on `network` (the same one: it keeps a
-  // pointer to it, which must stay valid) and a disk (centre, radius) lies
-  // inside the indexed region.
-  bool Covers(const OrbitalNetwork& network, const Eigen::Vector2d& centre, double radius_m) const {
-    return built_ && network_ == &network && network_serial_ == network.serial() &&
-           (centre - roi_centre_).norm() + radius_m <= roi_radius_m_;
-  }
+  bool has_region() const { return built_; }
 
  private:
   struct Entry {
@@ -264,7 +258,7 @@ class TripletIndex {
   double min_side2_ = 0, max_side2_ = 0, cos2_min_ = 1;
   double density_ = 0;
   int num_landmarks_ = 0;
-  bool built_ = false;
+  bool built_ = false;  // a region was set
   Eigen::Vector2d roi_centre_ = Eigen::Vector2d::Zero();
   double roi_radius_m_ = 0;
 };
@@ -374,7 +368,7 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
   const double w0 = window_r[0] * window_r[0], w1 = window_r[1] * window_r[1], w2 = window_r[2] * window_r[2];
   for (const CachedTriplet& t : it->second.triplets) {
     if (t.dq < s.alo || t.dq > s.ahi || t.dr < s.clo || t.dr > s.chi) continue;
-    // In this index's region (rebuilt since, it may have moved): as its lists.
+    // In this index's region (set again since, it may have moved).
     if (!in_roi_[t.p] || !in_roi_[t.q] || !in_roi_[t.r]) continue;
     const Eigen::Vector2d& pp = net.point(t.p);
     const Eigen::Vector2d& pq = net.point(t.q);

@@ -93,7 +93,7 @@ TEST(CmLocalizer, BadInputGivesReasons) {
   in.frame = 0;
   auto e = nothing.ProcessDem(in, nan_dem);
   EXPECT_FALSE(e.estimated);
-  EXPECT_EQ(e.reason, "too few landmarks: 0 < 4");
+  EXPECT_EQ(e.reason, "too few landmarks: 0 < 6");
   EXPECT_EQ(nothing.last_report().extraction.message, "no valid DEM pixel");
   e = nothing.Process(in);  // no cache at all: no rock in view
   EXPECT_FALSE(e.estimated);

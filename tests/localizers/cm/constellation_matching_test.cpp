@@ -165,7 +165,19 @@ TEST(MatchConstellation, ReportsWhyThereIsNoEstimate) {
   few.points.resize(2);
   few.landmarks.resize(2);
   EXPECT_FALSE(MatchConstellation(few, s.orbital, &index, cov, o, &rep));
-  EXPECT_EQ(rep.message, "too few landmarks: 2 < 4");
+  EXPECT_EQ(rep.message, "too few landmarks: 2 < 6");
+  // Five perfect landmarks cannot give the triangle and 3 more matches; with
+  // 2 more asked they estimate.
+  few = s.local;
+  few.points.resize(5);
+  few.landmarks.resize(5);
+  EXPECT_FALSE(MatchConstellation(few, s.orbital, &index, cov, o, &rep));
+  EXPECT_EQ(rep.message, "too few landmarks: 5 < 6");
+  ConstellationMatchingOptions two = o;
+  two.min_extra_inliers = 2;
+  two.min_score = 0;
+  two.min_score_per_log_hypothesis = 0;
+  EXPECT_TRUE(MatchConstellation(few, s.orbital, &index, cov, two, &rep)) << rep.message;
 
   // Collinear and coincident landmarks: no triangle to match.
   LocalConstellation line = s.local;

@@ -66,9 +66,9 @@ TEST(TripletIndex, DensityIsOverTheMappedPart) {
   Rng rng(5);
   const OrbitalNetwork net(RandomNetwork(rng, 1000, 25));  // 1000 in 50 m x 50 m: 0.4 per m^2
   TripletIndex index;
-  index.Build(net, {20, 0}, 80, TripletIndexOptions());
+  index.SetRegion(net, {20, 0}, 80, TripletIndexOptions());
   EXPECT_NEAR(index.density_per_m2(), 0.4, 0.02);
-  index.Build(net, {0, 0}, 10, TripletIndexOptions());
+  index.SetRegion(net, {0, 0}, 10, TripletIndexOptions());
   EXPECT_NEAR(index.density_per_m2(), 0.4, 0.08);  // ~125 landmarks: Poisson noise
 }
 
@@ -80,7 +80,7 @@ TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
   TripletIndexOptions o;
   o.max_side_m = 12;
   TripletIndex index;
-  index.Build(net, {0, 0}, 40, o);
+  index.SetRegion(net, {0, 0}, 40, o);
   EXPECT_EQ(index.num_landmarks(), 120);
   // Brute force: every CCW-oriented triplet with valid sides and angles, in
   // its three rotations.
@@ -140,13 +140,13 @@ TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
 // The cached queries visit exactly what a fresh query visits, in its order,
 // along what CM asks at the attempts of a run: the same triangles again with
 // windows a little wider and shifted, tolerances up or down, the index
-// rebuilt on a moved region in between, and keys reused for other triangles.
+// set to a moved region in between, and keys reused for other triangles.
 TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
   Rng rng(12);
   const OrbitalNetwork net(RandomNetwork(rng, 400, 30));
   TripletIndexOptions o;
   TripletIndex index;
-  index.Build(net, {-6, 0}, 24, o);
+  index.SetRegion(net, {-6, 0}, 24, o);
   struct Triangle {
     double s[3], t[3];
     Eigen::Vector2d window[3];
@@ -173,16 +173,16 @@ TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
     // The region moves (windows that were inside the old one reach past
     // it), then shrinks (cached vertices fall outside it).
     if (attempt == 4) {
-      index.Build(net, {6, 0}, 24, o);
+      index.SetRegion(net, {6, 0}, 24, o);
     }
     if (attempt == 6) {
-      index.Build(net, {6, 0}, 12, o);
+      index.SetRegion(net, {6, 0}, 12, o);
     }
-    const bool rebuilt = attempt == 4 || attempt == 6;
+    const bool moved = attempt == 4 || attempt == 6;
     for (size_t i = 0; i < tris.size(); ++i) {
       Triangle& tri = tris[i];
-      // (unchanged right after a rebuild: answered from the old region's entries)
-      for (int e = 0; e < 3 && !rebuilt; ++e) {
+      // (unchanged right after a region change: answered from the old region's entries)
+      for (int e = 0; e < 3 && !moved; ++e) {
         tri.window_r[e] *= rng.Uniform(1.0, 1.06);
         tri.window[e] += Eigen::Vector2d(rng.Uniform(-0.05, 0.05), rng.Uniform(-0.05, 0.05));
         tri.t[e] *= rng.Uniform(0.97, 1.03);
@@ -211,7 +211,7 @@ TEST(TripletIndex, DenseNetworkFitsTheDefaultCap) {
   Rng rng(3);
   const OrbitalNetwork net(RandomNetwork(rng, 1600, 40));
   TripletIndex index;
-  index.Build(net, {0, 0}, 60, TripletIndexOptions());
+  index.SetRegion(net, {0, 0}, 60, TripletIndexOptions());
   EXPECT_EQ(index.num_landmarks(), 1600);
   EXPECT_EQ(index.size(), 0u);
   const Eigen::Vector2d window[3] = {{0, 0}, {0, 0}, {0, 0}};
@@ -225,14 +225,14 @@ TEST(TripletIndex, DenseNetworkFitsTheDefaultCap) {
 
 // Beyond the cap the lists are dropped and built again: the same visits,
 // at most the cap plus one list held.
-TEST(TripletIndex, CapAndCoverage) {
+TEST(TripletIndex, CappedListsGiveTheSameVisits) {
   Rng rng(2);
   const OrbitalNetwork net(RandomNetwork(rng, 300, 10));
   TripletIndexOptions small;
   small.max_entries = 1000;
   TripletIndex capped, uncapped;
-  capped.Build(net, {0, 0}, 20, small);
-  uncapped.Build(net, {0, 0}, 20, TripletIndexOptions());
+  capped.SetRegion(net, {0, 0}, 20, small);
+  uncapped.SetRegion(net, {0, 0}, 20, TripletIndexOptions());
   size_t visits = 0, longest = 0;
   for (int q = 0; q < 30; ++q) {
     const Eigen::Vector2d window[3] = {{rng.Uniform(-8, 8), rng.Uniform(-8, 8)}, {0, 0}, {0, 0}};
@@ -248,11 +248,6 @@ TEST(TripletIndex, CapAndCoverage) {
   }
   EXPECT_GT(visits, 100u);
   EXPECT_GT(longest, 3000u);  // the lists the capped index dropped
-  uncapped.Build(net, {0, 0}, 5, TripletIndexOptions());
-  EXPECT_TRUE(uncapped.Covers(net, {1, 1}, 2));
-  EXPECT_FALSE(uncapped.Covers(net, {1, 1}, 5));
-  const OrbitalNetwork other(RandomNetwork(rng, 300, 10));
-  EXPECT_FALSE(uncapped.Covers(other, {1, 1}, 2));  // built on another network: rebuild
 }
 
 }  // namespace
