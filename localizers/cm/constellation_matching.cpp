@@ -440,6 +440,7 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
         score_pose(t, {-1, -1, -1}, gates, &extra, &r->matches);
       }
       std::vector<loc::Correspondence2d> corr;
+      corr.reserve(r->matches.size());
       for (const auto& [m, k] : r->matches) {
         loc::Correspondence2d cc;
         cc.src = local.points[m];

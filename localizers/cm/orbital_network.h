@@ -128,9 +128,9 @@ class TripletIndex {
              const double* window_r, Visit&& visit) {
     const SideBounds s = Bounds(a, b, c, ta, tb, tc);
     if (!built_ || num_landmarks_ < 3 || s.empty) return;
-    std::vector<int> first;
-    network_->Near(window[0], window_r[0], &first);
-    Enumerate(first, s, window, window_r, [&](int p, int q, int r, float, float) { visit(p, q, r); });
+    first_.clear();
+    network_->Near(window[0], window_r[0], &first_);
+    Enumerate(first_, s, window, window_r, [&](int p, int q, int r, float, float) { visit(p, q, r); });
   }
   // The same visits as Query, through a cache of wider queries: a caller
   // that asks for nearly the same triangle again and again (CM: the same
@@ -192,7 +192,7 @@ class TripletIndex {
   int metres_ = 0;
   double max_side_m_ = 0;
   size_t max_entries_ = 0;
-  std::vector<int> near_;           // scratch of EnsureList
+  std::vector<int> near_, first_;   // scratch of EnsureList, of the queries' first vertices
   // Landmark k's list, built if needed (entries_ may move: take pointers
   // after the call).
   const List& EnsureList(int k);
@@ -206,6 +206,14 @@ class TripletIndex {
     while (e != last && e->d < d) ++e;
     return e;
   }
+  // Enumerate's third vertices of a first vertex p (a scratch).
+  struct Third {
+    int k;
+    float d;
+    Eigen::Vector2d v;  // p -> r
+    double dv2;
+  };
+  std::vector<Third> thirds_;
   // A query's side intervals as the enumeration compares them (float
   // distances of the lists for the sides at v0, squared doubles for the
   // third side, clipped to the indexed sides).
@@ -274,13 +282,7 @@ void TripletIndex::Enumerate(const std::vector<int>& first_vertices, const SideB
   // two sides is at most cos(min_angle) times their lengths' product; on
   // squared lengths, without square roots.
   auto angle_ok = [&](double dot, double l2a, double l2b) { return dot <= 0 || dot * dot <= cos2_min_ * l2a * l2b; };
-  struct Third {
-    int k;
-    float d;
-    Eigen::Vector2d v;  // p -> r
-    double dv2;
-  };
-  std::vector<Third> thirds;
+  std::vector<Third>& thirds = thirds_;
   for (const int p : first_vertices) {
     if (!in_roi_[p]) continue;
     const List& list = EnsureList(p);
@@ -354,9 +356,9 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
     e.roi_centre = roi_centre_;
     e.roi_radius_m = roi_radius_m_;
     e.triplets.clear();
-    std::vector<int> first;
-    network_->Near(e.window[0], e.window_r[0], &first);
-    Enumerate(first, e.s, e.window, e.window_r,
+    first_.clear();
+    network_->Near(e.window[0], e.window_r[0], &first_);
+    Enumerate(first_, e.s, e.window, e.window_r,
               [&](int p, int q, int r, float dq, float dr) { e.triplets.push_back({p, q, r, dq, dr}); });
     cached_triplets_ += e.triplets.size();
   }

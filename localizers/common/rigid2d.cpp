@@ -121,6 +121,9 @@ Rigid2dFit FitRigid2d(const std::vector<Correspondence2d>& corr, const Rigid2dFi
   // Closed form with scalar weights.
   std::vector<Eigen::Vector2d> src, dst;
   std::vector<double> w;
+  src.reserve(corr.size());
+  dst.reserve(corr.size());
+  w.reserve(corr.size());
   for (const auto& c : corr) {
     src.push_back(c.src);
     dst.push_back(c.dst);
