@@ -28,15 +28,17 @@ struct CellPoint {
   float dx, dy, z;  // m, relative to the cell centre (dx, dy) and DEM height
 };
 
-// z = a * dx + b * dy + c in the cell's centred coordinates.
-struct Plane {
+// z = a dx + b dy + c + qxx dx^2 + qxy dx dy + qyy dy^2 in the cell's centred
+// coordinates; the quadratic terms are zero but for ground_model kQuadratic.
+struct Surface {
   double a = 0, b = 0, c = 0;
+  double qxx = 0, qxy = 0, qyy = 0;
   double sigma = 0;  // robust spread of the residuals (m): noise + unmodelled relief
   bool valid = false;
-  double Eval(double dx, double dy) const { return a * dx + b * dy + c; }
+  double Eval(double dx, double dy) const { return a * dx + b * dy + c + (qxx * dx + qxy * dy) * dx + qyy * dy * dy; }
 };
 
-bool PlaneFrom3(const CellPoint& p0, const CellPoint& p1, const CellPoint& p2, Plane* plane) {
+bool PlaneFrom3(const CellPoint& p0, const CellPoint& p1, const CellPoint& p2, Surface* plane) {
   const double ux = p1.dx - p0.dx, uy = p1.dy - p0.dy, uz = p1.z - p0.z;
   const double vx = p2.dx - p0.dx, vy = p2.dy - p0.dy, vz = p2.z - p0.z;
   const double nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
@@ -50,7 +52,7 @@ bool PlaneFrom3(const CellPoint& p0, const CellPoint& p1, const CellPoint& p2, P
 
 // Least-squares plane through the points within tau of `ref` (every
 // `stride`-th point), by the normal equations in centred coordinates.
-bool LeastSquaresPlane(const CellPoint* pts, int n, int stride, const Plane& ref, double tau, Plane* out) {
+bool LeastSquaresPlane(const CellPoint* pts, int n, int stride, const Surface& ref, double tau, Surface* out) {
   double sxx = 0, sxy = 0, syy = 0, sx = 0, sy = 0, sz = 0, sxz = 0, syz = 0;
   int used = 0;
   const float fa = static_cast<float>(ref.a), fb = static_cast<float>(ref.b), fc = static_cast<float>(ref.c);
@@ -83,9 +85,23 @@ bool LeastSquaresPlane(const CellPoint* pts, int n, int stride, const Plane& ref
   return true;
 }
 
-Plane FitCellPlane(const CellPoint* pts, int n, double tau, const PlaneFitOptions& o, uint64_t seed,
+// Robust residual spread (1.4826 MAD) of every `stride`-th point.
+double ResidualSpread(const CellPoint* pts, int n, int stride, const Surface& s, std::vector<float>* scratch) {
+  const float fa = static_cast<float>(s.a), fb = static_cast<float>(s.b), fc = static_cast<float>(s.c);
+  const float fxx = static_cast<float>(s.qxx), fxy = static_cast<float>(s.qxy), fyy = static_cast<float>(s.qyy);
+  scratch->clear();
+  for (int i = 0; i < n; i += stride) {
+    const CellPoint& p = pts[i];
+    const float r = p.z - (fa * p.dx + fb * p.dy + fc) - ((fxx * p.dx + fxy * p.dy) * p.dx + fyy * p.dy * p.dy);
+    scratch->push_back(std::abs(r));
+  }
+  std::nth_element(scratch->begin(), scratch->begin() + scratch->size() / 2, scratch->end());
+  return 1.4826 * (*scratch)[scratch->size() / 2];
+}
+
+Surface FitCellPlane(const CellPoint* pts, int n, double tau, const PlaneFitOptions& o, uint64_t seed,
                    std::vector<float>* scratch) {
-  Plane best;
+  Surface best;
   int best_score = std::numeric_limits<int>::min();
   Rng rng(seed);
   const int stride = std::max(1, n / std::max(1, o.score_points));
@@ -98,7 +114,7 @@ Plane FitCellPlane(const CellPoint* pts, int n, double tau, const PlaneFitOption
     const int i1 = static_cast<int>(rng.UniformInt(n));
     const int i2 = static_cast<int>(rng.UniformInt(n));
     if (i0 == i1 || i1 == i2 || i0 == i2) continue;
-    Plane h;
+    Surface h;
     if (!PlaneFrom3(pts[i0], pts[i1], pts[i2], &h)) continue;
     if (h.a * h.a + h.b * h.b > max_slope2) continue;
     const float fa = static_cast<float>(h.a), fb = static_cast<float>(h.b), fc = static_cast<float>(h.c);
@@ -116,18 +132,57 @@ Plane FitCellPlane(const CellPoint* pts, int n, double tau, const PlaneFitOption
   if (!best.valid) return best;
   const int ls_stride = std::max(1, n / (2 * std::max(1, o.score_points)));
   for (int k = 0; k < o.refinement_iterations; ++k) {
-    Plane refined;
+    Surface refined;
     if (!LeastSquaresPlane(pts, n, ls_stride, best, tau, &refined)) break;
     if (refined.a * refined.a + refined.b * refined.b > max_slope2) break;
     best = refined;
   }
-  // Robust residual spread (1.4826 MAD) on the scoring subsample.
-  scratch->clear();
-  const float fa = static_cast<float>(best.a), fb = static_cast<float>(best.b), fc = static_cast<float>(best.c);
-  for (int i = 0; i < n; i += stride) scratch->push_back(std::abs(pts[i].z - (fa * pts[i].dx + fb * pts[i].dy + fc)));
-  std::nth_element(scratch->begin(), scratch->begin() + scratch->size() / 2, scratch->end());
-  best.sigma = 1.4826 * (*scratch)[scratch->size() / 2];
+  best.sigma = ResidualSpread(pts, n, stride, best, scratch);
   return best;
+}
+
+// Quadratic ground of a cell, grown from its RANSAC plane: least-squares
+// quadratics on the window's points within a band around the current
+// surface, each refit selecting them again. The band is the larger of tau
+// and 2.5 robust spreads of the window's residuals, on both sides: with a
+// band of tau above and everything below (the plane's preference for the
+// lowest ground), ground the quadratic does not quite follow (the quartic
+// terms of a 3.75 m hill, stereo noise above tau) is cut off from above at
+// every refit and the surface sinks under the ground, which then stands out
+// as bumps (twice the kept blobs on p17_09_hilly, docs/cm.md). The quadratic
+// terms carry a small ridge so that a window whose points do not span two
+// dimensions (a DEM edge) stays near its plane. Returns false (the plane
+// stays) when a refit fails or leaves the slope limit.
+bool FitQuadratic(const std::vector<CellPoint>& window, double tau, double max_slope, int iterations,
+                  std::vector<float>* scratch, Surface* ground) {
+  constexpr double kBandSpreads = 2.5;
+  constexpr double kRidge = 0.01;  // m^4 per point, against ~1 m^4 of dx^4 per point in a 3 m window
+  if (window.size() < 12) return false;
+  Surface s = *ground;
+  for (int it = 0; it < iterations; ++it) {
+    const double band =
+        std::max(tau, kBandSpreads * ResidualSpread(window.data(), static_cast<int>(window.size()), 1, s, scratch));
+    Eigen::Matrix<double, 6, 6> ata = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> atb = Eigen::Matrix<double, 6, 1>::Zero();
+    int used = 0;
+    for (const CellPoint& p : window) {
+      if (std::abs(p.z - s.Eval(p.dx, p.dy)) > band) continue;
+      const Eigen::Matrix<double, 6, 1> row(p.dx, p.dy, 1.0, p.dx * p.dx, p.dx * p.dy, p.dy * p.dy);
+      ata.selfadjointView<Eigen::Lower>().rankUpdate(row);
+      atb += row * p.z;
+      ++used;
+    }
+    if (used < 12) return false;
+    ata = ata.selfadjointView<Eigen::Lower>();
+    for (int k = 3; k < 6; ++k) ata(k, k) += kRidge * used;
+    const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(ata);
+    if (ldlt.info() != Eigen::Success) return false;
+    const Eigen::Matrix<double, 6, 1> x = ldlt.solve(atb);
+    if (!x.allFinite() || x(0) * x(0) + x(1) * x(1) > max_slope * max_slope) return false;
+    s.a = x(0), s.b = x(1), s.c = x(2), s.qxx = x(3), s.qxy = x(4), s.qyy = x(5);
+  }
+  *ground = s;
+  return true;
 }
 
 }  // namespace
@@ -155,6 +210,12 @@ void RockExtractionOptions::Check() const {
   Require(min_cell_valid_fraction >= 0 && min_cell_valid_fraction <= 1,
           "RockExtractionOptions: min_cell_valid_fraction must be in [0, 1]", min_cell_valid_fraction);
   Require(min_cell_points >= 3, "RockExtractionOptions: min_cell_points must be >= 3", min_cell_points);
+  if (ground_model != GroundModel::kPlanes && ground_model != GroundModel::kQuadratic)
+    throw Error("RockExtractionOptions: unknown ground_model " + std::to_string(static_cast<int>(ground_model)));
+  Require(ground_margin_m >= 0 && ground_margin_m <= cell_size_m,
+          "RockExtractionOptions: ground_margin_m must be in [0, cell_size_m]", ground_margin_m);
+  Require(quadratic_iterations >= 1, "RockExtractionOptions: quadratic_iterations must be >= 1",
+          quadratic_iterations);
   plane.Check();
   noise.Check();
   Require(height_threshold_m > 0, "RockExtractionOptions: height_threshold_m must be > 0", height_threshold_m);
@@ -269,10 +330,15 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
   const auto t1 = Clock::now();
   report.grid_ms = Ms(t0, t1);
 
-  // -- plane fitting: one RANSAC ground plane per cell.
-  std::vector<Plane> planes(ncell);
+  // -- plane fitting: one RANSAC ground plane per cell, grown into a
+  // quadratic over the cell and its margin for ground_model kQuadratic.
+  std::vector<Surface> planes(ncell);
   std::vector<float> scratch;
+  std::vector<CellPoint> window;
   const int full_cell = cs * cs;
+  const double cell_m = cs * res;
+  const float half_window = static_cast<float>(0.5 * cell_m + o.ground_margin_m);
+  const int ls_stride_full = std::max(1, full_cell / (2 * std::max(1, o.plane.score_points)));
   for (int j = 0; j < gr; ++j)
     for (int i = 0; i < gc; ++i) {
       const int k = j * gc + i;
@@ -280,8 +346,25 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
       if (n < o.min_cell_points || n < o.min_cell_valid_fraction * full_cell) continue;
       const double range = std::hypot(cell_cx(i) - sx, cell_cy(j) - sy);
       const double tau = std::max(o.plane.inlier_threshold_m, o.plane.inlier_threshold_sigmas * o.noise.Sigma(range));
-      planes[k] = FitCellPlane(points.data() + offsets[k], n, tau, o.plane, 0x9E3779B9u + k, &scratch);
-      if (planes[k].valid) ++report.fitted_cells;
+      const CellPoint* pts = points.data() + offsets[k];
+      planes[k] = FitCellPlane(pts, n, tau, o.plane, 0x9E3779B9u + k, &scratch);
+      if (!planes[k].valid) continue;
+      ++report.fitted_cells;
+      if (o.ground_model != GroundModel::kQuadratic) continue;
+      // The window's points in this cell's coordinates, every few pixels.
+      window.clear();
+      for (int jj = std::max(0, j - 1); jj <= std::min(gr - 1, j + 1); ++jj)
+        for (int ii = std::max(0, i - 1); ii <= std::min(gc - 1, i + 1); ++ii) {
+          const int kk = jj * gc + ii;
+          const float ox = static_cast<float>((ii - i) * cell_m), oy = static_cast<float>((j - jj) * cell_m);
+          for (int p = offsets[kk]; p < offsets[kk + 1]; p += ls_stride_full) {
+            const CellPoint q{points[p].dx + ox, points[p].dy + oy, points[p].z};
+            if (std::abs(q.dx) <= half_window && std::abs(q.dy) <= half_window) window.push_back(q);
+          }
+        }
+      const int score_stride = std::max(1, n / std::max(1, o.plane.score_points));
+      if (FitQuadratic(window, tau, o.plane.max_slope, o.quadratic_iterations, &scratch, &planes[k]))
+        planes[k].sigma = ResidualSpread(pts, n, score_stride, planes[k], &scratch);
     }
   const auto t2 = Clock::now();
   report.plane_ms = Ms(t1, t2);
@@ -311,10 +394,10 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
     col_dx0[c] = static_cast<float>(x0 + c * res - cell_cx(i0));
     col_dx1[c] = static_cast<float>(x0 + c * res - cell_cx(i1));
   }
-  // Height above the blended planes; first mask. Per row, the planes of the
-  // two cell rows are reduced to a slope along x and an offset (their y
-  // terms are constant along the row); invalid planes get zero weight.
-  std::vector<float> pa0(gc), po0(gc), ps0(gc), pv0(gc), pa1(gc), po1(gc), ps1(gc), pv1(gc);
+  // Height above the blended planes; first mask. Per row, the surfaces of
+  // the two cell rows are reduced to a quadratic along x (their y terms are
+  // constant along the row); invalid ones get zero weight.
+  std::vector<float> pq0(gc), pa0(gc), po0(gc), ps0(gc), pv0(gc), pq1(gc), pa1(gc), po1(gc), ps1(gc), pv1(gc);
   for (int r = rmin; r <= rmax; ++r) {
     const float* z = dem.data.ptr<float>(r);
     float* hrow = hmap.ptr<float>(r - rmin) - cmin;
@@ -328,14 +411,16 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
     const double dy0 = y0 - r * res - cell_cy(j0), dy1 = y0 - r * res - cell_cy(j1);
     bool any = false;
     for (int i = 0; i < gc; ++i) {
-      const Plane& q0 = planes[j0 * gc + i];
-      const Plane& q1 = planes[j1 * gc + i];
-      pa0[i] = static_cast<float>(q0.a);
-      po0[i] = static_cast<float>(q0.b * dy0 + q0.c);
+      const Surface& q0 = planes[j0 * gc + i];
+      const Surface& q1 = planes[j1 * gc + i];
+      pq0[i] = static_cast<float>(q0.qxx);
+      pa0[i] = static_cast<float>(q0.a + q0.qxy * dy0);
+      po0[i] = static_cast<float>(q0.b * dy0 + q0.c + q0.qyy * dy0 * dy0);
       ps0[i] = static_cast<float>(q0.sigma);
       pv0[i] = q0.valid ? 1.f : 0.f;
-      pa1[i] = static_cast<float>(q1.a);
-      po1[i] = static_cast<float>(q1.b * dy1 + q1.c);
+      pq1[i] = static_cast<float>(q1.qxx);
+      pa1[i] = static_cast<float>(q1.a + q1.qxy * dy1);
+      po1[i] = static_cast<float>(q1.b * dy1 + q1.c + q1.qyy * dy1 * dy1);
       ps1[i] = static_cast<float>(q1.sigma);
       pv1[i] = q1.valid ? 1.f : 0.f;
       any |= q0.valid || q1.valid;
@@ -349,16 +434,17 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
       const float w00 = (1 - fu) * (1 - fv) * pv0[i0], w01 = fu * (1 - fv) * pv0[i1];
       const float w10 = (1 - fu) * fv * pv1[i0], w11 = fu * fv * pv1[i1];
       float wsum = w00 + w01 + w10 + w11;
-      float acc = w00 * (pa0[i0] * dx0 + po0[i0]) + w01 * (pa0[i1] * dx1 + po0[i1]) +
-                  w10 * (pa1[i0] * dx0 + po1[i0]) + w11 * (pa1[i1] * dx1 + po1[i1]);
+      // Each surface along the row: (pq dx + pa) dx + po.
+      const float g00 = (pq0[i0] * dx0 + pa0[i0]) * dx0 + po0[i0], g01 = (pq0[i1] * dx1 + pa0[i1]) * dx1 + po0[i1];
+      const float g10 = (pq1[i0] * dx0 + pa1[i0]) * dx0 + po1[i0], g11 = (pq1[i1] * dx1 + pa1[i1]) * dx1 + po1[i1];
+      float acc = w00 * g00 + w01 * g01 + w10 * g10 + w11 * g11;
       float sacc = w00 * ps0[i0] + w01 * ps0[i1] + w10 * ps1[i0] + w11 * ps1[i1];
       if (wsum <= 0) {
         // Only invalid neighbours carry weight: any valid one, unweighted.
         const float u00 = pv0[i0], u01 = pv0[i1], u10 = pv1[i0], u11 = pv1[i1];
         wsum = u00 + u01 + u10 + u11;
         if (wsum <= 0) continue;
-        acc = u00 * (pa0[i0] * dx0 + po0[i0]) + u01 * (pa0[i1] * dx1 + po0[i1]) +
-              u10 * (pa1[i0] * dx0 + po1[i0]) + u11 * (pa1[i1] * dx1 + po1[i1]);
+        acc = u00 * g00 + u01 * g01 + u10 * g10 + u11 * g11;
         sacc = u00 * ps0[i0] + u01 * ps0[i1] + u10 * ps1[i0] + u11 * ps1[i1];
       }
       const float h = z[c] - acc / wsum;

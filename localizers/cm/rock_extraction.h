@@ -12,7 +12,8 @@ namespace alper::cm {
 
 // Rock extraction from one local DEM (paper section 3.2, Figure 4):
 //   grid creation  - the DEM is divided into square cells of cell_size_m;
-//   plane fitting  - a RANSAC plane per cell (the local ground);
+//   plane fitting  - a RANSAC plane per cell (the local ground), or with
+//                    ground_model kQuadratic a robust quadratic grown from it;
 //   blob detection - height above the ground planes (blended bilinearly
 //                    between cell centres), thresholded against the DEM
 //                    noise, morphological opening, connected components
@@ -45,8 +46,22 @@ struct PlaneFitOptions {
   void Check() const;
 };
 
+// The local ground of a cell.
+enum class GroundModel {
+  kPlanes,     // the RANSAC plane (the paper's)
+  // A quadratic surface fitted to the cell's points and those of its
+  // neighbours within ground_margin_m, grown from the RANSAC plane by
+  // least-squares refits on the points near the current surface: it follows
+  // relief curved on the scale of a cell (hills of a few metres), which a
+  // plane cuts (docs/cm.md, "A quadratic ground").
+  kQuadratic,
+};
+
 struct RockExtractionOptions {
   double cell_size_m = 1.5;          // plane-fitting cell (paper: 1-2 m)
+  GroundModel ground_model = GroundModel::kPlanes;
+  double ground_margin_m = 0.75;     // kQuadratic: the fit reaches this far beyond the cell (m, <= cell_size_m)
+  int quadratic_iterations = 3;      // kQuadratic: least-squares refits
   double min_cell_valid_fraction = 0.12;  // of a cell's pixels, to fit its plane
   int min_cell_points = 30;          // and at least this many valid pixels
   PlaneFitOptions plane;

@@ -1,7 +1,9 @@
 #include "localizers/cm/rock_extraction.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -72,6 +74,74 @@ TEST(RockExtraction, FindsTheLandmarkClassOnSyntheticDems) {
   EXPECT_LT(std::sqrt(err2 / std::max(1, true_pos)), 0.15);
 }
 
+// A DEM of hills like the second shortest octave of the hilly scenes
+// (7.5 m wavelength, crossed sines of 0.8 m amplitude: 0.56 /m of curvature
+// along each axis at a crest), 5 mm of noise, and optionally six rocks of
+// 0.4-0.7 m, 0.15-0.3 m high. (On the shortest octave, 3.75 m, the quadratic
+// does not help: 0.25 m crossed sines leave 0.15 m of misfit, the planes
+// 0.11 m; docs/cm.md.)
+struct Dome {
+  double x, y, diameter, height;
+};
+const std::vector<Dome> kHillRocks = {{2.5, 1.0, 0.5, 0.2},  {3.8, -1.6, 0.6, 0.25}, {5.0, 0.6, 0.4, 0.15},
+                                      {6.1, -0.4, 0.7, 0.3}, {4.4, 2.4, 0.5, 0.2},  {7.0, 1.8, 0.6, 0.25}};
+Raster HillDem(const std::vector<Dome>& rocks) {
+  const double k = 2 * M_PI / 7.5;
+  Raster dem(Georef{0.5, 6, 0.05, 240, 240}, 0.0f);
+  Rng rng(11);
+  for (int r = 0; r < dem.data.rows; ++r)
+    for (int c = 0; c < dem.data.cols; ++c) {
+      const double x = 0.5 + (c + 0.5) * 0.05, y = 6 - (r + 0.5) * 0.05;
+      double z = 0.8 * std::sin(k * x + 1) * std::cos(k * y + 0.5) + rng.Normal(0, 0.005);
+      for (const Dome& d : rocks) {
+        const double u = std::hypot(x - d.x, y - d.y) / (0.5 * d.diameter);
+        if (u < 1) z += d.height * std::sqrt(1 - u * u);
+      }
+      dem.data(r, c) = static_cast<float>(z);
+    }
+  return dem;
+}
+
+// 95th percentile of |height above ground| over the DEM's interior (a cell
+// from the edges), without the local ground refinement: the misfit of the
+// cell surfaces alone.
+double GroundMisfit95(const RockExtractionOptions& options) {
+  RockExtractionOptions o = options;
+  o.ground_window_m = 0;
+  RockExtractionDebug dbg;
+  ExtractRocks(HillDem({}), o, nullptr, &dbg);
+  std::vector<float> h;
+  for (int r = 30; r < 210; ++r)
+    for (int c = 30; c < 210; ++c) h.push_back(std::abs(dbg.height_above_ground(r, c)));
+  std::nth_element(h.begin(), h.begin() + h.size() * 95 / 100, h.end());
+  return h[h.size() * 95 / 100];
+}
+
+// On hills curved on the scale of a few cells the planes leave their
+// curvature (0.56 /m over a half cell of 0.75 m: 0.16 m), the quadratics
+// much less; with the quadratic ground every rock is found and no blob is
+// kept elsewhere (the planes keep one, at the DEM's edge).
+TEST(RockExtraction, QuadraticGroundFollowsHillsThatPlanesCut) {
+  RockExtractionOptions ro;
+  const double planes_misfit = GroundMisfit95(ro);
+  ro.ground_model = GroundModel::kQuadratic;
+  const double quadratic_misfit = GroundMisfit95(ro);
+  EXPECT_GT(planes_misfit, 0.12);    // measured 0.16
+  EXPECT_LT(quadratic_misfit, 0.08);  // measured 0.05: the quartic terms over 3 m windows, and the noise
+
+  const auto cands = ExtractRocks(HillDem(kHillRocks), ro);
+  std::vector<bool> hit(kHillRocks.size(), false);
+  int false_blobs = 0;
+  for (const auto& c : cands) {
+    bool on_rock = false;
+    for (size_t i = 0; i < kHillRocks.size(); ++i)
+      if ((c.point_in_level - Eigen::Vector2d(kHillRocks[i].x, kHillRocks[i].y)).norm() < 0.3) on_rock = hit[i] = true;
+    false_blobs += !on_rock;
+  }
+  EXPECT_EQ(std::count(hit.begin(), hit.end(), true), 6);
+  EXPECT_EQ(false_blobs, 0);
+}
+
 // A DEM without data, or a flat one: no candidate, with the reason.
 TEST(RockExtraction, EmptyAndFlatDems) {
   RockExtractionOptions ro;
@@ -81,6 +151,16 @@ TEST(RockExtraction, EmptyAndFlatDems) {
   EXPECT_EQ(rep.message, "no valid DEM pixel");
   Raster flat(Georef{0.5, 6, 0.05, 240, 240}, 0.0f);
   EXPECT_TRUE(ExtractRocks(flat, ro, &rep).empty());
+  ro.ground_model = GroundModel::kQuadratic;
+  EXPECT_TRUE(ExtractRocks(nan_dem, ro, &rep).empty());
+  EXPECT_EQ(rep.message, "no valid DEM pixel");
+  EXPECT_TRUE(ExtractRocks(flat, ro, &rep).empty());
+  // A strip four pixels wide (a DEM edge): the quadratic terms are barely
+  // constrained across it; no crash, no candidate on a plain slope.
+  Raster strip(Georef{0.5, 6, 0.05, 240, 240}, std::numeric_limits<float>::quiet_NaN());
+  for (int r = 118; r < 122; ++r)
+    for (int c = 0; c < 240; ++c) strip.data(r, c) = 0.01f * c;
+  EXPECT_TRUE(ExtractRocks(strip, ro, &rep).empty());
 }
 
 }  // namespace
