@@ -2,12 +2,43 @@
 
 #include <functional>
 #include <map>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "core/error.h"
 #include "core/json_io.h"
 
 namespace alper::cm {
 namespace {
+
+// The value of an enum option from its name: `names` lists (name, value);
+// anything else is refused naming the option and the value.
+template <typename E>
+E EnumFromName(const std::string& src, const std::string& name, const std::vector<std::pair<std::string, E>>& names) {
+  for (const auto& [n, e] : names)
+    if (n == name) return e;
+  std::string list;
+  for (size_t i = 0; i < names.size(); ++i)
+    list += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + ("\"" + names[i].first + "\"");
+  throw Error(src + ": must be " + list + ", got \"" + name + "\"");
+}
+
+template <typename E>
+std::string EnumName(E value, const std::vector<std::pair<std::string, E>>& names) {
+  for (const auto& [n, e] : names)
+    if (e == value) return n;
+  throw Error("EnumName: value " + std::to_string(static_cast<int>(value)) + " has no name");
+}
+
+const std::vector<std::pair<std::string, GroundModel>> kGroundModels = {{"planes", GroundModel::kPlanes},
+                                                                        {"quadratic", GroundModel::kQuadratic}};
+const std::vector<std::pair<std::string, OrbitalSource>> kOrbitalSources = {
+    {"operator", OrbitalSource::kSimulatedOperator},
+    {"file", OrbitalSource::kLandmarkFile},
+    {"detector", OrbitalSource::kDetector}};
+const std::vector<std::pair<std::string, DemSource>> kDemSources = {{"stereo", DemSource::kStereo},
+                                                                    {"depth", DemSource::kDepth}};
 
 // A table of (key, writer, reader) for one struct.
 template <typename S>
@@ -18,6 +49,17 @@ class Fields {
     write_[key] = [member](const S& s) { return nlohmann::json(s.*member); };
     read_[key] = [member, key](S& s, const nlohmann::json& v, const std::string& src) {
       s.*member = JsonGet<T>(nlohmann::json{{"v", v}}, "v", src + ": key '" + key + "'");
+    };
+    order_.push_back(key);
+    return *this;
+  }
+  // An enum member, written and read by the names of `names`.
+  template <typename E>
+  Fields& AddEnum(const std::string& key, E S::*member, const std::vector<std::pair<std::string, E>>& names) {
+    write_[key] = [member, names](const S& s) { return nlohmann::json(EnumName(s.*member, names)); };
+    read_[key] = [member, key, names](S& s, const nlohmann::json& v, const std::string& src) {
+      const std::string where = src + ": key '" + key + "'";
+      s.*member = EnumFromName(where, JsonGet<std::string>(nlohmann::json{{"v", v}}, "v", where), names);
     };
     order_.push_back(key);
     return *this;
@@ -74,6 +116,9 @@ Fields<RockExtractionOptions> ExtractionFields() {
   f.Add("cell_size_m", &RockExtractionOptions::cell_size_m)
       .Add("min_cell_valid_fraction", &RockExtractionOptions::min_cell_valid_fraction)
       .Add("min_cell_points", &RockExtractionOptions::min_cell_points)
+      .AddEnum("ground_model", &RockExtractionOptions::ground_model, kGroundModels)
+      .Add("ground_margin_m", &RockExtractionOptions::ground_margin_m)
+      .Add("quadratic_iterations", &RockExtractionOptions::quadratic_iterations)
       .Nest("plane", &RockExtractionOptions::plane, PlaneFields())
       .Nest("noise", &RockExtractionOptions::noise, NoiseFields())
       .Add("height_threshold_m", &RockExtractionOptions::height_threshold_m)
@@ -194,15 +239,6 @@ Fields<OrbitalRockDetectorOptions> DetectorFields() {
   return f;
 }
 
-const char* SourceName(OrbitalSource s) {
-  switch (s) {
-    case OrbitalSource::kSimulatedOperator: return "operator";
-    case OrbitalSource::kLandmarkFile: return "file";
-    case OrbitalSource::kDetector: return "detector";
-  }
-  return "operator";
-}
-
 }  // namespace
 
 nlohmann::json ToJson(const RockExtractionOptions& o) {
@@ -215,11 +251,11 @@ nlohmann::json ToJson(const CmOptions& o) {
   return {{"extraction", ToJson(o.extraction)},
           {"network", NetworkFields().Write(o.network)},
           {"matching", MatchingFields().Write(o.matching)},
-          {"orbital_source", SourceName(o.orbital_source)},
+          {"orbital_source", EnumName(o.orbital_source, kOrbitalSources)},
           {"operator", OperatorFields().Write(o.operator_picks)},
           {"detector", DetectorFields().Write(o.detector)},
           {"landmark_file", o.landmark_file},
-          {"dem_source", o.dem_source == DemSource::kStereo ? "stereo" : "depth"},
+          {"dem_source", EnumName(o.dem_source, kDemSources)},
           {"stereo", o.stereo.ToJson()},
           {"min_new_landmarks", o.min_new_landmarks},
           {"min_new_landmarks_after_estimate", o.min_new_landmarks_after_estimate}};
@@ -251,16 +287,9 @@ CmOptions CmOptionsFromJson(const nlohmann::json& j, const std::string& source) 
     } else if (k == "detector") {
       DetectorFields().Read(v, src, &o.detector);
     } else if (k == "orbital_source") {
-      const std::string s = JsonGet<std::string>(j, k, source);
-      if (s == "operator") o.orbital_source = OrbitalSource::kSimulatedOperator;
-      else if (s == "file") o.orbital_source = OrbitalSource::kLandmarkFile;
-      else if (s == "detector") o.orbital_source = OrbitalSource::kDetector;
-      else throw Error(src + ": must be \"operator\", \"file\" or \"detector\", got \"" + s + "\"");
+      o.orbital_source = EnumFromName(src, JsonGet<std::string>(j, k, source), kOrbitalSources);
     } else if (k == "dem_source") {
-      const std::string s = JsonGet<std::string>(j, k, source);
-      if (s == "stereo") o.dem_source = DemSource::kStereo;
-      else if (s == "depth") o.dem_source = DemSource::kDepth;
-      else throw Error(src + ": must be \"stereo\" or \"depth\", got \"" + s + "\"");
+      o.dem_source = EnumFromName(src, JsonGet<std::string>(j, k, source), kDemSources);
     } else if (k == "stereo") {
       o.stereo = stereo::StereoOptions::FromJson(v, src);
     } else if (k == "landmark_file") {

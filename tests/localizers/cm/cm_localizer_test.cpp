@@ -143,13 +143,30 @@ TEST(CmOptions, JsonRoundTripAndErrors) {
   o.orbital_source = OrbitalSource::kDetector;
   o.detector.scales_px = {0.8, 1.4};
   o.dem_source = DemSource::kDepth;
+  o.extraction.ground_model = GroundModel::kQuadratic;
   const nlohmann::json j = ToJson(o);
+  EXPECT_EQ(j["extraction"]["ground_model"], "quadratic");
   const CmOptions back = CmOptionsFromJson(j, "test");
   EXPECT_EQ(ToJson(back), j);
   EXPECT_THROW(CmOptionsFromJson({{"extraction", {{"cell_size", 1}}}}, "test"), Error);
   EXPECT_THROW(CmOptionsFromJson({{"matching", {{"min_score", "high"}}}}, "test"), Error);
   EXPECT_THROW(CmOptionsFromJson({{"extraction", {{"cell_size_m", -1.0}}}}, "test"), Error);  // Check()
   EXPECT_THROW(CmOptionsFromJson({{"orbital_source", "guess"}}, "test"), Error);
+  auto message = [](const nlohmann::json& j) {
+    try {
+      CmOptionsFromJson(j, "cfg.json");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(message({{"extraction", {{"ground_model", "spline"}}}}),
+            "cfg.json.extraction: key 'ground_model': must be \"planes\" or \"quadratic\", got \"spline\"");
+  EXPECT_NE(message({{"extraction", {{"ground_model", 1}}}}).find("ground_model"), std::string::npos);
+  const std::string margin_error = message({{"extraction", {{"ground_margin_m", 2.0}}}});
+  EXPECT_NE(margin_error.find("ground_margin_m must be in [0, cell_size_m], got 2"), std::string::npos) << margin_error;
+  EXPECT_EQ(CmOptionsFromJson({{"extraction", {{"ground_model", "planes"}}}}, "t").extraction.ground_model,
+            GroundModel::kPlanes);
 }
 
 }  // namespace
