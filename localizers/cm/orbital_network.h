@@ -168,7 +168,6 @@ class TripletIndex {
   double density_per_m2() const { return density_; }
   const Eigen::Vector2d& roi_centre() const { return roi_centre_; }
   double roi_radius_m() const { return roi_radius_m_; }
-  bool has_region() const { return built_; }
 
  private:
   struct Entry {
