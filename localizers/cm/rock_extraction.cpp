@@ -99,12 +99,17 @@ double ResidualSpread(const CellPoint* pts, int n, int stride, const Surface& s,
   return 1.4826 * (*scratch)[scratch->size() / 2];
 }
 
+// Of a cell's n points, every ScoreStride-th scores hypotheses and gives
+// the residual spread, every RefitStride-th enters the least-squares refits.
+int ScoreStride(int n, const PlaneFitOptions& o) { return std::max(1, n / std::max(1, o.score_points)); }
+int RefitStride(int n, const PlaneFitOptions& o) { return std::max(1, n / (2 * std::max(1, o.score_points))); }
+
 Surface FitCellPlane(const CellPoint* pts, int n, double tau, const PlaneFitOptions& o, uint64_t seed,
                    std::vector<float>* scratch) {
   Surface best;
   int best_score = std::numeric_limits<int>::min();
   Rng rng(seed);
-  const int stride = std::max(1, n / std::max(1, o.score_points));
+  const int stride = ScoreStride(n, o);
   const double max_slope2 = o.max_slope * o.max_slope;
   const float ftau = static_cast<float>(tau);
   // Scores in integer units of 1/4 inlier.
@@ -130,7 +135,7 @@ Surface FitCellPlane(const CellPoint* pts, int n, double tau, const PlaneFitOpti
     }
   }
   if (!best.valid) return best;
-  const int ls_stride = std::max(1, n / (2 * std::max(1, o.score_points)));
+  const int ls_stride = RefitStride(n, o);
   for (int k = 0; k < o.refinement_iterations; ++k) {
     Surface refined;
     if (!LeastSquaresPlane(pts, n, ls_stride, best, tau, &refined)) break;
@@ -338,7 +343,7 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
   const int full_cell = cs * cs;
   const double cell_m = cs * res;
   const float half_window = static_cast<float>(0.5 * cell_m + o.ground_margin_m);
-  const int ls_stride_full = std::max(1, full_cell / (2 * std::max(1, o.plane.score_points)));
+  const int ls_stride_full = RefitStride(full_cell, o.plane);
   for (int j = 0; j < gr; ++j)
     for (int i = 0; i < gc; ++i) {
       const int k = j * gc + i;
@@ -362,9 +367,8 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
             if (std::abs(q.dx) <= half_window && std::abs(q.dy) <= half_window) window.push_back(q);
           }
         }
-      const int score_stride = std::max(1, n / std::max(1, o.plane.score_points));
       if (FitQuadratic(window, tau, o.plane.max_slope, o.quadratic_iterations, &scratch, &planes[k]))
-        planes[k].sigma = ResidualSpread(pts, n, score_stride, planes[k], &scratch);
+        planes[k].sigma = ResidualSpread(pts, n, ScoreStride(n, o.plane), planes[k], &scratch);
     }
   const auto t2 = Clock::now();
   report.plane_ms = Ms(t1, t2);
