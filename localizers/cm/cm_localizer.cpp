@@ -94,7 +94,8 @@ loc::LocalizerEstimate CmLocalizer::ProcessCandidates(const loc::LocalizerInput&
     force_ = false;
     report_.attempted = true;
     const LocalConstellation lc = network_.Constellation();
-    const bool ok = MatchConstellation(lc, *orbital_, &index_, input.covariance, options_.matching, &report_.matching);
+    const bool ok = MatchConstellation(lc, *orbital_, &index_, input.covariance, options_.matching, &report_.matching,
+                                      &memory_);
     network_.MarkUsed();
     if (ok) {
       estimated_once_ = true;

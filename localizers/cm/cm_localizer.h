@@ -88,6 +88,7 @@ class CmLocalizer : public loc::Localizer {
   CmOptions options_;
   LocalNetwork network_;
   TripletIndex index_;
+  MatchMemory memory_;
   CmCycleReport report_;
   bool estimated_once_ = false, force_ = false;
   int failed_attempts_ = 0;

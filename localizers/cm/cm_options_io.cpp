@@ -208,6 +208,8 @@ Fields<ConstellationMatchingOptions> MatchingFields() {
       .Add("distinct_yaw_deg", &M::distinct_yaw_deg)
       .Add("early_stop_score", &M::early_stop_score)
       .Add("rescore_refined", &M::rescore_refined)
+      .Add("incremental", &M::incremental)
+      .Add("whole_search_min_hypotheses", &M::whole_search_min_hypotheses)
       .Nest("fit", &M::fit, FitFields());
   return f;
 }

@@ -65,15 +65,17 @@ void ConstellationMatchingOptions::Check() const {
   req(distinct_m > 0, "distinct_m must be > 0");
   req(distinct_yaw_deg > 0, "distinct_yaw_deg must be > 0");
   req(early_stop_score > 0, "early_stop_score must be > 0");
+  req(whole_search_min_hypotheses >= 0, "whole_search_min_hypotheses must be >= 0");
   fit.Check();
 }
 
-bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
-                        const Eigen::Matrix3d& input_cov, const ConstellationMatchingOptions& o,
-                        ConstellationMatchingReport* report_out) {
-  o.Check();
-  if (!input_cov.allFinite()) throw Error("MatchConstellation: the input covariance is not finite");
-  if (index == nullptr) throw Error("MatchConstellation: index must not be null");
+namespace {
+
+// One search and decision; with `memory`, an incremental one (the triangles
+// with a new landmark, and the carried hypotheses).
+bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
+           const Eigen::Matrix3d& input_cov, const ConstellationMatchingOptions& o,
+           ConstellationMatchingReport* report_out, MatchMemory* memory) {
   const auto t0 = Clock::now();
   ConstellationMatchingReport rep;
   const int n = static_cast<int>(local.size());
@@ -186,7 +188,42 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
                              Fmt("%.1f", min_side) + " m)");
   std::stable_sort(tris.begin(), tris.end(),
                    [](const LocalTriangle& a, const LocalTriangle& b) { return a.priority > b.priority; });
-  if (tris.size() > static_cast<size_t>(o.max_local_triangles)) tris.resize(o.max_local_triangles);
+  const size_t max_tris = static_cast<size_t>(o.max_local_triangles);
+  const size_t full_search = std::min(tris.size(), max_tris);
+
+  // -- incremental search: the triangles of landmarks an earlier attempt
+  // searched with gave their hypotheses then, and the best of them are
+  // scored again below. Only when some landmarks are new: with none (a
+  // forced attempt) every triangle is searched again.
+  const bool incremental = memory != nullptr;
+  if (incremental && memory->orbital_serial != orbital.serial()) memory->Clear();
+  std::vector<char> searched(n, 0);
+  int num_searched = 0;
+  if (incremental)
+    for (int m = 0; m < n; ++m)
+      num_searched += searched[m] =
+          std::binary_search(memory->searched_ids.begin(), memory->searched_ids.end(), local.landmarks[m].id);
+  const bool new_only = num_searched > 0 && num_searched < n;
+  if (new_only)
+    tris.erase(std::remove_if(tris.begin(), tris.end(),
+                              [&](const LocalTriangle& t) { return searched[t.v[0]] && searched[t.v[1]] && searched[t.v[2]]; }),
+               tris.end());
+  if (tris.size() > max_tris) tris.resize(max_tris);
+  rep.triangles_skipped = static_cast<int>(full_search - std::min(full_search, tris.size()));
+  // The previous attempt's best hypotheses, on the landmarks still here.
+  std::vector<std::pair<LocalTriangle, std::array<int, 3>>> carried;
+  if (incremental)
+    for (const MatchMemory::Carried& h : memory->carried) {
+      LocalTriangle t{};
+      bool all = true;
+      for (int e = 0; e < 3 && all; ++e) {
+        int m = 0;
+        while (m < n && local.landmarks[m].id != h.local_ids[e]) ++m;
+        all = m < n;
+        t.v[e] = m;
+      }
+      if (all) carried.push_back({t, h.orbital});
+    }
 
   // -- hypotheses.
   std::vector<Hypothesis> top;  // mutually distinct, best first
@@ -205,18 +242,26 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     const double dyaw = std::abs(WrapAngle(a.yaw - b.yaw));
     return (a.centroid - b.centroid).norm() + dyaw * spread > o.distinct_m || dyaw > distinct_yaw;
   };
-  auto insert = [&](const Hypothesis& h) {
+  // The best `keep` mutually distinct hypotheses, best first.
+  auto insert_into = [&](std::vector<Hypothesis>& list, size_t keep, const Hypothesis& h) {
     // Full, and h no better than the last: whether h is distinct from every
     // entry (it would be sorted last and dropped) or not (an entry at least
     // as good covers it), nothing changes.
-    if (top.size() >= kTop && h.score <= top.back().score) return;
-    for (const auto& t : top)
+    if (list.size() >= keep && h.score <= list.back().score) return;
+    for (const auto& t : list)
       if (!distinct(t, h) && t.score >= h.score) return;
-    top.erase(std::remove_if(top.begin(), top.end(), [&](const Hypothesis& t) { return !distinct(t, h); }),
-              top.end());
-    top.push_back(h);
-    std::stable_sort(top.begin(), top.end(), [](const Hypothesis& a, const Hypothesis& b) { return a.score > b.score; });
-    if (top.size() > kTop) top.resize(kTop);
+    list.erase(std::remove_if(list.begin(), list.end(), [&](const Hypothesis& t) { return !distinct(t, h); }),
+               list.end());
+    list.push_back(h);
+    std::stable_sort(list.begin(), list.end(), [](const Hypothesis& a, const Hypothesis& b) { return a.score > b.score; });
+    if (list.size() > keep) list.resize(keep);
+  };
+  // Every hypothesis scored to the end (incremental: the best of them are
+  // carried to the next attempt).
+  std::vector<Hypothesis> scored;
+  auto insert = [&](const Hypothesis& h) {
+    insert_into(top, kTop, h);
+    if (memory != nullptr) scored.push_back(h);
   };
 
   // Per triangle (the variances depend on it, not on the orbital triplet):
@@ -317,9 +362,9 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
 
   bool budget_spent = false;
   const TripletIndex::CacheStats stats0 = index->cache_stats();
-  for (const auto& tri : tris) {
-    if (budget_spent || (!top.empty() && top[0].score >= o.early_stop_score)) break;
-    ++rep.triangles_tried;
+  // The hypotheses of a local triangle: those of the orbital triplets the
+  // index finds for it, or of the one `triplet` given.
+  auto search = [&](const LocalTriangle& tri, const std::array<int, 3>* triplet) {
     const TriangleGeometry tg = geometry(tri.v);
     const double tri_var = tg.var, tri_r2 = tg.r2;
     const Eigen::Vector2d& tri_c = tg.centroid;
@@ -388,15 +433,65 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
       }
       insert(h);
     };
-    // A triangle of the same landmarks is asked again at every attempt of
-    // the run: the index answers it from its cache (the same visits). The
-    // key names the triangle by its landmark ids, 21 bits each (beyond, keys
-    // may collide: the cache then enumerates more, never answers wrong).
+    if (triplet != nullptr) return visit((*triplet)[0], (*triplet)[1], (*triplet)[2]);
+    // A new triangle of an incremental search is asked once. In a search of
+    // every triangle, one of the same landmarks is asked again at a later
+    // whole search of the run (every attempt without `memory`, a forced one,
+    // the decision of a wide one): the index answers it from its cache (the
+    // same visits). The key names the triangle by its landmark ids, 21 bits
+    // each (beyond, keys may collide: the cache then enumerates more, never
+    // answers wrong).
     const uint64_t key = (static_cast<uint64_t>(local.landmarks[tri.v[0]].id) << 42) ^
                          (static_cast<uint64_t>(local.landmarks[tri.v[1]].id) << 21) ^
                          static_cast<uint64_t>(local.landmarks[tri.v[2]].id);
-    index->QueryCached(key, tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(),
-                       tri_window_r, visit);
+    if (new_only)
+      index->Query(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(), tri_window_r, visit);
+    else
+      index->QueryCached(key, tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(),
+                         tri_window_r, visit);
+  };
+  for (const auto& [tri, triplet] : carried) {
+    ++rep.carried;
+    search(tri, &triplet);
+  }
+  const int carried_hypotheses = rep.hypotheses;
+  for (const auto& tri : tris) {
+    if (budget_spent || (!top.empty() && top[0].score >= o.early_stop_score)) break;
+    ++rep.triangles_tried;
+    search(tri, nullptr);
+  }
+  // What the thresholds count: the hypotheses a search of every triangle
+  // would have scored, those of the new triangles plus those the earlier
+  // attempts counted, in proportion of their triangles still here.
+  rep.counted_hypotheses = rep.hypotheses;
+  if (new_only && memory->counted_triangles > 0)
+    rep.counted_hypotheses = std::min<double>(
+        o.max_hypotheses, rep.hypotheses - carried_hypotheses + memory->counted_hypotheses * rep.triangles_skipped /
+                                                                    memory->counted_triangles);
+  if (incremental) {
+    memory->orbital_serial = orbital.serial();
+    memory->searched_ids.clear();
+    for (int m = 0; m < n; ++m) memory->searched_ids.push_back(local.landmarks[m].id);
+    std::sort(memory->searched_ids.begin(), memory->searched_ids.end());
+    // The best distinct poses (the witnesses of an ambiguity) and the best
+    // triangles whatever their pose: another triangle of a pose may score
+    // better than its best one once its landmarks are measured better.
+    const size_t kCarry = 32;
+    std::stable_sort(scored.begin(), scored.end(),
+                     [](const Hypothesis& a, const Hypothesis& b) { return a.score > b.score; });
+    memory->carried.clear();
+    auto carry = [&](const Hypothesis& h) {
+      MatchMemory::Carried cdt;
+      for (int e = 0; e < 3; ++e) cdt.local_ids[e] = local.landmarks[h.tri_local[e]].id;
+      cdt.orbital = h.tri_orbital;
+      for (const auto& c : memory->carried)
+        if (c.local_ids == cdt.local_ids && c.orbital == cdt.orbital) return;
+      memory->carried.push_back(cdt);
+    };
+    for (const Hypothesis& h : top) carry(h);
+    for (size_t i = 0; i < scored.size() && i < kCarry; ++i) carry(scored[i]);
+    memory->counted_hypotheses = rep.counted_hypotheses;
+    memory->counted_triangles = static_cast<double>(full_search);
   }
   rep.cached_queries = static_cast<int>(index->cache_stats().hits - stats0.hits);
   rep.enumerated_queries = static_cast<int>(index->cache_stats().misses - stats0.misses);
@@ -405,7 +500,8 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
                              Fmt("%.1f", o.min_score - prune_margin));
   if (top.empty())
     return finish(false, "no consistent match: no orbital triplet agrees with " + std::to_string(rep.triangles_tried) +
-                             " local triangles inside the search window");
+                             (new_only ? " local triangles with a new landmark" : " local triangles") +
+                             " inside the search window");
 
   // -- refinement: weighted least squares on a hypothesis' matches, twice
   // (the triangle and the matches that scored it, then every landmark
@@ -556,7 +652,7 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   rep.second_distance_m = kept.size() > 1 ? (kept[1]->h.rover - best.rover).norm() : 0.0;
   rep.best_world_from_rover = best.world_from_odom * local.odom_from_rover;
   rep.best_world_from_odom = best.world_from_odom;
-  const double min_score = o.min_score + o.min_score_per_log_hypothesis * std::log1p(rep.hypotheses);
+  const double min_score = o.min_score + o.min_score_per_log_hypothesis * std::log1p(rep.counted_hypotheses);
   // Acceptance on the cross-validated score: a hypothesis is not credited
   // with the fit of its refinement (a wrong one snaps onto chance
   // neighbours: 6-match wrong fixes scoring 10-14 nats on a 1 rock / 9 m^2
@@ -566,7 +662,7 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
     return finish(false, "no consistent match: best score " + Fmt("%.1f", accept_score) + " with " +
                              std::to_string(best.extra) + " matches beyond the triangle (need " +
                              Fmt("%.1f", min_score) + " and " + std::to_string(o.min_extra_inliers) + ")");
-  const double margin = o.ambiguity_margin + o.ambiguity_margin_per_log_hypothesis * std::log1p(rep.hypotheses);
+  const double margin = o.ambiguity_margin + o.ambiguity_margin_per_log_hypothesis * std::log1p(rep.counted_hypotheses);
   if (kept.size() > 1 && kept[1]->h.score > best.score - margin)
     return finish(false, "ambiguous: best score " + Fmt("%.1f", best.score) + ", a pose " +
                              Fmt("%.1f", (kept[1]->h.rover - best.rover).norm()) + " m away scores " +
@@ -583,6 +679,34 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   if (rep.inliers < 3 + o.min_extra_inliers)
     return finish(false, "no consistent match: the refined pose keeps " + std::to_string(rep.inliers) + " matches");
   return finish(true, "");
+}
+
+}  // namespace
+
+bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
+                        const Eigen::Matrix3d& input_cov, const ConstellationMatchingOptions& o,
+                        ConstellationMatchingReport* report_out, MatchMemory* memory) {
+  o.Check();
+  if (!input_cov.allFinite()) throw Error("MatchConstellation: the input covariance is not finite");
+  if (index == nullptr) throw Error("MatchConstellation: index must not be null");
+  if (!o.incremental || memory == nullptr) return Match(local, orbital, index, input_cov, o, report_out, nullptr);
+  ConstellationMatchingReport inc;
+  const bool ok = Match(local, orbital, index, input_cov, o, &inc, memory);
+  if (!ok || inc.triangles_skipped == 0 || inc.counted_hypotheses < o.whole_search_min_hypotheses) {
+    if (report_out) *report_out = inc;
+    return ok;
+  }
+  // A wide search accepts only what the search of every triangle accepts:
+  // the witness of an ambiguity may be a hypothesis of any of them that
+  // scored too low to be carried, and among many hypotheses a chance
+  // alignment can score like the truth (docs/cm.md, Speed).
+  ConstellationMatchingReport whole;
+  const bool whole_ok = Match(local, orbital, index, input_cov, o, &whole, nullptr);
+  whole.carried = inc.carried;
+  whole.whole_search = true;
+  whole.ms += inc.ms;
+  if (report_out) *report_out = whole;
+  return whole_ok;
 }
 
 }  // namespace alper::cm

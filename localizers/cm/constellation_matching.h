@@ -1,6 +1,8 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
+#include <cstdint>
 #include <string>
 #include <utility>
 #include <vector>
@@ -75,6 +77,15 @@ struct ConstellationMatchingOptions {
   // the landmarks outside its triangle, with the gates of a pose fixed by all
   // the matches (false: on the score under the triangle's own transform).
   bool rescore_refined = true;
+  // Along a run (a MatchMemory kept across its attempts): an attempt tries
+  // only the local triangles with a landmark that no earlier attempt had,
+  // after scoring again the best hypotheses of the previous one; the
+  // triangles of the landmarks searched before gave their hypotheses then
+  // (false: every attempt searches every triangle; docs/cm.md, Speed).
+  bool incremental = true;
+  // When the incremental search accepts after counting at least this many
+  // hypotheses, the decision is that of a search of every triangle.
+  double whole_search_min_hypotheses = 5000;
   loc::Rigid2dFitOptions fit;         // final least-squares refinement
   // The landmarks an attempt needs: min_landmarks, and at least the
   // triangle plus min_extra_inliers (fewer can give no estimate, and an
@@ -97,6 +108,13 @@ struct ConstellationMatchingReport {
   // (asked at an earlier attempt) and enumerated (TripletIndex::QueryCached).
   int cached_queries = 0, enumerated_queries = 0;
   int pruned = 0;                     // hypotheses whose scoring stopped early (could not compete)
+  // Incremental search (MatchMemory): the earlier attempt's hypotheses scored
+  // again, the local triangles not searched again (all their landmarks were
+  // searched before), and the hypotheses the thresholds count (those of a
+  // search of every triangle: the new ones plus the earlier attempts').
+  int carried = 0, triangles_skipped = 0;
+  double counted_hypotheses = 0;
+  bool whole_search = false;          // this report is of the whole search the incremental one called for
   double best_score = 0, second_score = 0;  // nats
   int best_extra = 0;                 // matches of the best hypothesis beyond its triangle
   double second_distance_m = 0;       // rover distance between the best and the second hypotheses (m)
@@ -108,13 +126,30 @@ struct ConstellationMatchingReport {
   double ms = 0;                      // wall-clock of the whole estimation
 };
 
+// What an attempt of a run leaves for the next one
+// (ConstellationMatchingOptions::incremental): the ids of the local
+// landmarks it searched with, its best hypotheses (local landmark ids and
+// orbital indices of their triangles) and the hypotheses it counted.
+struct MatchMemory {
+  struct Carried {
+    std::array<int, 3> local_ids{}, orbital{};
+  };
+  uint64_t orbital_serial = 0;  // OrbitalNetwork::serial() of the attempt; another network starts afresh
+  std::vector<int> searched_ids;  // sorted
+  std::vector<Carried> carried;
+  double counted_hypotheses = 0, counted_triangles = 0;  // and the local triangles they were counted over
+  void Clear() { *this = MatchMemory(); }
+};
+
 // `index` is a cache kept across the attempts of a run: its neighbour
 // lists and triplet queries serve again (its region is set at each attempt).
+// `memory` (may be null: every attempt searches afresh) is read and written
+// when options.incremental.
 // Never throws on content (no landmark, empty orbital network, degenerate
 // geometry): reports. Throws alper::Error on invalid options or a non-finite
 // input covariance.
 bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
                         const Eigen::Matrix3d& input_covariance, const ConstellationMatchingOptions& options,
-                        ConstellationMatchingReport* report);
+                        ConstellationMatchingReport* report, MatchMemory* memory = nullptr);
 
 }  // namespace alper::cm

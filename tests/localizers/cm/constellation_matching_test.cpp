@@ -150,6 +150,122 @@ TEST(MatchConstellation, ACachedIndexAnswersAsAnUncachedOne) {
   EXPECT_GT(cached, 50);  // later attempts were answered from the cache
 }
 
+// The first `n` landmarks of a scenario's local network.
+LocalConstellation FirstLandmarks(const LocalConstellation& all, size_t n) {
+  LocalConstellation l = all;
+  l.points.resize(std::min(n, all.points.size()));
+  l.landmarks.resize(l.points.size());
+  return l;
+}
+
+// An attempt after another (a MatchMemory kept between them) searches only
+// the local triangles with a landmark the first did not have, counts for its
+// thresholds the hypotheses of the whole search, and finds the pose the
+// whole search finds.
+TEST(MatchConstellation, IncrementalAttemptSearchesTheNewTriangles) {
+  Rng rng(31);
+  Scenario s = MakeScenario(rng, 12, 0, 1.0 / 16, 0.1, Pose2(6, -4, DegToRad(5)));
+  for (size_t m = 0; m < s.local.landmarks.size(); ++m) s.local.landmarks[m].id = static_cast<int>(m);
+  const Eigen::Matrix3d cov = Eigen::Vector3d(16, 16, std::pow(DegToRad(6), 2)).asDiagonal();
+  ConstellationMatchingOptions o;
+  o.early_stop_score = 1e9;  // every triangle, so that the counts below are those of the shapes
+  const LocalConstellation first = FirstLandmarks(s.local, 8);
+  TripletIndex index;
+  MatchMemory memory;
+  ConstellationMatchingReport r1, r2, whole, old_only;
+  MatchConstellation(first, s.orbital, &index, cov, o, &r1, &memory);
+  EXPECT_EQ(r1.triangles_tried, r1.local_triangles);  // nothing searched before
+  EXPECT_EQ(memory.searched_ids.size(), 8u);
+  const bool ok = MatchConstellation(s.local, s.orbital, &index, cov, o, &r2, &memory);
+  TripletIndex index2, index3;
+  MatchConstellation(s.local, s.orbital, &index2, cov, o, &whole);  // no memory: the whole search
+  MatchConstellation(first, s.orbital, &index3, cov, o, &old_only);
+  ASSERT_GT(old_only.local_triangles, 10);
+  EXPECT_EQ(r2.local_triangles, whole.local_triangles);
+  EXPECT_EQ(whole.triangles_tried, whole.local_triangles);
+  EXPECT_EQ(r2.triangles_tried, whole.local_triangles - old_only.local_triangles);
+  EXPECT_GT(r2.carried, 0);
+  EXPECT_LT(r2.hypotheses, whole.hypotheses);
+  // The old triangles' hypotheses (the first attempt's) plus the new ones:
+  // what the whole search scores.
+  EXPECT_EQ(r2.counted_hypotheses, whole.hypotheses);
+  ASSERT_TRUE(ok) << r2.message;
+  ASSERT_TRUE(whole.success) << whole.message;
+  EXPECT_NEAR(r2.world_from_rover.x, whole.world_from_rover.x, 0.01);
+  EXPECT_NEAR(r2.world_from_rover.y, whole.world_from_rover.y, 0.01);
+  EXPECT_LT(std::hypot(r2.world_from_rover.x - s.world_from_rover.x, r2.world_from_rover.y - s.world_from_rover.y),
+            0.3);
+  // Accepted after counting enough hypotheses, the decision is the whole
+  // search's.
+  {
+    TripletIndex i4;
+    MatchMemory m4;
+    ConstellationMatchingOptions wide = o;
+    wide.whole_search_min_hypotheses = 0;
+    ConstellationMatchingReport a, b;
+    MatchConstellation(first, s.orbital, &i4, cov, wide, &a, &m4);
+    ASSERT_TRUE(MatchConstellation(s.local, s.orbital, &i4, cov, wide, &b, &m4)) << b.message;
+    EXPECT_TRUE(b.whole_search);
+    EXPECT_FALSE(r2.whole_search);
+    EXPECT_EQ(b.hypotheses, whole.hypotheses);
+    EXPECT_EQ(b.world_from_rover.x, whole.world_from_rover.x);
+    EXPECT_EQ(b.world_from_rover.yaw, whole.world_from_rover.yaw);
+  }
+  // A forced attempt on the same landmarks (none new) searches them all again.
+  ConstellationMatchingReport r3;
+  MatchConstellation(s.local, s.orbital, &index, cov, o, &r3, &memory);
+  EXPECT_EQ(r3.triangles_tried, whole.local_triangles);
+}
+
+// The true pose found at one attempt but refused (here: by an unreachable
+// threshold) is scored again at the next, whose only new landmark has
+// no orbital counterpart: no new triangle can find it, the carried
+// hypothesis does.
+TEST(MatchConstellation, TheBestHypothesesOfAnAttemptCompeteAtTheNext) {
+  Rng rng(5);
+  Scenario s = MakeScenario(rng, 9, 0, 1.0 / 16, 0.05, Pose2(1, 1, 0.1));
+  for (size_t m = 0; m < s.local.landmarks.size(); ++m) s.local.landmarks[m].id = static_cast<int>(m);
+  const Eigen::Matrix3d cov = Eigen::Vector3d(4, 4, 0.01).asDiagonal();
+  ConstellationMatchingOptions strict;
+  strict.min_score_per_log_hypothesis = 100;  // scored as usual, refused at the end
+  LocalConstellation more = s.local;
+  // A rock the orbital network lacks, 3 m from every orbital landmark's
+  // place in O, among the others.
+  Eigen::Vector2d extra = Eigen::Vector2d::Zero();
+  for (double best = 0, x = 2; x <= 12; x += 0.25)
+    for (double y = -5; y <= 5; y += 0.25) {
+      double d2 = 0;
+      const Eigen::Vector2d w = s.world_from_odom * Eigen::Vector2d(x, y);
+      if (s.orbital.Nearest(w, 3.0, &d2) < 0 && best == 0) best = 1, extra = Eigen::Vector2d(x, y);
+    }
+  ASSERT_NE(extra.norm(), 0.0) << "no empty place for the extra rock";
+  LocalLandmark l = s.local.landmarks[0];
+  l.id = 100;
+  l.point_in_odom = extra;
+  more.points.push_back(extra);
+  more.landmarks.push_back(l);
+  for (const bool carry : {true, false}) {
+    SCOPED_TRACE(carry ? "carried" : "not carried");
+    TripletIndex index;
+    MatchMemory memory;
+    ConstellationMatchingReport r1, r2;
+    ASSERT_FALSE(MatchConstellation(s.local, s.orbital, &index, cov, strict, &r1, &memory));
+    EXPECT_NE(r1.message.find("need"), std::string::npos) << r1.message;
+    ASSERT_FALSE(memory.carried.empty());
+    if (!carry) memory.carried.clear();
+    const bool ok = MatchConstellation(more, s.orbital, &index, cov, ConstellationMatchingOptions(), &r2, &memory);
+    if (carry) {
+      ASSERT_TRUE(ok) << r2.message;
+      EXPECT_GT(r2.carried, 0);
+      EXPECT_LT(std::hypot(r2.world_from_rover.x - s.world_from_rover.x, r2.world_from_rover.y - s.world_from_rover.y),
+                0.3);
+    } else {
+      EXPECT_FALSE(ok);
+      EXPECT_EQ(r2.carried, 0);
+    }
+  }
+}
+
 TEST(MatchConstellation, ReportsWhyThereIsNoEstimate) {
   Rng rng(5);
   Scenario s = MakeScenario(rng, 8, 0, 1.0 / 16, 0.05, Pose2(1, 1, 0.1));
