@@ -91,6 +91,7 @@ void VisitMembers(Options& o, Visitor&& v) {
   v("pose.landmark_extent_sigma_m", p.landmark_extent_sigma_m);
   v("pose.click_hypotheses", p.click_hypotheses);
   v("pose.no_rock_cost", p.no_rock_cost);
+  v("pose.reading_shortlist", p.reading_shortlist);
   v("pose.click_radial_factor_max", p.click_radial_factor_max);
   v("pose.use_lost_landmarks", p.use_lost_landmarks);
   v("pose.lost_max_distance_m", p.lost_max_distance_m);
@@ -193,6 +194,7 @@ void PoseOptions::Check() const {
   NonNegative("pose.landmark_extent_sigma_m", landmark_extent_sigma_m);
   Require(click_hypotheses >= 1, "pose.click_hypotheses", click_hypotheses, ">= 1");
   NonNegative("pose.no_rock_cost", no_rock_cost);
+  Require(reading_shortlist >= 1, "pose.reading_shortlist", reading_shortlist, ">= 1");
   Require(click_radial_factor_max >= 1, "pose.click_radial_factor_max", click_radial_factor_max,
           ">= 1");
   NonNegative("pose.lost_max_distance_m", lost_max_distance_m);

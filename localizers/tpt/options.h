@@ -112,6 +112,8 @@ struct PoseOptions {
   int click_hypotheses = 5;          // rocks read around each click, to choose from by the
                                      // distances between tie-points (orbital = local)
   double no_rock_cost = 9;           // prior cost of reading a click as no rock (χ² units)
+  int reading_shortlist = 100;       // combinations of readings (best by those distances) among
+                                     // which the rigid fit's χ² chooses; 1: the distances alone
   double click_radial_factor_max = 4;  // a click error moves the point along the ray by at most
                                        // this many times its lateral effect
   bool use_lost_landmarks = true;    // keep landmarks no longer seen in the fit ...

@@ -158,10 +158,13 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
   // The operator's tie-points form a rigid constellation on the orbital
   // image: choose the readings whose distances between each other are the
   // orbital ones (a click that slipped onto another rock breaks them), with
-  // the closeness of each reading to its click as a prior.
+  // the closeness of each reading to its click as a prior. The distances
+  // shortlist the combinations; the rigid fit of each, with the covariances
+  // the pose fit will use, chooses among them (below).
   const size_t n = ties.size();
   std::vector<size_t> choice(n, 0), best_choice(n, 0);
-  double best_cost = std::numeric_limits<double>::infinity();
+  const size_t keep = static_cast<size_t>(po.reading_shortlist);
+  std::vector<std::pair<double, std::vector<size_t>>> shortlist;  // by pair cost, best first
   auto unary = [&](size_t i, size_t k) {
     const double score = readings[i][k].score;
     return score > 0 ? -2 * std::log(score) : po.no_rock_cost;
@@ -181,10 +184,12 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
   for (const auto& r : readings) combos = combos > 100000 ? combos : combos * r.size();
   if (combos <= 100000) {
     std::function<void(size_t, double)> search = [&](size_t i, double cost) {
-      if (cost >= best_cost) return;
+      if (shortlist.size() >= keep && cost >= shortlist.back().first) return;
       if (i == n) {
-        best_cost = cost;
-        best_choice = choice;
+        shortlist.insert(std::upper_bound(shortlist.begin(), shortlist.end(), cost,
+                                          [](double c, const auto& x) { return c < x.first; }),
+                         {cost, choice});
+        if (shortlist.size() > keep) shortlist.pop_back();
         return;
       }
       for (size_t k = 0; k < readings[i].size(); ++k) {
@@ -195,6 +200,7 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
       }
     };
     search(0, 0.0);
+    best_choice = shortlist.front().second;
   } else {
     best_choice.assign(n, 0);
     for (int sweep = 0; sweep < 5; ++sweep)
@@ -212,23 +218,17 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
       }
   }
 
-  for (size_t t = 0; t < n; ++t) {
-    const size_t i = ties[t];
-    const TiePoint& tp = landmarks_[i].point;
-    const LandmarkMeasurement& m = readings[t][best_choice[t]];
-    auto f = std::make_unique<Feature>();
-    f->landmark = i;
-    f->from_operator = true;
-    // The feature is the rock the click stands for, when one was read: its
-    // top, which is also the most distinctive thing to track.
-    const Eigen::Vector2d pixel = SnapToRock(frame, m, tp.pixel);
-    f->anchor = MakeTemplate(frame.pyramid, pixel, m.depth_m, frame.frame, to);
-    f->pixel = pixel;
-    f->last_frame = frame.frame;
-    f->zncc = 1;
-    f->point_in_odom.head<2>() = in.world_from_rover * Eigen::Vector2d(m.point_in_level.head<2>());
-    f->point_in_odom.z() = m.point_in_level.z() + z_rover;
-    f->measurement_cov = r_in * m.covariance_xy * r_in.transpose();
+  // A reading's landmark in O and the covariances the pose fit gives it.
+  struct Placed {
+    Eigen::Vector2d xy;
+    Eigen::Matrix2d measurement_cov, identity_cov;
+  };
+  auto place = [&](size_t t, size_t k) {
+    const TiePoint& tp = landmarks_[ties[t]].point;
+    const LandmarkMeasurement& m = readings[t][k];
+    Placed p;
+    p.xy = in.world_from_rover * Eigen::Vector2d(m.point_in_level.head<2>());
+    p.measurement_cov = r_in * m.covariance_xy * r_in.transpose();
     // The click's error moves the measured point: across the ray by its
     // angle, along the ray (grazing view of the ground) by up to
     // click_radial_factor_max times more, unless the window found the rock.
@@ -245,10 +245,60 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
     Eigen::Matrix2d basis;
     basis.col(0) = r_in * ray;
     basis.col(1) = r_in * Eigen::Vector2d(-ray.y(), ray.x());
-    f->identity_cov = basis * Eigen::Vector2d(radial * radial, across * across).asDiagonal() *
-                          basis.transpose() +
-                      po.landmark_extent_sigma_m * po.landmark_extent_sigma_m *
-                          Eigen::Matrix2d::Identity();
+    p.identity_cov = basis * Eigen::Vector2d(radial * radial, across * across).asDiagonal() *
+                         basis.transpose() +
+                     po.landmark_extent_sigma_m * po.landmark_extent_sigma_m * Eigen::Matrix2d::Identity();
+    return p;
+  };
+  // The pair cost weighs every distance alike, by the landmarks' extent and
+  // the orbital σ; the fit knows that a far rock's stereo error runs along
+  // its ray (0.27 m at 10-14 m) and a no-rock reading's click error too.
+  // Among the shortlisted combinations, the one of least prior + fit χ² is
+  // the constellation read: the pair cost alone preferred neighbours whose
+  // distances happened to match better than the right rocks' noisy ones.
+  if (shortlist.size() > 1) {
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& [pair_cost_sum, ch] : shortlist) {
+      std::vector<loc::Correspondence2d> corr;
+      double prior = 0;
+      for (size_t t = 0; t < n; ++t) {
+        const Placed p = place(t, ch[t]);
+        const TiePoint& tp = landmarks_[ties[t]].point;
+        loc::Correspondence2d c;
+        c.src = p.xy;
+        c.src_covariance = p.measurement_cov + p.identity_cov;
+        c.dst = tp.point_in_world;
+        c.dst_covariance = tp.sigma_m * tp.sigma_m * Eigen::Matrix2d::Identity();
+        corr.push_back(c);
+        prior += unary(t, ch[t]);
+      }
+      const loc::Rigid2dFit fit = loc::FitRigid2d(corr);
+      if (fit.success && prior + fit.chi2 < best) {
+        best = prior + fit.chi2;
+        best_choice = ch;
+      }
+    }
+  }
+
+  for (size_t t = 0; t < n; ++t) {
+    const size_t i = ties[t];
+    const TiePoint& tp = landmarks_[i].point;
+    const LandmarkMeasurement& m = readings[t][best_choice[t]];
+    const Placed placed = place(t, best_choice[t]);
+    auto f = std::make_unique<Feature>();
+    f->landmark = i;
+    f->from_operator = true;
+    // The feature is the rock the click stands for, when one was read: its
+    // top, which is also the most distinctive thing to track.
+    const Eigen::Vector2d pixel = SnapToRock(frame, m, tp.pixel);
+    f->anchor = MakeTemplate(frame.pyramid, pixel, m.depth_m, frame.frame, to);
+    f->pixel = pixel;
+    f->last_frame = frame.frame;
+    f->zncc = 1;
+    f->point_in_odom.head<2>() = placed.xy;
+    f->point_in_odom.z() = m.point_in_level.z() + z_rover;
+    f->measurement_cov = placed.measurement_cov;
+    f->identity_cov = placed.identity_cov;
     f->distance_at_observation = in.distance_m;
     f->first_in_odom = f->point_in_odom.head<2>();
     f->distance_at_creation = in.distance_m;

@@ -123,6 +123,58 @@ TEST(TptLocalizer, AConstellationThatDoesNotFitIsRefused) {
   EXPECT_GT(XyError(e.world_from_rover, Truth(0)), 0.5);
 }
 
+TEST(TptLocalizer, TheRigidFitChoosesTheReadingsOfTheClicks) {
+  // The same clicks (5 tie-points, 10 px, 300 operators over the fixture's
+  // frames) read twice: by the distances between tie-points alone
+  // (pose.reading_shortlist 1), and by the default, the shortlisted
+  // combinations re-ranked by the prior plus the rigid fit's chi2 with the
+  // stereo and click covariances. The distances weigh a far rock's along-ray
+  // stereo error as if it were the 0.17 m of extent and orbital sigma, and
+  // prefer a neighbouring rock whose distances happen to fit better.
+  TptOptions o;
+  o.pose.reading_shortlist = 1;
+  const TptFactory by_distances(Data(), o);
+  struct Sum {
+    double yaw = 0, xy = 0;
+    int n = 0, beyond_2deg = 0, read = 0, misread = 0;
+  } old_sum, new_sum;
+  for (int run = 0; run < 300; ++run) {
+    const int frame = run % Data().frame_count();
+    Rng rng = Rng::ForStream(404, run);
+    const TiePointSet set = Factory().SimulateTiePoints(frame, rng, {10.0, 0.0});
+    const loc::LocalizerInput in = Input(frame, 5.0, 5.0, 0);
+    for (auto [factory, sum] : {std::pair{&Factory(), &new_sum}, std::pair{&by_distances, &old_sum}}) {
+      auto loc = factory->NewRunWithTiePoints(frame, set);
+      const loc::LocalizerEstimate e = loc->Process(in);
+      // Where each tie-point was read, against its rock (the true pose).
+      for (const FeatureView& f : loc->features()) {
+        const Eigen::Vector2d p_w = Truth(frame) * (in.world_from_rover.Inverse() *
+                                                    Eigen::Vector2d(f.point_in_odometry.head<2>()));
+        for (const Rock& r : Data().rocks())
+          if (f.from_operator && r.id == f.landmark_id) sum->misread += (p_w - Eigen::Vector2d(r.x, r.y)).norm() > 0.5;
+        sum->read += f.from_operator;
+      }
+      if (!e.estimated || e.degraded) continue;
+      const double yaw = YawErrorDeg(e.world_from_rover, Truth(frame));
+      sum->yaw += yaw;
+      sum->xy += XyError(e.world_from_rover, Truth(frame));
+      sum->beyond_2deg += yaw > 2;
+      ++sum->n;
+    }
+  }
+  for (const Sum* s : {&old_sum, &new_sum})
+    std::printf("readings by the %s: %d of %d more than 0.5 m from their rock; %d estimates, %.3f m, "
+                "%.2f deg, %d beyond 2 deg\n",
+                s == &old_sum ? "distances" : "fit", s->misread, s->read, s->n, s->xy / s->n, s->yaw / s->n,
+                s->beyond_2deg);
+  // Measured: 189 -> 175 of ~1490 tie-points misread, 294 -> 300 estimates
+  // (fewer refused as inconsistent), 0.76 -> 0.63 deg, 22 -> 12 beyond 2 deg.
+  EXPECT_LT(new_sum.misread, old_sum.misread);
+  EXPECT_GE(new_sum.n, old_sum.n) << "the fit's choice refuses no more";
+  EXPECT_LT(new_sum.yaw / new_sum.n, 0.9 * old_sum.yaw / old_sum.n);
+  EXPECT_LE(3 * new_sum.beyond_2deg, 2 * old_sum.beyond_2deg) << "the tail shrinks by a third at least";
+}
+
 TEST(TptLocalizer, TwoTiePointsGiveAFlaggedDegradedEstimate) {
   TptOptions o;
   o.operator_sim.num_tie_points = 2;
