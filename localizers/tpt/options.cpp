@@ -87,6 +87,7 @@ void VisitMembers(Options& o, Visitor&& v) {
   v("pose.degraded_with_two", p.degraded_with_two);
   v("pose.outlier_probability", p.outlier_probability);
   v("pose.consistency_probability", p.consistency_probability);
+  v("pose.max_heading_sigma_deg", p.max_heading_sigma_deg);
   v("pose.pair_sigmas", p.pair_sigmas);
   v("pose.landmark_extent_sigma_m", p.landmark_extent_sigma_m);
   v("pose.click_hypotheses", p.click_hypotheses);
@@ -190,6 +191,7 @@ void PoseOptions::Check() const {
   Require(consistency_probability == 0 ||
               (consistency_probability > 0.5 && consistency_probability < 1),
           "pose.consistency_probability", consistency_probability, "0 (off) or in (0.5, 1)");
+  NonNegative("pose.max_heading_sigma_deg", max_heading_sigma_deg);
   Positive("pose.pair_sigmas", pair_sigmas);
   NonNegative("pose.landmark_extent_sigma_m", landmark_extent_sigma_m);
   Require(click_hypotheses >= 1, "pose.click_hypotheses", click_hypotheses, ">= 1");

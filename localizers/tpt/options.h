@@ -105,6 +105,8 @@ struct PoseOptions {
   double outlier_probability = 0.999;  // χ²(2) quantile rejecting a tie-point of the fit
   double consistency_probability = 0.999;  // χ²(2n - 3) quantile beyond which the whole fit is
                                            // refused as inconsistent (0: never)
+  double max_heading_sigma_deg = 4;  // a fit of 3 or more whose heading sigma exceeds this is
+                                     // refused (deg; 0: never)
   double pair_sigmas = 4;            // a pair of landmarks whose local distance differs from the
                                      // orbital one by more σ is broken (constellation check)
   double landmark_extent_sigma_m = 0.1;   // σ per axis between a rock's centre and its

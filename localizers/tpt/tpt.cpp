@@ -491,21 +491,38 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
   // constellation read on the wrong rocks can fit no better than metres.
   // Not with 2 tie-points: one degree of freedom, and the estimate is
   // flagged degraded anyway (issue 7: 2 tie-points give a degraded estimate).
-  std::string inconsistent;
+  std::string refusal;
   if (enough && fit.success && po.consistency_probability > 0 && n >= 3) {
     const double limit = loc::Chi2Quantile(2 * n - 3, po.consistency_probability);
     if (fit.chi2 > limit) {
       char b[96];
       std::snprintf(b, sizeof b, "inconsistent fit: chi2 %.1f > %.1f (%d tie-points, rms %.2f m)",
                     fit.chi2, limit, n, fit.rms_m);
-      inconsistent = b;
+      refusal = b;
     }
   }
-  if (!enough || !fit.success || !inconsistent.empty()) {
+  // A fit that passes but does not know its heading: three or four rocks
+  // 8-13 m away inside a 60 deg wedge, a metre or two apart, or one of them
+  // read as the window's median (its click error along the ray). Its
+  // covariance (stated, or the residuals' when larger) says so, and those
+  // are the tail of the heading errors (tpt_initial.json, 10 px: of 728
+  // fits, the 34 of sigma beyond 4 deg were 5.5 deg and 1.04 m off on
+  // average, the others 0.95 deg). Not with 2 tie-points: flagged degraded
+  // already, and reported apart (issue 7).
+  if (refusal.empty() && enough && fit.success && n >= 3 && po.max_heading_sigma_deg > 0) {
+    const double sigma_deg = RadToDeg(std::sqrt(std::max(fit.covariance(2, 2), 0.0)));
+    if (sigma_deg > po.max_heading_sigma_deg) {
+      char b[96];
+      std::snprintf(b, sizeof b, "heading too uncertain: sigma %.1f deg > %.1f deg (%d tie-points)",
+                    sigma_deg, po.max_heading_sigma_deg, n);
+      refusal = b;
+    }
+  }
+  if (!enough || !fit.success || !refusal.empty()) {
     e.reason = !enough ? "too few tie-points: " + std::to_string(n) + " < " +
                              std::to_string(po.min_tie_points)
                : !fit.success ? "fit failed: " + fit.message
-                              : inconsistent;
+                              : refusal;
     if (has_fix_ && po.propagate) {
       Eigen::Matrix3d cov;
       e.world_from_rover = BestPose(in, &cov);

@@ -22,7 +22,9 @@ namespace {
 campaign::CampaignConfig TwoLevels(int runs) {
   const nlohmann::json j = {
       {"datasets", {testing::SmallDatasetDir()}},
-      {"methods", {{{"method", "tpt"}}}},
+      // Without the heading gate (pose.max_heading_sigma_deg), which refuses
+      // most fits of 30 px clicks: this is about the noise reaching the runs.
+      {"methods", {{{"method", "tpt"}, {"options", {{"pose", {{"max_heading_sigma_deg", 0}}}}}}}},
       {"noise",
        {{{"initial_offset_m", 5}, {"initial_heading_deg", 5}, {"feature_noise_px", 2}},
         {{"initial_offset_m", 5}, {"initial_heading_deg", 5}, {"feature_noise_px", 30},

@@ -17,6 +17,10 @@ namespace {
 
 const Dataset& Data() { return testing::SmallDataset(); }
 
+// The heading gate of the test below: lower than the default so that the
+// fixture, whose rocks are near, has fits to refuse.
+constexpr double kGateDeg = 3.0;
+
 const TptFactory& Factory() {
   static const TptFactory factory(Data(), TptOptions());
   return factory;
@@ -63,8 +67,10 @@ TEST(TptLocalizer, InitialPoseFromThreeToFiveTiePointsAtTenPixels) {
       Rng rng = Rng::ForStream(101, run);
       auto loc = factory.NewTptRun(0, rng, {10.0, 0.0});
       const loc::LocalizerEstimate e = loc->Process(Input(0, 5.0, 5.0, 0));
-      // A constellation read on the wrong rocks is refused (pose.consistency_probability).
-      if (!e.estimated && e.reason.rfind("inconsistent fit", 0) == 0) {
+      // A constellation read on the wrong rocks is refused (pose.consistency_probability),
+      // and a fit that does not know its heading (pose.max_heading_sigma_deg).
+      if (!e.estimated && (e.reason.rfind("inconsistent fit", 0) == 0 ||
+                           e.reason.rfind("heading too uncertain", 0) == 0)) {
         ++refused;
         continue;
       }
@@ -112,8 +118,10 @@ TEST(TptLocalizer, AConstellationThatDoesNotFitIsRefused) {
       factory.NewRunWithTiePoints(0, set)->Process(Input(0, 5.0, 5.0, 0));
   EXPECT_FALSE(refused.estimated) << "accepted " << XyError(refused.world_from_rover, Truth(0)) << " m off";
   EXPECT_EQ(refused.reason.rfind("inconsistent fit: chi2 ", 0), 0u) << refused.reason;
-  // Without the check the same tie-points give an estimate, metres off.
+  // Without the check the same tie-points give an estimate, metres off (its
+  // heading sigma, 4.1 deg, is just beyond pose.max_heading_sigma_deg).
   o.pose.consistency_probability = 0;
+  o.pose.max_heading_sigma_deg = 0;
   const TptFactory unchecked(Data(), o);
   const loc::LocalizerEstimate e =
       unchecked.NewRunWithTiePoints(0, set)->Process(Input(0, 5.0, 5.0, 0));
@@ -173,6 +181,44 @@ TEST(TptLocalizer, TheRigidFitChoosesTheReadingsOfTheClicks) {
   EXPECT_GE(new_sum.n, old_sum.n) << "the fit's choice refuses no more";
   EXPECT_LT(new_sum.yaw / new_sum.n, 0.9 * old_sum.yaw / old_sum.n);
   EXPECT_LE(3 * new_sum.beyond_2deg, 2 * old_sum.beyond_2deg) << "the tail shrinks by a third at least";
+}
+
+TEST(TptLocalizer, AFitThatDoesNotKnowItsHeadingIsRefused) {
+  // 3 tie-points, 10 px, 300 operators over the fixture's frames, with and
+  // without pose.max_heading_sigma_deg: what the gate refuses must be the
+  // runs whose heading the ungated fit got wrong, not a random share.
+  TptOptions o;
+  o.operator_sim.num_tie_points = 3;
+  o.pose.max_heading_sigma_deg = 0;
+  const TptFactory ungated(Data(), o);
+  o.pose.max_heading_sigma_deg = kGateDeg;
+  const TptFactory gated(Data(), o);
+  double kept_sum = 0, refused_sum = 0;
+  int kept = 0, refused = 0;
+  for (int run = 0; run < 300; ++run) {
+    const int frame = run % Data().frame_count();
+    Rng rng = Rng::ForStream(505, run);
+    const TiePointSet set = ungated.SimulateTiePoints(frame, rng, {10.0, 0.0});
+    const loc::LocalizerInput in = Input(frame, 5.0, 5.0, 0);
+    const loc::LocalizerEstimate free = ungated.NewRunWithTiePoints(frame, set)->Process(in);
+    const loc::LocalizerEstimate e = gated.NewRunWithTiePoints(frame, set)->Process(in);
+    if (!free.estimated || free.degraded) continue;
+    const double yaw = YawErrorDeg(free.world_from_rover, Truth(frame));
+    if (e.estimated) {
+      EXPECT_EQ(e.world_from_rover.yaw, free.world_from_rover.yaw) << "the gate changes no estimate";
+      kept_sum += yaw;
+      ++kept;
+    } else {
+      EXPECT_EQ(e.reason.rfind("heading too uncertain: sigma ", 0), 0u) << e.reason;
+      refused_sum += yaw;
+      ++refused;
+    }
+  }
+  std::printf("heading gate %.1f deg: %d kept, %.2f deg; %d refused, %.2f deg without the gate\n", kGateDeg,
+              kept, kept_sum / kept, refused, refused_sum / std::max(refused, 1));
+  EXPECT_GE(refused, 5);
+  EXPECT_LE(refused, kept / 5) << "most fits know their heading";
+  EXPECT_GT(refused_sum / refused, 2 * kept_sum / kept) << "the refused are the tail";
 }
 
 TEST(TptLocalizer, TwoTiePointsGiveAFlaggedDegradedEstimate) {
