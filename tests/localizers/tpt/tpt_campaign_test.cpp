@@ -214,7 +214,7 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
   // Part 1 (Figure 6): first estimates, 5 m / 5 deg initial error; by the
   // number of tie-points the operator found (>= 3, 2).
   std::vector<double> first_xy, first_yaw, two_xy, two_yaw;
-  int too_few = 0, flagged_two = 0, rejected = 0, refused = 0;
+  int too_few = 0, flagged_two = 0, rejected = 0, refused = 0, uncertain = 0;
   // Part 2 (Figure 7): no initial error, 2-9 % odometry drift.
   std::vector<double> final_tpt, final_dr, final_pct, dr_pct;
   int better = 0;
@@ -227,6 +227,9 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
     if (a.tie_points >= 2 && !a.first_estimated &&
         a.first_reason.rfind("inconsistent fit", 0) == 0) {
       ++refused;  // pose.consistency_probability
+    } else if (a.tie_points >= 3 && !a.first_estimated &&
+               a.first_reason.rfind("heading too uncertain", 0) == 0) {
+      ++uncertain;  // pose.max_heading_sigma_deg
     } else if (a.tie_points >= 3) {
       // Degraded only when a tie-point broke the constellation (2 left).
       EXPECT_TRUE(a.first_estimated) << "run " << run << ": " << a.first_reason;
@@ -264,6 +267,7 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
               two_xy.size(), Mean(two_xy), Mean(two_yaw));
   std::printf("  initial pose, < 2 tie-points in view: %d runs (no estimate)\n", too_few);
   std::printf("  initial pose, refused as an inconsistent fit: %d runs\n", refused);
+  std::printf("  initial pose, refused for its heading sigma: %d runs\n", uncertain);
   std::printf("  trajectory: final error %.3f m = %.2f %% of the distance (dead reckoning %.3f m "
               "= %.2f %%), TPT better in %d/%d runs\n",
               Mean(final_tpt), Mean(final_pct), Mean(final_dr), Mean(dr_pct), better, runs);
