@@ -153,34 +153,39 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
   }
   const double cos_min = std::cos(DegToRad(o.index.min_angle_deg));
   const double min_side = o.index.min_side_m, max_side = o.index.max_side_m;
+  // The local triangle of landmarks i < j < k, if it is well-shaped.
+  auto make_triangle = [&](int i, int j, int k, LocalTriangle* t) {
+    const double dij = (local.points[i] - local.points[j]).norm();
+    const double djk = (local.points[j] - local.points[k]).norm();
+    const double dki = (local.points[k] - local.points[i]).norm();
+    if (dij < min_side || dij > max_side || djk < min_side || djk > max_side || dki < min_side || dki > max_side)
+      return false;
+    const Eigen::Vector2d &pi = local.points[i], &pj = local.points[j], &pk = local.points[k];
+    auto ok = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& cc) {
+      const Eigen::Vector2d u = b - a, v = cc - a;
+      return u.dot(v) <= cos_min * u.norm() * v.norm();
+    };
+    if (!ok(pi, pj, pk) || !ok(pj, pk, pi) || !ok(pk, pi, pj)) return false;
+    const double cross = (pj - pi).x() * (pk - pi).y() - (pj - pi).y() * (pk - pi).x();
+    t->v = cross > 0 ? std::array<int, 3>{i, j, k} : std::array<int, 3>{i, k, j};
+    double logtol = 0;
+    for (int e = 0; e < 3; ++e) {
+      const int a = t->v[e], b = t->v[(e + 1) % 3];
+      t->s[e] = (local.points[a] - local.points[b]).norm();
+      t->tol[e] = o.side_tolerance_sigmas * std::sqrt(pair_var[a * n + b] + 2 * orb_var);
+      logtol += std::log(t->tol[e]);
+    }
+    t->priority = std::log(conf[i] * conf[j] * conf[k]) - logtol;
+    return true;
+  };
   std::vector<LocalTriangle> tris;
   for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j) {
       const double dij = (local.points[i] - local.points[j]).norm();
       if (dij < min_side || dij > max_side) continue;
-      for (int k = j + 1; k < n; ++k) {
-        const double djk = (local.points[j] - local.points[k]).norm();
-        const double dki = (local.points[k] - local.points[i]).norm();
-        if (djk < min_side || djk > max_side || dki < min_side || dki > max_side) continue;
-        const Eigen::Vector2d &pi = local.points[i], &pj = local.points[j], &pk = local.points[k];
-        auto ok = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& cc) {
-          const Eigen::Vector2d u = b - a, v = cc - a;
-          return u.dot(v) <= cos_min * u.norm() * v.norm();
-        };
-        if (!ok(pi, pj, pk) || !ok(pj, pk, pi) || !ok(pk, pi, pj)) continue;
-        const double cross = (pj - pi).x() * (pk - pi).y() - (pj - pi).y() * (pk - pi).x();
-        LocalTriangle t;
-        t.v = cross > 0 ? std::array<int, 3>{i, j, k} : std::array<int, 3>{i, k, j};
-        double logtol = 0;
-        for (int e = 0; e < 3; ++e) {
-          const int a = t.v[e], b = t.v[(e + 1) % 3];
-          t.s[e] = (local.points[a] - local.points[b]).norm();
-          t.tol[e] = o.side_tolerance_sigmas * std::sqrt(pair_var[a * n + b] + 2 * orb_var);
-          logtol += std::log(t.tol[e]);
-        }
-        t.priority = std::log(conf[i] * conf[j] * conf[k]) - logtol;
-        tris.push_back(t);
-      }
+      LocalTriangle t;
+      for (int k = j + 1; k < n; ++k)
+        if (make_triangle(i, j, k, &t)) tris.push_back(t);
     }
   rep.local_triangles = static_cast<int>(tris.size());
   if (tris.empty())
@@ -204,26 +209,38 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       num_searched += searched[m] =
           std::binary_search(memory->searched_ids.begin(), memory->searched_ids.end(), local.landmarks[m].id);
   const bool new_only = num_searched > 0 && num_searched < n;
+  // The previous attempt's best hypotheses (a whole search finds them
+  // itself), on the local triangles still well-shaped among those a whole
+  // search would try, their orbital vertices in the triangle's order.
+  std::vector<std::pair<LocalTriangle, std::array<int, 3>>> carried;
+  if (new_only)
+    for (const MatchMemory::Carried& h : memory->carried) {
+      int m[3] = {0, 0, 0};
+      bool all = true;
+      for (int e = 0; e < 3 && all; ++e) {
+        m[e] = 0;
+        while (m[e] < n && local.landmarks[m[e]].id != h.local_ids[e]) ++m[e];
+        all = m[e] < n;
+      }
+      int sorted[3] = {m[0], m[1], m[2]};
+      std::sort(sorted, sorted + 3);
+      LocalTriangle t;
+      // Among the triangles a whole search tries (ties of priority aside).
+      if (!all || !make_triangle(sorted[0], sorted[1], sorted[2], &t) ||
+          t.priority < tris[full_search - 1].priority)
+        continue;
+      std::array<int, 3> orb{};
+      for (int e = 0; e < 3; ++e)
+        for (int f = 0; f < 3; ++f)
+          if (t.v[e] == m[f]) orb[e] = h.orbital[f];
+      carried.push_back({t, orb});
+    }
   if (new_only)
     tris.erase(std::remove_if(tris.begin(), tris.end(),
                               [&](const LocalTriangle& t) { return searched[t.v[0]] && searched[t.v[1]] && searched[t.v[2]]; }),
                tris.end());
   if (tris.size() > max_tris) tris.resize(max_tris);
   rep.triangles_skipped = static_cast<int>(full_search - std::min(full_search, tris.size()));
-  // The previous attempt's best hypotheses, on the landmarks still here.
-  std::vector<std::pair<LocalTriangle, std::array<int, 3>>> carried;
-  if (incremental)
-    for (const MatchMemory::Carried& h : memory->carried) {
-      LocalTriangle t{};
-      bool all = true;
-      for (int e = 0; e < 3 && all; ++e) {
-        int m = 0;
-        while (m < n && local.landmarks[m].id != h.local_ids[e]) ++m;
-        all = m < n;
-        t.v[e] = m;
-      }
-      if (all) carried.push_back({t, h.orbital});
-    }
 
   // -- hypotheses.
   std::vector<Hypothesis> top;  // mutually distinct, best first
@@ -433,7 +450,15 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       }
       insert(h);
     };
-    if (triplet != nullptr) return visit((*triplet)[0], (*triplet)[1], (*triplet)[2]);
+    if (triplet != nullptr) {
+      // Only if the query of the triangle would visit it: its landmarks
+      // moved since, and so did the windows.
+      const std::array<int, 3>& ov = *triplet;
+      if (index->Admits(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(), tri_window_r,
+                        ov[0], ov[1], ov[2]))
+        visit(ov[0], ov[1], ov[2]);
+      return;
+    }
     // A new triangle of an incremental search is asked once. In a search of
     // every triangle, one of the same landmarks is asked again at a later
     // whole search of the run (every attempt without `memory`, a forced one,

@@ -123,6 +123,32 @@ void TripletIndex::SetRegion(const OrbitalNetwork& net, const Eigen::Vector2d& r
   built_ = true;
 }
 
+bool TripletIndex::Admits(double a, double b, double c, double ta, double tb, double tc,
+                          const Eigen::Vector2d* window, const double* window_r, int p, int q, int r) const {
+  const SideBounds s = Bounds(a, b, c, ta, tb, tc);
+  if (!built_ || num_landmarks_ < 3 || s.empty || !in_roi_[p] || !in_roi_[q] || !in_roi_[r]) return false;
+  const OrbitalNetwork& net = *network_;
+  const int v[3] = {p, q, r};
+  for (int e = 0; e < 3; ++e)
+    if ((net.point(v[e]) - window[e]).squaredNorm() > window_r[e] * window_r[e]) return false;
+  // q and r as entries of p's list (EnsureList) inside the side intervals.
+  const double max_side2 = max_side_m_ * max_side_m_;
+  auto listed = [&](int k, float lo, float hi) {
+    const double d2 = (net.point(k) - net.point(p)).squaredNorm();
+    if (k == p || d2 < min_side2_ || d2 > max_side2) return false;
+    const float d = static_cast<float>(std::sqrt(d2));
+    return d >= lo && d <= hi;
+  };
+  if (!listed(q, s.alo, s.ahi) || !listed(r, s.clo, s.chi)) return false;
+  // Enumerate's tests on the triangle.
+  const Eigen::Vector2d u = net.point(q) - net.point(p), tv = net.point(r) - net.point(p), w = tv - u;
+  if (u.x() * tv.y() - u.y() * tv.x() <= 0) return false;
+  const double du2 = u.squaredNorm(), dv2 = tv.squaredNorm(), dw2 = w.squaredNorm();
+  if (dw2 < s.blo2 || dw2 > s.bhi2) return false;
+  auto angle_ok = [&](double dot, double l2a, double l2b) { return dot <= 0 || dot * dot <= cos2_min_ * l2a * l2b; };
+  return angle_ok(u.dot(tv), du2, dv2) && angle_ok(-u.dot(w), du2, dw2) && angle_ok(tv.dot(w), dv2, dw2);
+}
+
 void TripletIndex::DropLists() {
   for (List& l : lists_) l = List();
   entries_.clear();

@@ -132,6 +132,10 @@ class TripletIndex {
     network_->Near(window[0], window_r[0], &first_);
     Enumerate(first_, s, window, window_r, [&](int p, int q, int r, float, float) { visit(p, q, r); });
   }
+  // Whether Query(a, b, c, ta, tb, tc, window, window_r, ...) visits the
+  // triangle (p, q, r), by the tests of its enumeration.
+  bool Admits(double a, double b, double c, double ta, double tb, double tc, const Eigen::Vector2d* window,
+              const double* window_r, int p, int q, int r) const;
   // The same visits as Query, through a cache of wider queries: a caller
   // that asks for nearly the same triangle again and again (CM: the same
   // local triangle at every estimation attempt of a run, its windows and

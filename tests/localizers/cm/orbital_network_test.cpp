@@ -132,6 +132,15 @@ TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
         want.insert({xv[0], xv[1], xv[2]});
     }
     EXPECT_EQ(got, want);
+    // Admits() says which of them the query visits (CM's carried
+    // hypotheses), and never the clockwise order.
+    std::set<std::tuple<int, int, int>> admitted;
+    for (const auto& x : all) {
+      const int p0 = std::get<0>(x), p1 = std::get<1>(x), p2 = std::get<2>(x);
+      if (index.Admits(a, b, c, t, t, t, window, window_r, p0, p1, p2)) admitted.insert({p0, p1, p2});
+      EXPECT_FALSE(index.Admits(a, b, c, t, t, t, window, window_r, p0, p2, p1));
+    }
+    EXPECT_EQ(admitted, got);
     answers += got.size();
   }
   EXPECT_GT(answers, 100u);  // the queries were not all empty
