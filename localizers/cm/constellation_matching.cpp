@@ -153,9 +153,9 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
   }
   const double cos_min = std::cos(DegToRad(o.index.min_angle_deg));
   const double min_side = o.index.min_side_m, max_side = o.index.max_side_m;
-  // The local triangle of landmarks i < j < k, if it is well-shaped.
-  auto make_triangle = [&](int i, int j, int k, LocalTriangle* t) {
-    const double dij = (local.points[i] - local.points[j]).norm();
+  // The local triangle of landmarks i < j < k (dij = |i j|), if it is
+  // well-shaped.
+  auto make_triangle = [&](int i, int j, int k, double dij, LocalTriangle* t) {
     const double djk = (local.points[j] - local.points[k]).norm();
     const double dki = (local.points[k] - local.points[i]).norm();
     if (dij < min_side || dij > max_side || djk < min_side || djk > max_side || dki < min_side || dki > max_side)
@@ -185,7 +185,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       if (dij < min_side || dij > max_side) continue;
       LocalTriangle t;
       for (int k = j + 1; k < n; ++k)
-        if (make_triangle(i, j, k, &t)) tris.push_back(t);
+        if (make_triangle(i, j, k, dij, &t)) tris.push_back(t);
     }
   rep.local_triangles = static_cast<int>(tris.size());
   if (tris.empty())
@@ -218,7 +218,6 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       int m[3] = {0, 0, 0};
       bool all = true;
       for (int e = 0; e < 3 && all; ++e) {
-        m[e] = 0;
         while (m[e] < n && local.landmarks[m[e]].id != h.local_ids[e]) ++m[e];
         all = m[e] < n;
       }
@@ -226,7 +225,9 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       std::sort(sorted, sorted + 3);
       LocalTriangle t;
       // Among the triangles a whole search tries (ties of priority aside).
-      if (!all || !make_triangle(sorted[0], sorted[1], sorted[2], &t) ||
+      if (!all ||
+          !make_triangle(sorted[0], sorted[1], sorted[2], (local.points[sorted[0]] - local.points[sorted[1]]).norm(),
+                         &t) ||
           t.priority < tris[full_search - 1].priority)
         continue;
       std::array<int, 3> orb{};
@@ -273,12 +274,17 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     std::stable_sort(list.begin(), list.end(), [](const Hypothesis& a, const Hypothesis& b) { return a.score > b.score; });
     if (list.size() > keep) list.resize(keep);
   };
-  // Every hypothesis scored to the end (incremental: the best of them are
-  // carried to the next attempt).
-  std::vector<Hypothesis> scored;
+  // The best hypotheses scored to the end, by score then in the order
+  // scored (incremental: carried to the next attempt).
+  std::vector<Hypothesis> best_scored;
+  const size_t kCarry = 32;
   auto insert = [&](const Hypothesis& h) {
     insert_into(top, kTop, h);
-    if (memory != nullptr) scored.push_back(h);
+    if (memory == nullptr || (best_scored.size() >= kCarry && h.score <= best_scored.back().score)) return;
+    best_scored.insert(std::upper_bound(best_scored.begin(), best_scored.end(), h,
+                                        [](const Hypothesis& a, const Hypothesis& b) { return a.score > b.score; }),
+                       h);
+    if (best_scored.size() > kCarry) best_scored.pop_back();
   };
 
   // Per triangle (the variances depend on it, not on the orbital triplet):
@@ -501,9 +507,6 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     // The best distinct poses (the witnesses of an ambiguity) and the best
     // triangles whatever their pose: another triangle of a pose may score
     // better than its best one once its landmarks are measured better.
-    const size_t kCarry = 32;
-    std::stable_sort(scored.begin(), scored.end(),
-                     [](const Hypothesis& a, const Hypothesis& b) { return a.score > b.score; });
     memory->carried.clear();
     auto carry = [&](const Hypothesis& h) {
       MatchMemory::Carried cdt;
@@ -514,7 +517,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       memory->carried.push_back(cdt);
     };
     for (const Hypothesis& h : top) carry(h);
-    for (size_t i = 0; i < scored.size() && i < kCarry; ++i) carry(scored[i]);
+    for (const Hypothesis& h : best_scored) carry(h);
     memory->counted_hypotheses = rep.counted_hypotheses;
     memory->counted_triangles = static_cast<double>(full_search);
   }

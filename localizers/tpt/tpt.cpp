@@ -43,6 +43,19 @@ Eigen::Vector2d SnapToRock(const TptFrame& frame, const LandmarkMeasurement& m,
   return px;
 }
 
+// A tie-point of the rigid fit: its local landmark in O with that point's
+// covariance (measurement, what it stands for, drift since seen) against
+// the orbital landmark.
+loc::Correspondence2d TieCorrespondence(const Eigen::Vector2d& point_in_odom, const Eigen::Matrix2d& covariance,
+                                        const TiePoint& orbital) {
+  loc::Correspondence2d c;
+  c.src = point_in_odom;
+  c.src_covariance = covariance;
+  c.dst = orbital.point_in_world;
+  c.dst_covariance = orbital.sigma_m * orbital.sigma_m * Eigen::Matrix2d::Identity();
+  return c;
+}
+
 }  // namespace
 
 // A visual feature and its local landmark.
@@ -263,13 +276,7 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
       double prior = 0;
       for (size_t t = 0; t < n; ++t) {
         const Placed p = place(t, ch[t]);
-        const TiePoint& tp = landmarks_[ties[t]].point;
-        loc::Correspondence2d c;
-        c.src = p.xy;
-        c.src_covariance = p.measurement_cov + p.identity_cov;
-        c.dst = tp.point_in_world;
-        c.dst_covariance = tp.sigma_m * tp.sigma_m * Eigen::Matrix2d::Identity();
-        corr.push_back(c);
+        corr.push_back(TieCorrespondence(p.xy, p.measurement_cov + p.identity_cov, landmarks_[ties[t]].point));
         prior += unary(t, ch[t]);
       }
       const loc::Rigid2dFit fit = loc::FitRigid2d(corr);
@@ -410,15 +417,11 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
       const bool current = !f.lost && f.last_frame == in.frame;
       const double since = in.distance_m - f.distance_at_observation;
       if (!current && !(po.use_lost_landmarks && since <= po.lost_max_distance_m)) continue;
-      loc::Correspondence2d c;
-      c.src = f.point_in_odom.head<2>();
       const double drift = po.drift_per_m * since;
-      c.src_covariance = f.measurement_cov + f.identity_cov + drift * drift * Eigen::Matrix2d::Identity();
-      const TiePoint& lm = landmarks_[f.landmark].point;
-      c.dst = lm.point_in_world;
-      c.dst_covariance = lm.sigma_m * lm.sigma_m * Eigen::Matrix2d::Identity();
       used.push_back(&f);
-      corr.push_back(c);
+      corr.push_back(TieCorrespondence(f.point_in_odom.head<2>(),
+                                       f.measurement_cov + f.identity_cov + drift * drift * Eigen::Matrix2d::Identity(),
+                                       landmarks_[f.landmark].point));
     }
   };
   collect();
