@@ -409,6 +409,10 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     const double cos_gate = yaw_gate < M_PI ? std::cos(yaw_gate) : -2.0;
     const double window2 = o.window_sigmas * o.window_sigmas;
     const double tri_window_r[3] = {window_r[tri.v[0]], window_r[tri.v[1]], window_r[tri.v[2]]};
+    // The heading gate on the triangle's sides, for the index (a necessary
+    // condition: the same hypotheses, fewer triplets enumerated).
+    const SideCone cone = SideCone::OfRotationGate(src.data(), tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1],
+                                                   tri.tol[2], o.index.min_angle_deg, yaw_gate);
     auto visit = [&](int v0, int v1, int v2) {
       if (budget_spent) return;
       const int ov[3] = {v0, v1, v2};
@@ -461,7 +465,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       // moved since, and so did the windows.
       const std::array<int, 3>& ov = *triplet;
       if (index->Admits(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(), tri_window_r,
-                        ov[0], ov[1], ov[2]))
+                        cone, ov[0], ov[1], ov[2]))
         visit(ov[0], ov[1], ov[2]);
       return;
     }
@@ -476,10 +480,11 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
                          (static_cast<uint64_t>(local.landmarks[tri.v[1]].id) << 21) ^
                          static_cast<uint64_t>(local.landmarks[tri.v[2]].id);
     if (new_only)
-      index->Query(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(), tri_window_r, visit);
+      index->Query(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(), tri_window_r, cone,
+                   visit);
     else
       index->QueryCached(key, tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(),
-                         tri_window_r, visit);
+                         tri_window_r, cone, visit);
   };
   for (const auto& [tri, triplet] : carried) {
     ++rep.carried;

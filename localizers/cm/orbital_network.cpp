@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <complex>
 #include <limits>
 
 #include "core/error.h"
@@ -123,8 +124,105 @@ void TripletIndex::SetRegion(const OrbitalNetwork& net, const Eigen::Vector2d& r
   built_ = true;
 }
 
+namespace {
+
+using Complex = std::complex<double>;
+
+// The range of Re(g rho w) over rho in [rlo, rhi] and the unit w on the arc
+// from w_lo to w_hi (counter-clockwise if ccw, shorter than a half-turn):
+// linear in rho, so at its ends; along the arc at its ends or where g w is
+// real.
+std::pair<double, double> LinearRange(Complex g, double rlo, double rhi, Complex w_lo, Complex w_hi, bool ccw) {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  auto at = [&](const Complex& w) {
+    const double x = (g * w).real();
+    for (const double r : {rlo, rhi}) lo = std::min(lo, r * x), hi = std::max(hi, r * x);
+  };
+  auto cross = [](const Complex& a, const Complex& b) { return a.real() * b.imag() - a.imag() * b.real(); };
+  at(w_lo), at(w_hi);
+  const double ag = std::abs(g);
+  if (ag > 0)
+    for (const Complex w : {std::conj(g) / ag, -std::conj(g) / ag})
+      if (ccw ? cross(w_lo, w) >= 0 && cross(w, w_hi) >= 0 : cross(w_lo, w) <= 0 && cross(w, w_hi) <= 0) at(w);
+  return {lo, hi};
+}
+
+// The range of (a^2 + c^2 - b^2) / (2 a c), the cosine of the angle between
+// the sides a and c, over a box of sides: decreasing in b, and in a (or c)
+// stationary only where a^2 = c^2 + b^2 (or c^2 = a^2 + b^2), so at the
+// corners or at those points of the box's edges.
+std::pair<double, double> CosineRange(double alo, double ahi, double blo, double bhi, double clo, double chi) {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  auto at = [&](double a, double b, double c) {
+    const double x = (a * a + c * c - b * b) / (2 * a * c);
+    lo = std::min(lo, x), hi = std::max(hi, x);
+  };
+  for (const double b : {blo, bhi}) {
+    for (const double a : {alo, ahi}) {
+      for (const double c : {clo, chi}) at(a, b, c);
+      const double cs = std::sqrt(std::max(a * a - b * b, 0.0));
+      if (cs >= clo && cs <= chi) at(a, b, cs);
+    }
+    for (const double c : {clo, chi}) {
+      const double as = std::sqrt(std::max(c * c - b * b, 0.0));
+      if (as >= alo && as <= ahi) at(as, b, c);
+    }
+  }
+  return {lo, hi};
+}
+
+}  // namespace
+
+SideCone SideCone::OfRotationGate(const Eigen::Vector2d* v, double a, double b, double c, double ta, double tb,
+                                  double tc, double min_angle_deg, double yaw_gate) {
+  SideCone cone;
+  if (!(yaw_gate < M_PI)) return cone;
+  // The lists' float distances, and rounding.
+  ta += 1e-3, tb += 1e-3, tc += 1e-3;
+  const double min_angle = min_angle_deg * M_PI / 180;
+  const double alo = std::max(a - ta, 1e-9), ahi = a + ta, blo = std::max(b - tb, 0.0), bhi = b + tb;
+  const double clo = std::max(c - tc, 1e-9), chi = c + tc;
+  // The angle at v0 of a matching triangle, whose other angles are at least
+  // min_angle too.
+  const auto [cos_lo, cos_hi] = CosineRange(alo, ahi, blo, bhi, clo, chi);
+  const double cmin = std::max(cos_lo, std::cos(M_PI - 2 * min_angle)), cmax = std::min(cos_hi, std::cos(min_angle));
+  if (!(cmin <= cmax)) return cone;
+  // e^(i angle) at the angle's ends.
+  const Complex e_lo(cmax, std::sqrt(1 - cmax * cmax)), e_hi(cmin, std::sqrt(1 - cmin * cmin));
+  const Complex p0(v[0].x(), v[0].y()), p1(v[1].x(), v[1].y()), p2(v[2].x(), v[2].y());
+  // The rotation onto a triangle w whose side from w0 to w_e lies along v's
+  // side v0 -> v_e: arg z, z = sum conj(arm_j) w_j with arm_j v's vertices
+  // about their centroid, in the frame of that side (v0 = w0 = 0, the side
+  // along x). With w_e = len + d and the third vertex w_apex = rho u, u the
+  // unit vector at the angle at v0 (counter-clockwise from the side v0 ->
+  // v1, clockwise from v0 -> v2), z = conj(arm_e) (len + d) + conj(arm_apex)
+  // rho u: its real part bounded below and its imaginary part's size above,
+  // each over the box (d, rho, angle).
+  auto turn = [&](const Complex& side, int e, int apex, double len, double tlen, double rlo, double rhi, bool ccw) {
+    const Complex to_frame = std::conj(side) / std::abs(side);
+    const Complex q[3] = {Complex(0, 0), (p1 - p0) * to_frame, (p2 - p0) * to_frame};
+    const Complex centroid = (q[0] + q[1] + q[2]) / 3.0;
+    const Complex ce = std::conj(q[e] - centroid), ca = std::conj(q[apex] - centroid);
+    const Complex k = ce * len;
+    const Complex w_lo = ccw ? e_lo : std::conj(e_lo), w_hi = ccw ? e_hi : std::conj(e_hi);
+    const auto [im_lo, im_hi] = LinearRange(Complex(0, -1) * ca, rlo, rhi, w_lo, w_hi, ccw);  // Re(-i x) = Im x
+    const double re_lo = LinearRange(ca, rlo, rhi, w_lo, w_hi, ccw).first;
+    const double im = std::max(std::abs(k.imag() + im_lo), std::abs(k.imag() + im_hi)) + std::abs(ce.imag()) * tlen;
+    const double re = k.real() + re_lo - std::abs(ce.real()) * tlen;
+    return re > 0 ? std::atan2(im, re) + 1e-3 : std::numeric_limits<double>::infinity();
+  };
+  // Side v0 -> v1: v2 at (c', angle) counter-clockwise; side v0 -> v2: v1 at
+  // (a', angle) clockwise.
+  const double turn01 = turn(p1 - p0, 1, 2, a, ta, clo, chi, true);
+  const double turn02 = turn(p2 - p0, 2, 1, c, tc, alo, ahi, false);
+  if (yaw_gate + turn01 < M_PI) cone.u01 = (v[1] - v[0]).normalized(), cone.cos01 = std::cos(yaw_gate + turn01);
+  if (yaw_gate + turn02 < M_PI) cone.u02 = (v[2] - v[0]).normalized(), cone.cos02 = std::cos(yaw_gate + turn02);
+  return cone;
+}
+
 bool TripletIndex::Admits(double a, double b, double c, double ta, double tb, double tc,
-                          const Eigen::Vector2d* window, const double* window_r, int p, int q, int r) const {
+                          const Eigen::Vector2d* window, const double* window_r, const SideCone& cone, int p, int q,
+                          int r) const {
   const SideBounds s = Bounds(a, b, c, ta, tb, tc);
   if (!built_ || num_landmarks_ < 3 || s.empty || !in_roi_[p] || !in_roi_[q] || !in_roi_[r]) return false;
   const OrbitalNetwork& net = *network_;
@@ -147,6 +245,7 @@ bool TripletIndex::Admits(double a, double b, double c, double ta, double tb, do
   if (u.x() * tv.y() - u.y() * tv.x() <= 0) return false;
   const double du2 = u.squaredNorm(), dv2 = tv.squaredNorm(), dw2 = w.squaredNorm();
   if (dw2 < s.blo2 || dw2 > s.bhi2) return false;
+  if (!SideCone::Within(u, du2, cone.u01, cone.cos01) || !SideCone::Within(tv, dv2, cone.u02, cone.cos02)) return false;
   auto angle_ok = [&](double dot, double l2a, double l2b) { return dot <= 0 || dot * dot <= cos2_min_ * l2a * l2b; };
   return angle_ok(u.dot(tv), du2, dv2) && angle_ok(-u.dot(w), du2, dw2) && angle_ok(tv.dot(w), dv2, dw2);
 }

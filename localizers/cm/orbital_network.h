@@ -96,6 +96,34 @@ struct TripletIndexOptions {
   void Check() const;
 };
 
+// A condition on the directions of a triangle's sides that a caller may add
+// to a triplet query, so that the index enumerates less: the side v0 -> v1
+// within an angle of the unit direction u01, the side v0 -> v2 within an
+// angle of u02 (CM: the local triangle's sides under its heading gate,
+// widened by how far a triangle whose sides agree can turn them). A side
+// without a limit takes any direction.
+struct SideCone {
+  Eigen::Vector2d u01 = Eigen::Vector2d::UnitX(), u02 = Eigen::Vector2d::UnitX();
+  double cos01 = -1, cos02 = -1;  // cosines of the half-angles; -1 (or less): any direction
+  // The cone of the triangles whose sides are within ta, tb, tc of those of
+  // the counter-clockwise triangle v (a = |v0 v1|, b = |v1 v2|,
+  // c = |v2 v0|), whose angles are at least min_angle_deg, and onto which
+  // the least-squares rotation of v (about the centroids, vertex to vertex)
+  // turns by at most yaw_gate (rad): a side of such a triangle is turned
+  // from v's by at most yaw_gate plus what its shape allows, bounded without
+  // approximation (the angle at v0 by interval arithmetic on the law of
+  // cosines, then the largest turn over the sides' box and that angle's
+  // interval). No limit where the bound reaches pi.
+  static SideCone OfRotationGate(const Eigen::Vector2d* v, double a, double b, double c, double ta, double tb,
+                                 double tc, double min_angle_deg, double yaw_gate);
+  // Whether v (|v|^2 = v2) is within the half-angle of cosine `cosl` of u.
+  static bool Within(const Eigen::Vector2d& v, double v2, const Eigen::Vector2d& u, double cosl) {
+    if (cosl <= -1) return true;
+    const double d = v.dot(u), d2 = d * d, c2 = cosl * cosl * v2;
+    return cosl >= 0 ? d >= 0 && d2 >= c2 : d >= 0 || d2 <= c2;
+  }
+};
+
 // The orbital triangles for DARCES, indexed on their side lengths through
 // their vertices: an orbital landmark's neighbours at min_side_m..max_side_m
 // sorted by distance, its list, built the first time a query takes it as a
@@ -121,27 +149,28 @@ class TripletIndex {
 
   // Calls visit(v0, v1, v2) for every counter-clockwise triangle of indexed
   // landmarks that meets the shape rules, with |v0 v1| within ta of a,
-  // |v1 v2| within tb of b, |v2 v0| within tc of c, and vertex e within
-  // window_r[e] of window[e]. Deterministic order.
+  // |v1 v2| within tb of b, |v2 v0| within tc of c, vertex e within
+  // window_r[e] of window[e], and its sides in `cone`. Deterministic order.
   template <typename Visit>
   void Query(double a, double b, double c, double ta, double tb, double tc, const Eigen::Vector2d* window,
-             const double* window_r, Visit&& visit) {
+             const double* window_r, const SideCone& cone, Visit&& visit) {
     const SideBounds s = Bounds(a, b, c, ta, tb, tc);
     if (!built_ || num_landmarks_ < 3 || s.empty) return;
     first_.clear();
     network_->Near(window[0], window_r[0], &first_);
-    Enumerate(first_, s, window, window_r, [&](int p, int q, int r, float, float) { visit(p, q, r); });
+    Enumerate(first_, s, window, window_r, cone, [&](int p, int q, int r, float, float) { visit(p, q, r); });
   }
-  // Whether Query(a, b, c, ta, tb, tc, window, window_r, ...) visits the
-  // triangle (p, q, r), by the tests of its enumeration.
+  // Whether Query(a, b, c, ta, tb, tc, window, window_r, cone, ...) visits
+  // the triangle (p, q, r), by the tests of its enumeration.
   bool Admits(double a, double b, double c, double ta, double tb, double tc, const Eigen::Vector2d* window,
-              const double* window_r, int p, int q, int r) const;
+              const double* window_r, const SideCone& cone, int p, int q, int r) const;
   // The same visits as Query, through a cache of wider queries: a caller
   // that asks for nearly the same triangle again and again (CM: the same
   // local triangle at every estimation attempt of a run, its windows and
   // tolerances a little wider each time) names it by `key`. A query inside
   // the cached one of its key (each window inside the cached window, each
-  // side interval inside the cached interval) is answered by filtering the
+  // side interval inside the cached interval, each side's cone inside the
+  // cached cone) is answered by filtering the
   // cached triplets with the tests the enumeration applies, in the order it
   // visits them; otherwise a query widened by kWidening is enumerated and
   // cached under the key first. The key only finds a
@@ -151,7 +180,7 @@ class TripletIndex {
   // for windows inside that region; another network or options empty it.
   template <typename Visit>
   void QueryCached(uint64_t key, double a, double b, double c, double ta, double tb, double tc,
-                   const Eigen::Vector2d* window, const double* window_r, Visit&& visit);
+                   const Eigen::Vector2d* window, const double* window_r, const SideCone& cone, Visit&& visit);
   // Off: QueryCached enumerates every query as Query does (and caches
   // nothing): the reference the cache is checked against.
   void set_caching(bool on) {
@@ -238,22 +267,23 @@ class TripletIndex {
   // `first_vertices` in its order, then q and r in list order.
   template <typename Visit>
   void Enumerate(const std::vector<int>& first_vertices, const SideBounds& s, const Eigen::Vector2d* window,
-                 const double* window_r, Visit&& visit);
+                 const double* window_r, const SideCone& cone, Visit&& visit);
   struct CachedTriplet {
     int p, q, r;
     float dq, dr;  // |p q|, |p r| as the lists hold them
   };
   // How a cached query is widened: tolerance t -> t * factor + add_m, window
-  // radius r -> r * factor + add_m (docs/cm.md, Speed: wider or narrower
-  // margins cost more).
+  // radius r -> r * factor + add_m, a cone's half-angle h -> h * factor +
+  // add_rad (docs/cm.md, Speed: wider or narrower margins cost more).
   struct Widening {
-    double tolerance_factor, tolerance_add_m, window_factor, window_add_m;
+    double tolerance_factor, tolerance_add_m, window_factor, window_add_m, cone_factor, cone_add_rad;
   };
-  static constexpr Widening kWidening = {1.1, 0.02, 1.08, 0.2};
+  static constexpr Widening kWidening = {1.1, 0.02, 1.08, 0.2, 1.1, 0.035};
   struct CachedQuery {
     SideBounds s;
     Eigen::Vector2d window[3];
     double window_r[3] = {0, 0, 0};
+    SideCone cone;
     Eigen::Vector2d roi_centre = Eigen::Vector2d::Zero();  // the region it was enumerated in
     double roi_radius_m = 0;
     std::vector<CachedTriplet> triplets;  // in enumeration order
@@ -276,7 +306,8 @@ class TripletIndex {
 
 template <typename Visit>
 void TripletIndex::Enumerate(const std::vector<int>& first_vertices, const SideBounds& s,
-                             const Eigen::Vector2d* window, const double* window_r, Visit&& visit) {
+                             const Eigen::Vector2d* window, const double* window_r, const SideCone& cone,
+                             Visit&& visit) {
   const OrbitalNetwork& net = *network_;
   const double w1 = window_r[1] * window_r[1], w2 = window_r[2] * window_r[2];
   const float alo = s.alo, ahi = s.ahi, clo = s.clo, chi = s.chi;
@@ -295,8 +326,10 @@ void TripletIndex::Enumerate(const std::vector<int>& first_vertices, const SideB
     thirds.clear();
     for (const Entry* er = LowerBound(list, clo); er != last && er->d <= chi; ++er) {
       const Eigen::Vector2d& pr = net.point(er->k);
-      if ((pr - window[2]).squaredNorm() <= w2 && in_roi_[er->k])
-        thirds.push_back({er->k, er->d, pr - pp, (pr - pp).squaredNorm()});
+      if ((pr - window[2]).squaredNorm() > w2 || !in_roi_[er->k]) continue;
+      const Eigen::Vector2d v = pr - pp;
+      const double dv2 = v.squaredNorm();
+      if (SideCone::Within(v, dv2, cone.u02, cone.cos02)) thirds.push_back({er->k, er->d, v, dv2});
     }
     if (thirds.empty()) continue;
     for (const Entry* eq = LowerBound(list, alo); eq != last && eq->d <= ahi; ++eq) {
@@ -304,6 +337,7 @@ void TripletIndex::Enumerate(const std::vector<int>& first_vertices, const SideB
       if ((pq - window[1]).squaredNorm() > w1 || !in_roi_[eq->k]) continue;
       const Eigen::Vector2d u = pq - pp;
       const double du2 = u.squaredNorm();
+      if (!SideCone::Within(u, du2, cone.u01, cone.cos01)) continue;
       for (const Third& t : thirds) {
         if (u.x() * t.v.y() - u.y() * t.v.x() <= 0) continue;  // counter-clockwise p, q, r only
         const Eigen::Vector2d w = t.v - u;                      // q -> r
@@ -319,10 +353,11 @@ void TripletIndex::Enumerate(const std::vector<int>& first_vertices, const SideB
 
 template <typename Visit>
 void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, double ta, double tb, double tc,
-                               const Eigen::Vector2d* window, const double* window_r, Visit&& visit) {
+                               const Eigen::Vector2d* window, const double* window_r, const SideCone& cone,
+                               Visit&& visit) {
   const SideBounds s = Bounds(a, b, c, ta, tb, tc);
   if (!built_ || num_landmarks_ < 3 || s.empty) return;
-  if (!caching_) return Query(a, b, c, ta, tb, tc, window, window_r, visit);
+  if (!caching_) return Query(a, b, c, ta, tb, tc, window, window_r, cone, visit);
   // A window is inside the cached one with a micrometre to spare, so that
   // no rounding of the squared distances can admit a landmark the cached
   // enumeration left out.
@@ -334,7 +369,15 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
       if ((window[v] - e.window[v]).norm() + window_r[v] > e.window_r[v] - 1e-6 ||
           (window[v] - e.roi_centre).norm() + window_r[v] > e.roi_radius_m - 1e-6)
         return false;
-    return true;
+    // A side's cone (half-angle h) inside the cached one (H): the angle
+    // between their directions at most H - h, on cosines.
+    auto cone_inside = [](const Eigen::Vector2d& u, double cosl, const Eigen::Vector2d& cu, double ccos) {
+      if (ccos <= -1) return true;
+      if (cosl <= -1 || cosl < ccos) return false;
+      return u.dot(cu) >= ccos * cosl + std::sqrt((1 - ccos * ccos) * (1 - cosl * cosl)) + 1e-9;
+    };
+    return cone_inside(cone.u01, cone.cos01, e.cone.u01, e.cone.cos01) &&
+           cone_inside(cone.u02, cone.cos02, e.cone.u02, e.cone.cos02);
   };
   auto it = cache_.find(key);
   if (it != cache_.end() && inside(it->second)) {
@@ -356,12 +399,18 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
       e.window[v] = window[v];
       e.window_r[v] = window_r[v] * wd.window_factor + wd.window_add_m;
     }
+    e.cone = cone;
+    auto widen = [&](double* cosl) {
+      const double h = *cosl <= -1 ? M_PI : std::acos(*cosl) * wd.cone_factor + wd.cone_add_rad;
+      *cosl = h < M_PI ? std::cos(h) : -1;
+    };
+    widen(&e.cone.cos01), widen(&e.cone.cos02);
     e.roi_centre = roi_centre_;
     e.roi_radius_m = roi_radius_m_;
     e.triplets.clear();
     first_.clear();
     network_->Near(e.window[0], e.window_r[0], &first_);
-    Enumerate(first_, e.s, e.window, e.window_r,
+    Enumerate(first_, e.s, e.window, e.window_r, e.cone,
               [&](int p, int q, int r, float dq, float dr) { e.triplets.push_back({p, q, r, dq, dr}); });
     cached_triplets_ += e.triplets.size();
   }
@@ -381,8 +430,12 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
     if ((pp - window[0]).squaredNorm() > w0 || (pq - window[1]).squaredNorm() > w1 ||
         (pr - window[2]).squaredNorm() > w2)
       continue;
-    const double dw2 = ((pr - pp) - (pq - pp)).squaredNorm();
+    const Eigen::Vector2d u = pq - pp, v = pr - pp;
+    const double dw2 = (v - u).squaredNorm();
     if (dw2 < s.blo2 || dw2 > s.bhi2) continue;
+    if (!SideCone::Within(u, u.squaredNorm(), cone.u01, cone.cos01) ||
+        !SideCone::Within(v, v.squaredNorm(), cone.u02, cone.cos02))
+      continue;
     visit(t.p, t.q, t.r);
   }
 }

@@ -119,13 +119,26 @@ TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
       window[e] = q % 2 ? Eigen::Vector2d(0, 0) : net.point(ref_v[e]) + Eigen::Vector2d(rng.Uniform(-2, 2), rng.Uniform(-2, 2));
       window_r[e] = q % 2 ? 100 : rng.Uniform(3, 15);
     }
+    // A third of the queries limit the directions of the sides from v0
+    // (half-angles of 10-120 deg, one side only in one query of six).
+    SideCone cone;
+    if (q % 3 == 0) {
+      const double d01 = rng.Uniform(-M_PI, M_PI), d02 = d01 + rng.Uniform(0.3, 1.5);
+      cone.u01 = {std::cos(d01), std::sin(d01)}, cone.u02 = {std::cos(d02), std::sin(d02)};
+      cone.cos01 = std::cos(rng.Uniform(10, 120) * M_PI / 180);
+      cone.cos02 = q % 6 == 0 ? -1 : std::cos(rng.Uniform(10, 120) * M_PI / 180);
+    }
+    auto in_cone = [&](const Eigen::Vector2d& v, const Eigen::Vector2d& u, double cosl) {
+      return cosl <= -1 || std::acos(std::clamp(v.normalized().dot(u), -1.0, 1.0)) <= std::acos(cosl);
+    };
     std::set<std::tuple<int, int, int>> got, want;
-    index.Query(a, b, c, t, t, t, window, window_r, [&](int v0, int v1, int v2) {
+    index.Query(a, b, c, t, t, t, window, window_r, cone, [&](int v0, int v1, int v2) {
       EXPECT_TRUE(got.insert({v0, v1, v2}).second) << "visited twice";
     });
     for (const auto& x : all) {
       const int xv[3] = {std::get<0>(x), std::get<1>(x), std::get<2>(x)};
-      bool inside = true;
+      bool inside = in_cone(net.point(xv[1]) - net.point(xv[0]), cone.u01, cone.cos01) &&
+                    in_cone(net.point(xv[2]) - net.point(xv[0]), cone.u02, cone.cos02);
       for (int e = 0; e < 3; ++e) inside = inside && (net.point(xv[e]) - window[e]).norm() <= window_r[e];
       if (inside && std::abs(std::get<3>(x) - a) <= t && std::abs(std::get<4>(x) - b) <= t &&
           std::abs(std::get<5>(x) - c) <= t)
@@ -137,13 +150,84 @@ TEST(TripletIndex, QueriesMatchAScanOfAllTriplets) {
     std::set<std::tuple<int, int, int>> admitted;
     for (const auto& x : all) {
       const int p0 = std::get<0>(x), p1 = std::get<1>(x), p2 = std::get<2>(x);
-      if (index.Admits(a, b, c, t, t, t, window, window_r, p0, p1, p2)) admitted.insert({p0, p1, p2});
-      EXPECT_FALSE(index.Admits(a, b, c, t, t, t, window, window_r, p0, p2, p1));
+      if (index.Admits(a, b, c, t, t, t, window, window_r, cone, p0, p1, p2)) admitted.insert({p0, p1, p2});
+      EXPECT_FALSE(index.Admits(a, b, c, t, t, t, window, window_r, cone, p0, p2, p1));
     }
     EXPECT_EQ(admitted, got);
     answers += got.size();
   }
   EXPECT_GT(answers, 100u);  // the queries were not all empty
+}
+
+// SideCone::OfRotationGate holds every triangle CM's heading gate admits:
+// random local triangles, triangles whose sides are within the tolerances
+// (drawn over the whole box, its corners included), turned and moved at
+// random; each whose least-squares rotation passes the gate has both sides
+// from v0 inside the cone. And the cone is narrow enough to be worth it.
+TEST(SideCone, HoldsEveryTriangleTheRotationGateAdmits) {
+  Rng rng(31);
+  const double min_angle = 12;
+  const double cos_min = std::cos(min_angle * M_PI / 180);
+  auto well_shaped = [&](const Eigen::Vector2d* p) {
+    for (int e = 0; e < 3; ++e) {
+      const Eigen::Vector2d u = p[(e + 1) % 3] - p[e], w = p[(e + 2) % 3] - p[e];
+      if (u.dot(w) > cos_min * u.norm() * w.norm()) return false;
+    }
+    return true;
+  };
+  size_t admitted = 0, narrow = 0, limited = 0;  // narrow: of the tolerance 0.3 m cones, those that limit
+  double widening_sum = 0;
+  for (int t = 0; t < 3000; ++t) {
+    Eigen::Vector2d v[3];
+    double s[3];
+    do {
+      for (auto& p : v) p = {rng.Uniform(-6, 6), rng.Uniform(-6, 6)};
+      if ((v[1] - v[0]).x() * (v[2] - v[0]).y() - (v[1] - v[0]).y() * (v[2] - v[0]).x() < 0) std::swap(v[1], v[2]);
+      for (int e = 0; e < 3; ++e) s[e] = (v[e] - v[(e + 1) % 3]).norm();
+    } while (*std::min_element(s, s + 3) < 2 || !well_shaped(v));
+    const double tol = t % 3 == 0 ? 0.3 : rng.Uniform(0.05, 1.2);
+    const double gate = rng.Uniform(3, 60) * M_PI / 180;
+    const SideCone cone = SideCone::OfRotationGate(v, s[0], s[1], s[2], tol, tol, tol, min_angle, gate);
+    limited += cone.cos01 > -1;
+    if (t % 3 == 0 && cone.cos01 > -1) {
+      ++narrow;
+      widening_sum += std::acos(cone.cos01) - gate;
+    }
+    for (int k = 0; k < 40; ++k) {
+      // The other triangle from its sides (corners of the box one time in
+      // four), v0 at the origin, v1 on the x axis, then turned and moved.
+      double sb[3];
+      for (int e = 0; e < 3; ++e) sb[e] = s[e] + (k % 4 == 0 ? (rng.Uniform() < 0.5 ? -tol : tol) : rng.Uniform(-tol, tol));
+      const double x = (sb[0] * sb[0] + sb[2] * sb[2] - sb[1] * sb[1]) / (2 * sb[0]), y2 = sb[2] * sb[2] - x * x;
+      if (y2 <= 0) continue;
+      const double rot = rng.Uniform(-1.3, 1.3) * gate + std::atan2((v[1] - v[0]).y(), (v[1] - v[0]).x());
+      const Eigen::Vector2d move(rng.Uniform(-20, 20), rng.Uniform(-20, 20));
+      const Eigen::Vector2d b0(0, 0), b1(sb[0], 0), b2(x, std::sqrt(y2));
+      Eigen::Vector2d w[3];
+      for (int e = 0; e < 3; ++e) {
+        const Eigen::Vector2d& p = e == 0 ? b0 : e == 1 ? b1 : b2;
+        w[e] = Eigen::Vector2d(std::cos(rot) * p.x() - std::sin(rot) * p.y(), std::sin(rot) * p.x() + std::cos(rot) * p.y()) + move;
+      }
+      if (!well_shaped(w)) continue;
+      // The least-squares rotation of v onto w, as CM computes it.
+      const Eigen::Vector2d vc = (v[0] + v[1] + v[2]) / 3, wc = (w[0] + w[1] + w[2]) / 3;
+      double sdot = 0, scross = 0;
+      for (int e = 0; e < 3; ++e) {
+        const Eigen::Vector2d p = v[e] - vc, q = w[e] - wc;
+        sdot += p.dot(q);
+        scross += p.x() * q.y() - p.y() * q.x();
+      }
+      if (std::abs(std::atan2(scross, sdot)) > gate) continue;
+      ++admitted;
+      const Eigen::Vector2d u = w[1] - w[0], r = w[2] - w[0];
+      ASSERT_TRUE(SideCone::Within(u, u.squaredNorm(), cone.u01, cone.cos01)) << "triangle " << t << ", sample " << k;
+      ASSERT_TRUE(SideCone::Within(r, r.squaredNorm(), cone.u02, cone.cos02)) << "triangle " << t << ", sample " << k;
+    }
+  }
+  EXPECT_GT(admitted, 60000u);
+  EXPECT_GT(limited, 2800u);  // of 3000: gates up to 60 deg, tolerances up to 1.2 m
+  EXPECT_EQ(narrow, 1000u);   // every cone at 0.3 m
+  EXPECT_LT(widening_sum / narrow * 180 / M_PI, 10.0);  // 7.9 deg wider than the gate on average
 }
 
 // The cached queries visit exactly what a fresh query visits, in its order,
@@ -160,8 +244,10 @@ TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
     double s[3], t[3];
     Eigen::Vector2d window[3];
     double window_r[3];
+    SideCone cone;
   };
-  // Each around three landmarks 2-10 m apart (shifted windows of 3-8 m).
+  // Each around three landmarks 2-10 m apart (shifted windows of 3-8 m),
+  // every other one with its sides from v0 within 20-90 deg of theirs.
   std::vector<Triangle> tris;
   while (tris.size() < 40) {
     const int v[3] = {static_cast<int>(rng.UniformInt(400)), static_cast<int>(rng.UniformInt(400)),
@@ -174,6 +260,12 @@ TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
       tri.t[e] = rng.Uniform(0.3, 1.0);
       tri.window[e] = net.point(v[e]) + Eigen::Vector2d(rng.Uniform(-2, 2), rng.Uniform(-2, 2));
       tri.window_r[e] = rng.Uniform(3, 8);
+    }
+    if (tris.size() % 2) {
+      tri.cone.u01 = (net.point(v[1]) - net.point(v[0])).normalized();
+      tri.cone.u02 = (net.point(v[2]) - net.point(v[0])).normalized();
+      tri.cone.cos01 = std::cos(rng.Uniform(20, 90) * M_PI / 180);
+      tri.cone.cos02 = std::cos(rng.Uniform(20, 90) * M_PI / 180);
     }
     if (ok) tris.push_back(tri);
   }
@@ -198,11 +290,11 @@ TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
         tri.s[e] += rng.Uniform(-0.02, 0.02);
       }
       std::vector<std::array<int, 3>> want, got;
-      index.Query(tri.s[0], tri.s[1], tri.s[2], tri.t[0], tri.t[1], tri.t[2], tri.window, tri.window_r,
+      index.Query(tri.s[0], tri.s[1], tri.s[2], tri.t[0], tri.t[1], tri.t[2], tri.window, tri.window_r, tri.cone,
                   [&](int a, int b, int c) { want.push_back({a, b, c}); });
       // Keys 0-29 name one triangle each; 30-39 share key 30.
       index.QueryCached(std::min<uint64_t>(i, 30), tri.s[0], tri.s[1], tri.s[2], tri.t[0], tri.t[1], tri.t[2],
-                        tri.window, tri.window_r, [&](int a, int b, int c) { got.push_back({a, b, c}); });
+                        tri.window, tri.window_r, tri.cone, [&](int a, int b, int c) { got.push_back({a, b, c}); });
       ASSERT_EQ(got, want) << "triangle " << i << ", attempt " << attempt;
       visits += got.size();
     }
@@ -226,7 +318,7 @@ TEST(TripletIndex, DenseNetworkFitsTheDefaultCap) {
   const Eigen::Vector2d window[3] = {{0, 0}, {0, 0}, {0, 0}};
   const double window_r[3] = {100, 100, 100};
   size_t visits = 0;
-  index.Query(5, 5, 5, 0.3, 0.3, 0.3, window, window_r, [&](int, int, int) { ++visits; });
+  index.Query(5, 5, 5, 0.3, 0.3, 0.3, window, window_r, SideCone(), [&](int, int, int) { ++visits; });
   EXPECT_GT(visits, 0u);
   EXPECT_LT(index.size(), 1600u * 210u);  // within 16 m of an inner landmark: ~200 at 0.25 per m^2
   EXPECT_GT(index.size(), 1600u * 80u);   // border landmarks have fewer
@@ -248,8 +340,10 @@ TEST(TripletIndex, CappedListsGiveTheSameVisits) {
     const double window_r[3] = {rng.Uniform(2, 6), 30, 30};
     const double a = rng.Uniform(2, 8), b = rng.Uniform(2, 8), c = rng.Uniform(2, 8);
     std::vector<std::array<int, 3>> got, want;
-    capped.Query(a, b, c, 0.3, 0.3, 0.3, window, window_r, [&](int x, int y, int z) { got.push_back({x, y, z}); });
-    uncapped.Query(a, b, c, 0.3, 0.3, 0.3, window, window_r, [&](int x, int y, int z) { want.push_back({x, y, z}); });
+    capped.Query(a, b, c, 0.3, 0.3, 0.3, window, window_r, SideCone(),
+                 [&](int x, int y, int z) { got.push_back({x, y, z}); });
+    uncapped.Query(a, b, c, 0.3, 0.3, 0.3, window, window_r, SideCone(),
+                   [&](int x, int y, int z) { want.push_back({x, y, z}); });
     ASSERT_EQ(got, want) << "query " << q;
     visits += got.size();
     EXPECT_LE(capped.size(), 1000u + 300u);
