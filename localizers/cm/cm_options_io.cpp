@@ -209,6 +209,7 @@ Fields<ConstellationMatchingOptions> MatchingFields() {
       .Add("early_stop_score", &M::early_stop_score)
       .Add("rescore_refined", &M::rescore_refined)
       .Add("incremental", &M::incremental)
+      .Add("bounded_scoring", &M::bounded_scoring)
       .Add("whole_search_min_hypotheses", &M::whole_search_min_hypotheses)
       .Nest("fit", &M::fit, FitFields());
   return f;

@@ -294,6 +294,11 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     std::vector<double> var, radius, upper;  // upper: the term at distance 0
     std::vector<double> tail;                // tail[m] = sum of upper[m..n-1]
     std::array<int, 3> skip{-1, -1, -1};
+    // The landmarks by what a miss costs against their best term, most
+    // first, and the sums of the best terms from each on (score_bounded).
+    std::vector<int> order;
+    std::vector<double> order_tail;
+    bool ordered = false;
   };
   // A local triangle's mean side variance (plus the orbital one), centroid
   // and squared radius: what its transform's uncertainty depends on.
@@ -336,6 +341,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       g->upper[m] = term(m, chance_ratio(0, var));
     }
     for (int m = n - 1; m >= 0; --m) g->tail[m] = g->tail[m + 1] + std::max(g->upper[m], 0.0);
+    g->ordered = false;
   };
 
   // Mixture likelihood ratio against "placed at random": a landmark is in
@@ -370,6 +376,63 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       if (matches) matches->push_back({m, k});
     }
     return s;
+  };
+  // The score of a hypothesis that is dropped below `cutoff`, by a route
+  // that stops sooner: the landmarks in the order in which a miss costs the
+  // most, each scored with its nearest counterpart whatever the others took
+  // (a counterpart taken scores a miss: so an upper bound), the bound
+  // checked against the cutoff as in score(). When no two landmarks found
+  // one counterpart that either took, the terms are score()'s, summed in its
+  // order (the same bits); otherwise score() is asked.
+  std::vector<double> terms(n);
+  std::vector<int> found(n);
+  std::vector<char> took(n);
+  auto score_bounded = [&](const Eigen::Vector2d& t, double ct, double st, const std::array<int, 3>& tri_o, Gates& g,
+                           double cutoff, int* extra) {
+    if (!g.ordered) {
+      g.order.clear();
+      for (int m = 0; m < n; ++m)
+        if (m != g.skip[0] && m != g.skip[1] && m != g.skip[2]) g.order.push_back(m);
+      auto cost = [&](int m) { return std::max(g.upper[m], 0.0) - log_miss[m]; };
+      std::stable_sort(g.order.begin(), g.order.end(), [&](int a, int b) { return cost(a) > cost(b); });
+      g.order_tail.assign(g.order.size() + 1, 0.0);
+      for (size_t i = g.order.size(); i-- > 0;) g.order_tail[i] = g.order_tail[i + 1] + std::max(g.upper[g.order[i]], 0.0);
+      g.ordered = true;
+    }
+    double s = 0;
+    for (size_t i = 0; i < g.order.size(); ++i) {
+      const int m = g.order[i];
+      if (s + g.order_tail[i] < cutoff) return -std::numeric_limits<double>::infinity();
+      const Eigen::Vector2d& p = local.points[m];
+      const Eigen::Vector2d q(ct * p.x() - st * p.y() + t.x(), st * p.x() + ct * p.y() + t.y());
+      double d2 = 0;
+      const int k = orbital.Nearest(q, g.radius[m], &d2);
+      took[m] = 0;
+      if (k < 0 || k == tri_o[0] || k == tri_o[1] || k == tri_o[2]) {
+        found[m] = -1;
+        terms[m] = log_miss[m];
+      } else {
+        found[m] = k;
+        const double ratio = chance_ratio(d2, g.var[m]);
+        terms[m] = term(m, ratio);
+        took[m] = ratio > 1;
+      }
+      s += terms[m];
+    }
+    for (size_t i = 0; i < g.order.size(); ++i)
+      for (size_t j = i + 1; j < g.order.size(); ++j) {
+        const int a = g.order[i], b = g.order[j];
+        if (found[a] >= 0 && found[a] == found[b] && (took[a] || took[b]))
+          return score(t, ct, st, tri_o, g, cutoff, extra, nullptr);
+      }
+    double total = 0;
+    *extra = 0;
+    for (int m = 0; m < n; ++m) {
+      if (m == g.skip[0] || m == g.skip[1] || m == g.skip[2]) continue;
+      total += terms[m];
+      *extra += took[m];
+    }
+    return total;
   };
   auto score_pose = [&](const Pose2& t, const std::array<int, 3>& tri_o, const Gates& g, int* extra,
                         std::vector<std::pair<int, int>>* matches) {
@@ -453,11 +516,16 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       }
       const double bar = top.empty() ? o.min_score : std::max(top[0].score, o.min_score);
       const double cutoff = bar - prune_margin + prior_nll;
-      h.score = score(tr, ct, st, h.tri_orbital, gates, cutoff, &h.extra, nullptr) - prior_nll;
-      if (!std::isfinite(h.score)) {
+      // Below the cutoff a hypothesis is dropped, whether its scoring stopped
+      // early or not: what is kept does not depend on the order in which its
+      // landmarks were scored.
+      const double raw = o.bounded_scoring ? score_bounded(tr, ct, st, h.tri_orbital, gates, cutoff, &h.extra)
+                                           : score(tr, ct, st, h.tri_orbital, gates, cutoff, &h.extra, nullptr);
+      if (!(raw >= cutoff)) {
         ++rep.pruned;
         return;
       }
+      h.score = raw - prior_nll;
       insert(h);
     };
     if (triplet != nullptr) {

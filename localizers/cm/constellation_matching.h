@@ -83,6 +83,11 @@ struct ConstellationMatchingOptions {
   // triangles of the landmarks searched before gave their hypotheses then
   // (false: every attempt searches every triangle; docs/cm.md, Speed).
   bool incremental = true;
+  // A hypothesis' landmarks scored in the order in which a miss costs the
+  // most, each against its nearest counterpart whatever the others took, so
+  // that a hopeless one stops sooner; the same scores, to the bit (false:
+  // every landmark in its order, the reference this is checked against).
+  bool bounded_scoring = true;
   // When the incremental search accepts after counting at least this many
   // hypotheses, the decision is that of a search of every triangle.
   double whole_search_min_hypotheses = 5000;
@@ -107,7 +112,7 @@ struct ConstellationMatchingReport {
   // Triplet queries of the tried triangles answered from the index's cache
   // (asked at an earlier attempt) and enumerated (TripletIndex::QueryCached).
   int cached_queries = 0, enumerated_queries = 0;
-  int pruned = 0;                     // hypotheses whose scoring stopped early (could not compete)
+  int pruned = 0;                     // hypotheses dropped below the pruning cutoff (could not compete)
   // Incremental search (MatchMemory): the earlier attempt's hypotheses scored
   // again, the local triangles not searched again (all their landmarks were
   // searched before), and the hypotheses the thresholds count (those of a

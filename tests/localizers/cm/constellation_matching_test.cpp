@@ -150,6 +150,48 @@ TEST(MatchConstellation, ACachedIndexAnswersAsAnUncachedOne) {
   EXPECT_GT(cached, 50);  // later attempts were answered from the cache
 }
 
+// The bounded scoring (landmarks in the order in which a miss costs most,
+// counterparts taken regardless, scored again when two landmarks found one)
+// decides as the landmark-order scoring, to the bit: on networks where a
+// rock gave two landmarks 0.2-0.3 m apart (as the extraction splits rocks),
+// which find one counterpart, under narrow and wide windows.
+TEST(MatchConstellation, BoundedScoringDecidesAsTheLandmarkOrder) {
+  Rng rng(44);
+  ConstellationMatchingOptions bounded, in_order;
+  in_order.bounded_scoring = false;
+  int estimated = 0, pruned = 0;
+  for (int trial = 0; trial < 8; ++trial) {
+    const double sigma = trial % 2 ? 15 : 3;
+    const Pose2 w_from_o(rng.Uniform(-sigma, sigma), rng.Uniform(-sigma, sigma), DegToRad(rng.Uniform(-5, 5)));
+    Scenario s = MakeScenario(rng, 14, 3, 1.0 / 16, 0.1, w_from_o);
+    for (int k = 0; k < 4; ++k) {  // split rocks
+      LocalLandmark twin = s.local.landmarks[2 * k];
+      const double a = rng.Uniform(0, 2 * M_PI), d = rng.Uniform(0.2, 0.3);
+      twin.point_in_odom += d * Eigen::Vector2d(std::cos(a), std::sin(a));
+      s.local.points.push_back(twin.point_in_odom);
+      s.local.landmarks.push_back(twin);
+    }
+    const Eigen::Matrix3d cov = Eigen::Vector3d(sigma * sigma, sigma * sigma, std::pow(DegToRad(6), 2)).asDiagonal();
+    TripletIndex i1, i2;
+    ConstellationMatchingReport a, b;
+    const bool ok_a = MatchConstellation(s.local, s.orbital, &i1, cov, bounded, &a);
+    const bool ok_b = MatchConstellation(s.local, s.orbital, &i2, cov, in_order, &b);
+    ASSERT_EQ(ok_a, ok_b) << "trial " << trial;
+    EXPECT_EQ(a.message, b.message);
+    EXPECT_EQ(a.hypotheses, b.hypotheses);
+    EXPECT_EQ(a.pruned, b.pruned);
+    EXPECT_EQ(a.best_score, b.best_score);
+    EXPECT_EQ(a.second_score, b.second_score);
+    EXPECT_EQ(a.best_extra, b.best_extra);
+    EXPECT_EQ(a.best_world_from_rover.x, b.best_world_from_rover.x);
+    EXPECT_EQ(a.best_world_from_rover.yaw, b.best_world_from_rover.yaw);
+    estimated += ok_a;
+    pruned += a.pruned;
+  }
+  EXPECT_GE(estimated, 4);
+  EXPECT_GT(pruned, 1000);
+}
+
 // The first `n` landmarks of a scenario's local network.
 LocalConstellation FirstLandmarks(const LocalConstellation& all, size_t n) {
   LocalConstellation l = all;
