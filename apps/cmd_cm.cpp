@@ -133,7 +133,8 @@ void RunCmExtract(const CmExtractArgs& a) {
   char stem[64];
   std::snprintf(stem, sizeof stem, "frame_%06d", a.frame);
   CsvWriter csv(out + "/" + stem + "_blobs.csv",
-                {"x", "y", "diameter_m", "height_m", "elongation", "range_m", "verdict", "nearest_rock_m"});
+                {"x", "y", "diameter_m", "height_m", "elongation", "range_m", "rim_ratio", "fill_ratio", "verdict",
+                 "nearest_rock_m"});
   int kept = 0, kept_on_rock = 0;
   for (size_t i = 0; i < dbg.blobs.size(); ++i) {
     const cm::RockCandidate& b = dbg.blobs[i];
@@ -144,7 +145,8 @@ void RunCmExtract(const CmExtractArgs& a) {
     cv::circle(img, px(b.point_in_level), std::max(4, static_cast<int>(0.5 * b.diameter_m * m_to_px)),
                ok ? cv::Scalar(0, 255, 0) : cv::Scalar(0, 0, 255), ok ? 2 : 1);
     csv.WriteRow({std::to_string(b.point_in_level.x()), std::to_string(b.point_in_level.y()), std::to_string(b.diameter_m),
-                  std::to_string(b.height_m), std::to_string(b.elongation), std::to_string(b.range_m), dbg.verdicts[i],
+                  std::to_string(b.height_m), std::to_string(b.elongation), std::to_string(b.range_m),
+                  std::to_string(b.rim_ratio), std::to_string(b.fill_ratio), dbg.verdicts[i],
                   std::isfinite(d) ? std::to_string(d) : "nan"});
   }
   int visible = 0, found = 0;

@@ -532,10 +532,17 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
     }
   }
   if (o.opening_size_px > 1) {
+    // The opening: the union of the k x k squares inside the mask. OpenCV
+    // places the kernel by its anchor in the erosion and in the dilation
+    // alike (cv::morphologyEx too), so with an even k the dilation takes the
+    // reflected anchor: with the same one the mask came out a pixel up and
+    // left of the heights (until session 10: blobs read their neighbours'
+    // heights, NaN ones at the DEM's edges).
     const int k = o.opening_size_px;
     const int a = k % 2 == 0 ? k / 2 - 1 : k / 2;
-    cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)),
-                     cv::Point(a, a));
+    const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k));
+    cv::erode(mask, mask, square, cv::Point(a, a));
+    cv::dilate(mask, mask, square, cv::Point(k - 1 - a, k - 1 - a));
   }
   // Connected components (8-connectivity) of the sparse mask by flood fill:
   // the cost follows the rock pixels, not the grid.
@@ -580,7 +587,15 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
         continue;
       }
       double sw = 0, swx = 0, swy = 0, sxs = 0, sys = 0, sxx = 0, syy = 0, sxy = 0, hmax = 0, smax = 0;
+      double rim_sum = 0;
+      int rim_n = 0;
       for (const int p : blob) {
+        const int lr = p / rw, lc = p % rw;
+        auto ground = [&](int r, int c) { return r < 0 || r >= rh || c < 0 || c >= rw || !mask(r, c); };
+        if (ground(lr - 1, lc) || ground(lr + 1, lc) || ground(lr, lc - 1) || ground(lr, lc + 1)) {
+          rim_sum += hmap(lr, lc);
+          ++rim_n;
+        }
         const int rr = p / rw + rmin, cc = p % rw + cmin;
         const double x = x0 + cc * res, y = y0 - rr * res;
         const double h = hmap(p / rw, p % rw);
@@ -616,6 +631,8 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
     rc.diameter_m = 4.0 * std::sqrt(std::max(0.0, across.dot(cov * across))) * grow;
     rc.height_m = hmax;
     rc.area_m2 = n * res * res;
+    rc.rim_ratio = hmax > 0 && rim_n > 0 ? rim_sum / rim_n / hmax : 0;
+    rc.fill_ratio = hmax > 0 ? sw / n / hmax : 0;
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
     rc.elongation = std::sqrt(es.eigenvalues()(1) / std::max(es.eigenvalues()(0), 1e-12));
     rc.sigma_m = o.position_sigma0_m + o.position_sigma_per_m2 * rc.range_m * rc.range_m;

@@ -79,12 +79,12 @@ struct RockExtractionOptions {
   // smallest rocks (a 20 cm rock may show only 5-6 cells at 5 m).
   int opening_size_px = 2;
   // Geometric requirements of a rock candidate (paper: the 30 cm - 1 m class).
-  double min_diameter_m = 0.12;      // lateral extent, seen across the line of sight (m)
+  double min_diameter_m = 0.15;      // lateral extent, seen across the line of sight (m; docs/cm.md, session 10)
   double max_diameter_m = 1.6;
   double min_height_m = 0.05;        // top above the ground plane (m)
   double max_height_m = 1.5;
   double min_height_ratio = 0.12;    // height / diameter: rejects low mounds
-  double min_peak_sigmas = 5.0;      // the top is at least this many local noise sigmas high
+  double min_peak_sigmas = 4.5;      // the top is at least this many local noise sigmas high
   double max_elongation = 3.5;       // ratio of the blob's principal axes (half-hidden rocks ~2)
   double min_range_m = 1.0;          // horizontal distance from the sensor (m)
   double max_range_m = 9.0;
@@ -105,6 +105,9 @@ struct RockCandidate {
   double range_m = 0;       // horizontal distance from the sensor (m)
   double sigma_m = 0;       // position uncertainty, 1-sigma per axis (m)
   double noise_sigma_m = 0; // local DEM height noise around it (m)
+  // Shape, for studies: the mean height of the blob's rim (its pixels next
+  // to the ground) and of the whole blob, over its highest point.
+  double rim_ratio = 0, fill_ratio = 0;
 };
 
 struct RockExtractionReport {

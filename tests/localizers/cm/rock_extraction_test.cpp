@@ -74,6 +74,36 @@ TEST(RockExtraction, FindsTheLandmarkClassOnSyntheticDems) {
   EXPECT_LT(std::sqrt(err2 / std::max(1, true_pos)), 0.15);
 }
 
+// The opened mask lies on the heights it was cut from: every rock pixel is
+// above the height threshold (an opening keeps part of the first mask), and
+// a square rock's blob is centred on it. OpenCV's opening with an even
+// kernel shifted the mask a pixel up and left: the rim it left behind was
+// ground, and the blob's centre a pixel off.
+TEST(RockExtraction, TheOpenedMaskLiesOnTheHeights) {
+  Raster dem(Georef{0.5, 6, 0.05, 120, 120}, 0.0f);
+  const int r0 = 40, c0 = 50, side = 8;  // a 0.4 m square block, 0.25 m high
+  for (int r = r0; r < r0 + side; ++r)
+    for (int c = c0; c < c0 + side; ++c) dem.data(r, c) = 0.25f;
+  RockExtractionOptions o;
+  o.sensor_in_level = {0, 3};
+  o.ground_window_m = 0;
+  RockExtractionDebug dbg;
+  RockExtractionReport rep;
+  const auto cands = ExtractRocks(dem, o, &rep, &dbg);
+  int rock_px = 0, below = 0;
+  for (int r = 0; r < dbg.mask.rows; ++r)
+    for (int c = 0; c < dbg.mask.cols; ++c) {
+      if (!dbg.mask(r, c)) continue;
+      ++rock_px;
+      below += !(dbg.height_above_ground(r, c) >= o.height_threshold_m);
+    }
+  EXPECT_EQ(rock_px, side * side);
+  EXPECT_EQ(below, 0);
+  ASSERT_EQ(cands.size(), 1u);
+  const Eigen::Vector2d centre(0.5 + (c0 + side / 2.0) * 0.05, 6 - (r0 + side / 2.0) * 0.05);
+  EXPECT_LT((cands[0].point_in_level - centre).norm(), 0.005);
+}
+
 // A DEM of hills like the second shortest octave of the hilly scenes
 // (7.5 m wavelength, crossed sines of 0.8 m amplitude: 0.56 /m of curvature
 // along each axis at a crest), 5 mm of noise, and optionally six rocks of
