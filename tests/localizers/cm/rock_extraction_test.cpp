@@ -71,7 +71,7 @@ TEST(RockExtraction, FindsTheLandmarkClassOnSyntheticDems) {
   EXPECT_GE(found, 0.9 * seen) << found << " of " << seen;
   EXPECT_LT(false_pos / static_cast<double>(frames), 1.0);
   EXPECT_GT(true_pos / static_cast<double>(frames), 1.5);
-  EXPECT_LT(std::sqrt(err2 / std::max(1, true_pos)), 0.15);
+  EXPECT_LT(std::sqrt(err2 / std::max(1, true_pos)), 0.10);  // 0.077 m (0.119 m with the mask a pixel off)
 }
 
 // The opened mask lies on the heights it was cut from: every rock pixel is
