@@ -351,7 +351,14 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
   // average, a right one positive. Scoring stops (returns -inf) as soon as
   // even perfect matches of the remaining landmarks could not reach `cutoff`.
   std::vector<int> used;
-  // t: the hypothesis' translation, (ct, st) the cosine and sine of its yaw.
+  // Landmark m's nearest orbital landmark within its gate under the
+  // hypothesis (t: its translation, (ct, st) the cosine and sine of its
+  // yaw), or -1; the squared distance in *d2.
+  auto counterpart = [&](int m, const Eigen::Vector2d& t, double ct, double st, const Gates& g, double* d2) {
+    const Eigen::Vector2d& p = local.points[m];
+    return orbital.Nearest(Eigen::Vector2d(ct * p.x() - st * p.y() + t.x(), st * p.x() + ct * p.y() + t.y()),
+                           g.radius[m], d2);
+  };
   auto score = [&](const Eigen::Vector2d& t, double ct, double st, const std::array<int, 3>& tri_o, const Gates& g,
                    double cutoff, int* extra, std::vector<std::pair<int, int>>* matches) {
     used.assign(tri_o.begin(), tri_o.end());
@@ -360,10 +367,8 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     for (int m = 0; m < n; ++m) {
       if (m == g.skip[0] || m == g.skip[1] || m == g.skip[2]) continue;
       if (s + g.tail[m] < cutoff) return -std::numeric_limits<double>::infinity();
-      const Eigen::Vector2d& p = local.points[m];
-      const Eigen::Vector2d q(ct * p.x() - st * p.y() + t.x(), st * p.x() + ct * p.y() + t.y());
       double d2 = 0;
-      const int k = orbital.Nearest(q, g.radius[m], &d2);
+      const int k = counterpart(m, t, ct, st, g, &d2);
       if (k < 0 || std::find(used.begin(), used.end(), k) != used.end()) {
         s += log_miss[m];
         continue;
@@ -403,10 +408,8 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     for (size_t i = 0; i < g.order.size(); ++i) {
       const int m = g.order[i];
       if (s + g.order_tail[i] < cutoff) return -std::numeric_limits<double>::infinity();
-      const Eigen::Vector2d& p = local.points[m];
-      const Eigen::Vector2d q(ct * p.x() - st * p.y() + t.x(), st * p.x() + ct * p.y() + t.y());
       double d2 = 0;
-      const int k = orbital.Nearest(q, g.radius[m], &d2);
+      const int k = counterpart(m, t, ct, st, g, &d2);
       took[m] = 0;
       if (k < 0 || k == tri_o[0] || k == tri_o[1] || k == tri_o[2]) {
         found[m] = -1;
@@ -472,10 +475,6 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     const double cos_gate = yaw_gate < M_PI ? std::cos(yaw_gate) : -2.0;
     const double window2 = o.window_sigmas * o.window_sigmas;
     const double tri_window_r[3] = {window_r[tri.v[0]], window_r[tri.v[1]], window_r[tri.v[2]]};
-    // The heading gate on the triangle's sides, for the index (a necessary
-    // condition: the same hypotheses, fewer triplets enumerated).
-    const SideCone cone = SideCone::OfRotationGate(src.data(), tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1],
-                                                   tri.tol[2], o.index.min_angle_deg, yaw_gate);
     auto visit = [&](int v0, int v1, int v2) {
       if (budget_spent) return;
       const int ov[3] = {v0, v1, v2};
@@ -530,13 +529,18 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     };
     if (triplet != nullptr) {
       // Only if the query of the triangle would visit it: its landmarks
-      // moved since, and so did the windows.
+      // moved since, and so did the windows. (Without the side cone: for one
+      // triplet the heading gate in visit() decides the same for less.)
       const std::array<int, 3>& ov = *triplet;
       if (index->Admits(tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1], tri.tol[2], src.data(), tri_window_r,
-                        cone, ov[0], ov[1], ov[2]))
+                        SideCone(), ov[0], ov[1], ov[2]))
         visit(ov[0], ov[1], ov[2]);
       return;
     }
+    // The heading gate on the triangle's sides, for the index (a necessary
+    // condition: the same hypotheses, fewer triplets enumerated).
+    const SideCone cone = SideCone::OfRotationGate(src.data(), tri.s[0], tri.s[1], tri.s[2], tri.tol[0], tri.tol[1],
+                                                   tri.tol[2], o.index.min_angle_deg, yaw_gate);
     // A new triangle of an incremental search is asked once. In a search of
     // every triangle, one of the same landmarks is asked again at a later
     // whole search of the run (every attempt without `memory`, a forced one,

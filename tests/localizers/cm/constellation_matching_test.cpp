@@ -117,6 +117,17 @@ TEST(MatchConstellation, DenseFieldWideWindow) {
   EXPECT_GE(estimated, 2);  // 30 precise landmarks: the truth stands out
 }
 
+// Two searches that must agree to the bit: their message, hypotheses
+// counted and dropped, best score and best pose.
+void ExpectTheSameSearch(const ConstellationMatchingReport& a, const ConstellationMatchingReport& b) {
+  EXPECT_EQ(a.message, b.message);
+  EXPECT_EQ(a.hypotheses, b.hypotheses);
+  EXPECT_EQ(a.pruned, b.pruned);
+  EXPECT_EQ(a.best_score, b.best_score);
+  EXPECT_EQ(a.best_world_from_rover.x, b.best_world_from_rover.x);
+  EXPECT_EQ(a.best_world_from_rover.yaw, b.best_world_from_rover.yaw);
+}
+
 // The attempts of a run share one index, whose cache answers the triangles
 // asked before: every attempt gives what the same index without its cache
 // gives, to the bit, while the network grows and the window widens.
@@ -138,12 +149,7 @@ TEST(MatchConstellation, ACachedIndexAnswersAsAnUncachedOne) {
     const bool a = MatchConstellation(local, s.orbital, &shared, cov, ConstellationMatchingOptions(), &with_cache);
     const bool b = MatchConstellation(local, s.orbital, &uncached, cov, ConstellationMatchingOptions(), &fresh_rep);
     ASSERT_EQ(a, b) << "attempt " << attempt;
-    EXPECT_EQ(with_cache.message, fresh_rep.message);
-    EXPECT_EQ(with_cache.hypotheses, fresh_rep.hypotheses);
-    EXPECT_EQ(with_cache.pruned, fresh_rep.pruned);
-    EXPECT_EQ(with_cache.best_score, fresh_rep.best_score);
-    EXPECT_EQ(with_cache.best_world_from_rover.x, fresh_rep.best_world_from_rover.x);
-    EXPECT_EQ(with_cache.best_world_from_rover.yaw, fresh_rep.best_world_from_rover.yaw);
+    ExpectTheSameSearch(with_cache, fresh_rep);
     EXPECT_EQ(fresh_rep.cached_queries, 0);
     cached += with_cache.cached_queries;
   }
@@ -177,14 +183,9 @@ TEST(MatchConstellation, BoundedScoringDecidesAsTheLandmarkOrder) {
     const bool ok_a = MatchConstellation(s.local, s.orbital, &i1, cov, bounded, &a);
     const bool ok_b = MatchConstellation(s.local, s.orbital, &i2, cov, in_order, &b);
     ASSERT_EQ(ok_a, ok_b) << "trial " << trial;
-    EXPECT_EQ(a.message, b.message);
-    EXPECT_EQ(a.hypotheses, b.hypotheses);
-    EXPECT_EQ(a.pruned, b.pruned);
-    EXPECT_EQ(a.best_score, b.best_score);
+    ExpectTheSameSearch(a, b);
     EXPECT_EQ(a.second_score, b.second_score);
     EXPECT_EQ(a.best_extra, b.best_extra);
-    EXPECT_EQ(a.best_world_from_rover.x, b.best_world_from_rover.x);
-    EXPECT_EQ(a.best_world_from_rover.yaw, b.best_world_from_rover.yaw);
     estimated += ok_a;
     pruned += a.pruned;
   }
