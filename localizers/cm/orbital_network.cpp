@@ -51,6 +51,8 @@ OrbitalNetwork::OrbitalNetwork(std::vector<loc::OrbitalLandmark> landmarks, doub
   for (size_t k = 0; k < landmarks_.size(); ++k) cell_items_[fill[cell_of[k]]++] = static_cast<int>(k);
   points_.reserve(landmarks_.size());
   for (const auto& l : landmarks_) points_.push_back(l.point_in_world);
+  cell_points_.reserve(landmarks_.size());
+  for (const int k : cell_items_) cell_points_.push_back(points_[k]);
 }
 
 void OrbitalNetwork::Near(const Eigen::Vector2d& p, double radius, std::vector<int>* out) const {
@@ -58,10 +60,8 @@ void OrbitalNetwork::Near(const Eigen::Vector2d& p, double radius, std::vector<i
   if (!CellRange(p, radius, &i0, &i1, &j0, &j1)) return;
   const double r2 = radius * radius;
   for (int j = j0; j <= j1; ++j)
-    for (int c = cell_start_[CellIndex(i0, j)]; c < cell_start_[CellIndex(i1, j) + 1]; ++c) {
-      const int k = cell_items_[c];
-      if ((points_[k] - p).squaredNorm() <= r2) out->push_back(k);
-    }
+    for (int c = cell_start_[CellIndex(i0, j)]; c < cell_start_[CellIndex(i1, j) + 1]; ++c)
+      if ((cell_points_[c] - p).squaredNorm() <= r2) out->push_back(cell_items_[c]);
 }
 
 double OrbitalNetwork::AreaWithin(const Eigen::Vector2d& c, double r) const {

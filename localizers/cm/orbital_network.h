@@ -33,26 +33,27 @@ class OrbitalNetwork {
   // Indices of the landmarks within `radius_m` of `p` (appended).
   void Near(const Eigen::Vector2d& p, double radius_m, std::vector<int>* out) const;
   // Nearest landmark within `radius_m`, or -1; its squared distance in *d2.
-  // Inline: the hot path of CM's scoring.
-  int Nearest(const Eigen::Vector2d& p, double radius_m, double* d2) const {
+  // Inline: the hot path of CM's scoring (a call cost a fifth of it).
+  [[gnu::always_inline]] int Nearest(const Eigen::Vector2d& p, double radius_m, double* d2) const {
     int best = -1;
     double best_d2 = radius_m * radius_m;
     if (d2) *d2 = best_d2;
     int i0, i1, j0, j1;
     if (!CellRange(p, radius_m, &i0, &i1, &j0, &j1)) return -1;
-    for (int j = j0; j <= j1; ++j) {
-      const int* it = cell_items_.data() + cell_start_[CellIndex(i0, j)];
-      const int* last = cell_items_.data() + cell_start_[CellIndex(i1, j) + 1];
-      for (; it != last; ++it) {
-        const double d = (points_[*it] - p).squaredNorm();
+    // Row by row, each row's cells one run of the CSR arrays.
+    const int* start = cell_start_.data() + CellIndex(i0, j0);
+    const int span = i1 - i0 + 1;
+    const Eigen::Vector2d* pts = cell_points_.data();
+    for (int j = j0; j <= j1; ++j, start += nx_)
+      for (int c = start[0], last = start[span]; c < last; ++c) {
+        const double d = (pts[c] - p).squaredNorm();
         if (d <= best_d2) {
           best_d2 = d;
-          best = *it;
+          best = c;
         }
       }
-    }
     if (d2) *d2 = best_d2;
-    return best;
+    return best < 0 ? -1 : cell_items_[best];
   }
   // Landmarks per m^2 over the bounding box of the network (0 if empty).
   double density_per_m2() const { return density_; }
@@ -82,6 +83,7 @@ class OrbitalNetwork {
   double cell_ = 2.0, inv_cell_ = 0.5, x0_ = 0, y0_ = 0, x1_ = 0, y1_ = 0, density_ = 0;
   int nx_ = 0, ny_ = 0;
   std::vector<int> cell_start_, cell_items_;  // CSR grid, cells in row-major order
+  std::vector<Eigen::Vector2d> cell_points_; // cell_items_' positions, in the same order
   std::vector<Eigen::Vector2d> points_;      // landmarks_[k].point_in_world, packed for the queries
 };
 
