@@ -167,12 +167,25 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     };
     if (!ok(pi, pj, pk) || !ok(pj, pk, pi) || !ok(pk, pi, pj)) return false;
     const double cross = (pj - pi).x() * (pk - pi).y() - (pj - pi).y() * (pk - pi).x();
-    t->v = cross > 0 ? std::array<int, 3>{i, j, k} : std::array<int, 3>{i, k, j};
+    const std::array<int, 3> ccw = cross > 0 ? std::array<int, 3>{i, j, k} : std::array<int, 3>{i, k, j};
+    double side[3], tol[3];
+    for (int e = 0; e < 3; ++e) {
+      const int a = ccw[e], b = ccw[(e + 1) % 3];
+      side[e] = (local.points[a] - local.points[b]).norm();
+      tol[e] = o.side_tolerance_sigmas * std::sqrt(pair_var[a * n + b] + 2 * orb_var);
+    }
+    // The index pairs the orbital landmarks at sides 0 and 2 from a first
+    // vertex, so many as the annuli's areas (side x tolerance) multiplied:
+    // the widest annulus is side 1, away from the first vertex.
+    int widest = 0;
+    for (int e = 1; e < 3; ++e)
+      if (side[e] * tol[e] > side[widest] * tol[widest]) widest = e;
+    const int r = (widest + 2) % 3;
     double logtol = 0;
     for (int e = 0; e < 3; ++e) {
-      const int a = t->v[e], b = t->v[(e + 1) % 3];
-      t->s[e] = (local.points[a] - local.points[b]).norm();
-      t->tol[e] = o.side_tolerance_sigmas * std::sqrt(pair_var[a * n + b] + 2 * orb_var);
+      t->v[e] = ccw[(r + e) % 3];
+      t->s[e] = side[(r + e) % 3];
+      t->tol[e] = tol[(r + e) % 3];
       logtol += std::log(t->tol[e]);
     }
     t->priority = std::log(conf[i] * conf[j] * conf[k]) - logtol;
