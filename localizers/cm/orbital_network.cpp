@@ -31,6 +31,8 @@ OrbitalNetwork::OrbitalNetwork(std::vector<loc::OrbitalLandmark> landmarks, doub
   y1_ = mx.y();
   nx_ = static_cast<int>((mx.x() - x0_) * inv_cell_) + 1;
   ny_ = static_cast<int>((mx.y() - y0_) * inv_cell_) + 1;
+  nxd_ = nx_;
+  nyd_ = ny_;
   if (static_cast<double>(nx_) * ny_ > 5e7)
     throw Error("OrbitalNetwork: the network spans too large an area for a " + std::to_string(cell_m) +
                 " m grid");

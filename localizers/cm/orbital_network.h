@@ -71,17 +71,18 @@ class OrbitalNetwork {
     if (landmarks_.empty()) return false;
     const double u0 = (p.x() - radius - x0_) * inv_cell_, u1 = (p.x() + radius - x0_) * inv_cell_;
     const double v0 = (p.y() - radius - y0_) * inv_cell_, v1 = (p.y() + radius - y0_) * inv_cell_;
-    if (!(u1 >= 0 && v1 >= 0 && u0 < nx_ && v0 < ny_)) return false;
-    *i0 = u0 > 0 ? static_cast<int>(u0) : 0;
-    *i1 = std::min(nx_ - 1, static_cast<int>(u1));
-    *j0 = v0 > 0 ? static_cast<int>(v0) : 0;
-    *j1 = std::min(ny_ - 1, static_cast<int>(v1));
+    if (!(u1 >= 0 && v1 >= 0 && u0 < nxd_ && v0 < nyd_)) return false;
+    *i0 = static_cast<int>(std::max(u0, 0.0));
+    *i1 = static_cast<int>(std::min(u1, nxd_ - 1));
+    *j0 = static_cast<int>(std::max(v0, 0.0));
+    *j1 = static_cast<int>(std::min(v1, nyd_ - 1));
     return true;
   }
   std::vector<loc::OrbitalLandmark> landmarks_;
   uint64_t serial_ = 0;
   double cell_ = 2.0, inv_cell_ = 0.5, x0_ = 0, y0_ = 0, x1_ = 0, y1_ = 0, density_ = 0;
   int nx_ = 0, ny_ = 0;
+  double nxd_ = 0, nyd_ = 0;  // nx_, ny_ (no conversion per query)
   std::vector<int> cell_start_, cell_items_;  // CSR grid, cells in row-major order
   std::vector<Eigen::Vector2d> cell_points_; // cell_items_' positions, in the same order
   std::vector<Eigen::Vector2d> points_;      // landmarks_[k].point_in_world, packed for the queries
