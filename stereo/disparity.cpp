@@ -97,6 +97,24 @@ void CrossCheck(cv::Mat1f* disparity, const cv::Mat1f& right_disparity, float to
   }
 }
 
+// Invalidates the disparities whose left window (side `block`) has a
+// standard deviation of the grey levels below `min_std`: there SGBM's costs
+// are flat and its disparity is arbitrary.
+void TextureCheck(cv::Mat1f* disparity, const cv::Mat& left, int block, double min_std) {
+  cv::Mat1f img, mean, mean2;
+  left.convertTo(img, CV_32F);
+  cv::boxFilter(img, mean, CV_32F, cv::Size(block, block), cv::Point(-1, -1), true, cv::BORDER_REFLECT);
+  cv::boxFilter(img.mul(img), mean2, CV_32F, cv::Size(block, block), cv::Point(-1, -1), true, cv::BORDER_REFLECT);
+  const float min_var = static_cast<float>(min_std * min_std);
+  cv::Mat1f& d = *disparity;
+  for (int r = 0; r < d.rows; ++r) {
+    float* row = d[r];
+    const float *m = mean[r], *m2 = mean2[r];
+    for (int x = 0; x < d.cols; ++x)
+      if (m2[x] - m[x] * m[x] < min_var) row[x] = kNaN;
+  }
+}
+
 }  // namespace
 
 cv::Mat1f ComputeDisparity(const cv::Mat& left, const cv::Mat& right, const DisparityOptions& o,
@@ -126,6 +144,7 @@ cv::Mat1f ComputeDisparity(const cv::Mat& left, const cv::Mat& right, const Disp
     cv::flip(dr_flipped, dr, 1);
     CrossCheck(&d, dr, static_cast<float>(o.lr_tolerance_px));
   }
+  if (o.min_texture_std > 0) TextureCheck(&d, left, o.block_size, o.min_texture_std);
   return d;
 }
 

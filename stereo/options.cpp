@@ -49,6 +49,8 @@ void DisparityOptions::Check() const {
   if (!(lr_tolerance_px >= 0)) Bad("disparity.lr_tolerance_px", Str(lr_tolerance_px), "must be >= 0");
   if (speckle_window_px < 0) Bad("disparity.speckle_window_px", Str(speckle_window_px), "must be >= 0");
   if (speckle_range_px < 1) Bad("disparity.speckle_range_px", Str(speckle_range_px), "must be >= 1");
+  if (!(min_texture_std >= 0 && std::isfinite(min_texture_std)))
+    Bad("disparity.min_texture_std", Str(min_texture_std), "must be >= 0 (grey levels)");
 }
 
 int DisparityOptions::NumDisparities(double fx_px, double baseline_m) const {
@@ -117,7 +119,8 @@ nlohmann::json StereoOptions::ToJson() const {
         {"pre_filter_cap", d.pre_filter_cap}, {"uniqueness_ratio", d.uniqueness_ratio},
         {"lr_max_diff_px", d.lr_max_diff_px}, {"lr_check", d.lr_check},
         {"lr_tolerance_px", d.lr_tolerance_px}, {"speckle_window_px", d.speckle_window_px},
-        {"speckle_range_px", d.speckle_range_px}, {"pad_left", d.pad_left}}},
+        {"speckle_range_px", d.speckle_range_px}, {"pad_left", d.pad_left},
+        {"min_texture_std", d.min_texture_std}}},
       {"cloud",
        {{"sigma_disparity_px", cloud.sigma_disparity_px},
         {"max_depth_sigma_m", cloud.max_depth_sigma_m}, {"min_depth_m", cloud.min_depth_m}}},
@@ -161,6 +164,7 @@ StereoOptions StereoOptions::FromJson(const nlohmann::json& j, const std::string
   get(d.speckle_window_px, "disparity.speckle_window_px");
   get(d.speckle_range_px, "disparity.speckle_range_px");
   get(d.pad_left, "disparity.pad_left");
+  get(d.min_texture_std, "disparity.min_texture_std");
   get(o.cloud.sigma_disparity_px, "cloud.sigma_disparity_px");
   get(o.cloud.max_depth_sigma_m, "cloud.max_depth_sigma_m");
   get(o.cloud.min_depth_m, "cloud.min_depth_m");

@@ -31,6 +31,9 @@ struct DisparityOptions {
   int speckle_range_px = 2;      // px, disparity variation inside one blob
   bool pad_left = true;          // pad both images on the left by num_disparities columns so
                                  // that SGBM also matches the left border band
+  double min_texture_std = 1.5;  // grey levels: a left pixel whose block_size² window varies
+                                 // less is not matched (a uniform sky takes arbitrary
+                                 // disparities, walls at the camera's height); 0 disables
   void Check() const;
   // The numDisparities used for a camera of focal fx_px and baseline_m.
   int NumDisparities(double fx_px, double baseline_m) const;

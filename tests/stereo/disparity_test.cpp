@@ -94,6 +94,36 @@ TEST(Disparity, InvalidIsNaNAndValuesAreInRange) {
   EXPECT_GT(nan, 0);  // occlusions exist in Aloe
 }
 
+// A uniform sky over the Aloe pair (its top 40 rows grey 200 in both
+// images): SGBM gives part of it disparities, which the cloud would place
+// as a wall (on generated frames, the sky's rows made walls 1.5 m high at
+// 3.6 m); the texture check leaves the sky unmatched and the rest as it was.
+TEST(Disparity, AUniformSkyIsNotMatched) {
+  Aloe a = HalfAloe();
+  const int sky_rows = 40;
+  a.left.rowRange(0, sky_rows).setTo(200);
+  a.right.rowRange(0, sky_rows).setTo(200);
+  DisparityOptions o;
+  o.min_texture_std = 0;
+  const cv::Mat1f bare = ComputeDisparity(a.left, a.right, o, 112);
+  o = DisparityOptions();
+  const cv::Mat1f checked = ComputeDisparity(a.left, a.right, o, 112);
+  auto valid = [](const cv::Mat1f& d, int r0, int r1) {
+    int n = 0;
+    for (int r = r0; r < r1; ++r)
+      for (int c = 0; c < d.cols; ++c) n += !std::isnan(d(r, c));
+    return n;
+  };
+  const int inside = sky_rows - o.block_size / 2;  // rows whose whole window is sky
+  EXPECT_GT(valid(bare, 0, inside), 1000);  // the fault the check removes
+  EXPECT_EQ(valid(checked, 0, inside), 0);
+  const int rest_bare = valid(bare, sky_rows + o.block_size, bare.rows);
+  const int rest = valid(checked, sky_rows + o.block_size, checked.rows);
+  EXPECT_GT(rest, 0.98 * rest_bare) << rest << " of " << rest_bare;  // 98.4 %: Aloe has flat patches
+  o.min_texture_std = -1;
+  EXPECT_NE(ErrorText([&] { o.Check(); }).find("disparity.min_texture_std"), std::string::npos);
+}
+
 TEST(Disparity, BadPairsGiveClearErrors) {
   const Aloe a = HalfAloe();
   const DisparityOptions o;
