@@ -60,8 +60,10 @@ struct ConstellationMatchingOptions {
   // ... plus this times ln(1 + hypotheses scored): the more hypotheses, the
   // higher the best wrong one scores by chance. On the refined scores
   // (rescore_refined), campaign/studies/cm.json: 0 gives 0.7 % of the runs
-  // > 10 m off, 0.25 none in 2 x 880 runs (seeds 505, 606; docs/cm.md).
-  double ambiguity_margin_per_log_hypothesis = 0.25;
+  // > 10 m off, 0.25 none in 2 x 880 runs (seeds 505, 606; docs/cm.md);
+  // after the stereo's texture check 0.25 let one chance alignment through
+  // in 5 x 1760 runs, 0.3 none (session 11, docs/cm.md).
+  double ambiguity_margin_per_log_hypothesis = 0.3;
   // min_score grows by this times ln(1 + hypotheses scored) too, and is
   // checked on the cross-validated score of the best (rescore_refined: each
   // match scored at the pose fitted without it): when the true hypothesis
