@@ -61,9 +61,9 @@ void OrbitalNetwork::Near(const Eigen::Vector2d& p, double radius, std::vector<i
   int i0, i1, j0, j1;
   if (!CellRange(p, radius, &i0, &i1, &j0, &j1)) return;
   const double r2 = radius * radius;
-  for (int j = j0; j <= j1; ++j)
-    for (int c = cell_start_[CellIndex(i0, j)]; c < cell_start_[CellIndex(i1, j) + 1]; ++c)
-      if ((cell_points_[c] - p).squaredNorm() <= r2) out->push_back(cell_items_[c]);
+  ForEachInCells(i0, i1, j0, j1, [&](int c) {
+    if ((cell_points_[c] - p).squaredNorm() <= r2) out->push_back(cell_items_[c]);
+  });
 }
 
 double OrbitalNetwork::AreaWithin(const Eigen::Vector2d& c, double r) const {

@@ -40,18 +40,14 @@ class OrbitalNetwork {
     if (d2) *d2 = best_d2;
     int i0, i1, j0, j1;
     if (!CellRange(p, radius_m, &i0, &i1, &j0, &j1)) return -1;
-    // Row by row, each row's cells one run of the CSR arrays.
-    const int* start = cell_start_.data() + CellIndex(i0, j0);
-    const int span = i1 - i0 + 1;
     const Eigen::Vector2d* pts = cell_points_.data();
-    for (int j = j0; j <= j1; ++j, start += nx_)
-      for (int c = start[0], last = start[span]; c < last; ++c) {
-        const double d = (pts[c] - p).squaredNorm();
-        if (d <= best_d2) {
-          best_d2 = d;
-          best = c;
-        }
+    ForEachInCells(i0, i1, j0, j1, [&](int c) {
+      const double d = (pts[c] - p).squaredNorm();
+      if (d <= best_d2) {
+        best_d2 = d;
+        best = c;
       }
+    });
     if (d2) *d2 = best_d2;
     return best < 0 ? -1 : cell_items_[best];
   }
@@ -64,6 +60,15 @@ class OrbitalNetwork {
 
  private:
   int CellIndex(int i, int j) const { return j * nx_ + i; }
+  // f(c) for the CSR position c of every landmark in cells [i0, i1] x
+  // [j0, j1], row by row (each row's cells one run of the CSR arrays).
+  template <typename F>
+  [[gnu::always_inline]] void ForEachInCells(int i0, int i1, int j0, int j1, F&& f) const {
+    const int* start = cell_start_.data() + CellIndex(i0, j0);
+    const int span = i1 - i0 + 1;
+    for (int j = j0; j <= j1; ++j, start += nx_)
+      for (int c = start[0], last = start[span]; c < last; ++c) f(c);
+  }
   // Grid cells covering the box of half-side `radius` around p; false when
   // none. The grid starts at the network's minimum, so a box entirely below
   // or above it is empty; otherwise the clamp does floor()'s work.
