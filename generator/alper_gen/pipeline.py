@@ -45,6 +45,11 @@ class Plan:
         self.gravel_protos = rocks.prototypes(self.spec, rocks.GRAVEL_PROTOTYPES, 1, "gravel-prototypes")
         self.rocks_time_s = time.time() - t0
 
+    def tilt_stats(self) -> Dict[str, float]:
+        """Median and largest tilt of the rover over the acquisitions (deg)."""
+        tilt = trajectory.tilt_deg(np.array([a["R"] for a in self.acqs]))
+        return {"median": round(float(np.median(tilt)), 2), "max": round(float(np.max(tilt)), 2)}
+
     def world_from_camera(self, acq: Dict[str, Any]) -> np.ndarray:
         return trajectory.world_from_rover(acq) @ camera.rover_from_camera(self.spec["camera"], acq["pan"], acq["tilt"])
 
@@ -186,13 +191,15 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
     man.data["stats"] = {"rocks": {k: v for k, v in plan.pop["stats"].items()},
                          "catalogued_rocks": int(np.sum(plan.pop["diameter"] >= 0.2)),
                          "craters": int(len(plan.terrain.craters)),
-                         "path_length_m": trajectory.path_length(plan.path)}
+                         "path_length_m": trajectory.path_length(plan.path),
+                         "rover_tilt_deg": plan.tilt_stats()}
     timings["plan_s"] = round(time.time() - t0, 3)
     timings["plan_cpu_s"] = round(time.process_time(), 3)
     man.save()
-    log("%s: planned %d frames, %d rocks >= 0.2 m, %d gravel, %d craters (%.1f s)" % (
+    log("%s: planned %d frames, %d rocks >= 0.2 m, %d gravel, %d craters, rover tilt median %.1f deg, max %.1f (%.1f s)" % (
         spec["name"], len(plan.acqs), man.data["stats"]["catalogued_rocks"], plan.pop["stats"]["gravel"],
-        len(plan.terrain.craters), time.time() - t0))
+        len(plan.terrain.craters), man.data["stats"]["rover_tilt_deg"]["median"],
+        man.data["stats"]["rover_tilt_deg"]["max"], time.time() - t0))
 
     # -- Blender scene ---------------------------------------------------------
     t0 = time.time()

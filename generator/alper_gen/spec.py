@@ -84,10 +84,10 @@ SCHEMA: Dict[str, Any] = {
             "wavelength_m": F("number", 1.2, "m", 0.1, 10, doc="longest wavelength of the micro-relief (octaves halve it down to the fine mesh spacing x 4)"),
         },
         "hills": {
-            "amplitude_m": F("number", 2.5, "m", 0, 30, doc="r.m.s. height of the hills (relief = hilly)"),
+            "amplitude_m": F("number", 1.0, "m", 0, 30, doc="r.m.s. height of the hills (relief = hilly); the defaults tilt the rover 6-12 deg on the median acquisition, at most 19 deg on the paper17 paths (rover.max_tilt_deg)"),
             "wavelength_m": F("number", 30.0, "m", 2, 400, doc="wavelength of the first (largest) octave"),
             "octaves": F("integer", 4, "", 1, 8, doc="number of octaves, each half the wavelength of the previous one"),
-            "persistence": F("number", 0.45, "", 0.1, 0.9, doc="amplitude ratio of successive octaves"),
+            "persistence": F("number", 0.3, "", 0.1, 0.9, doc="amplitude ratio of successive octaves (at 0.5 each octave is about as steep as the previous one)"),
         },
         "craters": {
             "coverage": F("number", 0.35, "", 0, 2, doc="total crater area / terrain area (sum of pi D^2/4; >1 means overlapping generations)"),
@@ -98,6 +98,7 @@ SCHEMA: Dict[str, Any] = {
             "rim_ratio": F("number", 0.036, "", 0, 0.1, doc="rim height above the surroundings / D of a fresh crater"),
             "degraded_fraction": F("number", 0.5, "", 0, 1, doc="fraction of craters that are degraded (shallower, lower and smoother rim)"),
             "background_amplitude_m": F("number", 0.3, "m", 0, 10, doc="r.m.s. height of the gentle undulation under the craters (hills wavelength and octaves)"),
+            "max_path_wall_slope_deg": F("number", 20.0, "deg", 1, 89, doc="a crater within 2 radii + 1 m of the rover's path whose steepest slope (bowl, rim or ejecta) is steeper is made shallower, depth and rim scaled together down to this slope, as a traverse avoids fresh steep walls (rover.max_tilt_deg)"),
         },
         "heightmap": {
             "path": F("string", "", doc="EXR (channel Y, R or V) or PNG (8/16-bit grey or RGB) heightmap stretched over the terrain, row 0 = north; relative paths are relative to the spec file", nullable=False),
@@ -212,6 +213,7 @@ SCHEMA: Dict[str, Any] = {
     "rover": {
         "wheelbase_m": F("number", 1.0, "m", 0.1, 5, doc="front-to-rear wheel distance (pitch from terrain)"),
         "track_m": F("number", 0.8, "m", 0.1, 5, doc="left-to-right wheel distance (roll from terrain)"),
+        "max_tilt_deg": F("number", 30.0, "deg", 1, 60, doc="steepest tilt of the rover (from its wheel contacts) a path may have; a steeper one is refused, as no rover drives it"),
     },
     "odometry": {
         "scale_error_pct": F("number", 2.0, "%", -50, 50, doc="systematic error of the travelled distance"),

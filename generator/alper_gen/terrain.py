@@ -70,6 +70,7 @@ class Terrain:
         self.craters = np.zeros((0, 6))  # x, y, D, depth, rim, degradation
         if self.relief == "cratered":
             self.craters = self._make_craters(stream(seed, "craters"))
+            self._ease_path_craters()
         self.hmap = None
         if self.relief == "heightmap":
             from .images import read_heightmap
@@ -92,6 +93,32 @@ class Terrain:
         rim = c["rim_ratio"] * d * (1 - 0.8 * s)
         order = np.argsort(-d, kind="stable")  # big (old) first
         return np.stack([x, y, d, depth, rim, s], axis=1)[order]
+
+    def _ease_path_craters(self) -> None:
+        """Make the craters near the rover's path no steeper than craters.max_path_wall_slope_deg.
+
+        The profile is linear in (depth, rim) for a given degradation, so
+        scaling both scales every slope of the crater by the same factor.
+        Craters overlapping one another may still add up to a steeper slope:
+        the rover's tilt check (trajectory.check_tilt) has the last word.
+        """
+        from .trajectory import plan_path  # the path depends on the spec only
+
+        c = self.spec["terrain"]["craters"]
+        if len(self.craters) == 0:
+            return
+        poly = plan_path(self.spec)[::10]  # 10 cm
+        limit = math.tan(math.radians(c["max_path_wall_slope_deg"]))
+        rho = np.linspace(0.0, 4.0, 801)
+        for k, (cx, cy, d, depth, rim, s) in enumerate(self.craters):
+            radius = d / 2
+            if np.min(np.hypot(poly[:, 0] - cx, poly[:, 1] - cy)) > 2 * radius + 1.0:
+                continue
+            z = self.crater_profile(rho, depth, rim, s)
+            steepest = np.max(np.abs(np.diff(z))) / ((rho[1] - rho[0]) * radius)
+            if steepest > limit:
+                self.craters[k, 3] *= limit / steepest
+                self.craters[k, 4] *= limit / steepest
 
     @staticmethod
     def crater_profile(rho: np.ndarray, depth: float, rim: float, s: float) -> np.ndarray:

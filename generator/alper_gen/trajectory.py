@@ -123,6 +123,23 @@ def rover_pose(terrain, spec: Dict[str, Any], x: np.ndarray, y: np.ndarray, head
     return R, t
 
 
+def tilt_deg(R: np.ndarray) -> np.ndarray:
+    """The rover's tilt (angle of its z axis from the vertical, deg) of world_from_rover rotations (N, 3, 3)."""
+    return np.degrees(np.arccos(np.clip(R[:, 2, 2], -1.0, 1.0)))
+
+
+def check_tilt(spec: Dict[str, Any], s_acq: np.ndarray, R: np.ndarray, t: np.ndarray) -> None:
+    """Refuse a path that tilts the rover beyond rover.max_tilt_deg (every acquisition, before any frames subset)."""
+    tilt = tilt_deg(R)
+    limit = spec["rover"]["max_tilt_deg"]
+    k = int(np.argmax(tilt))
+    if tilt[k] > limit:
+        raise SpecError("trajectory: the rover would tilt %.1f deg at %.1f m along the path, (%.1f, %.1f) m, where "
+                        "rover.max_tilt_deg allows %.1f (median tilt %.1f deg): no rover drives that; lower the relief "
+                        "(terrain.hills.amplitude_m, terrain.craters.max_path_wall_slope_deg), move the path or raise "
+                        "rover.max_tilt_deg" % (tilt[k], s_acq[k], t[k, 0], t[k, 1], limit, float(np.median(tilt))))
+
+
 def acquisitions(spec: Dict[str, Any], terrain, poly: np.ndarray) -> List[Dict[str, Any]]:
     """Every acquisition of the dataset (after the frames subset), in order."""
     a = spec["acquisition"]
@@ -139,6 +156,7 @@ def acquisitions(spec: Dict[str, Any], terrain, poly: np.ndarray) -> List[Dict[s
     ya = np.interp(np.clip(s_acq + e, 0, L), s_path, poly[:, 1]) - np.interp(np.clip(s_acq - e, 0, L), s_path, poly[:, 1])
     heading = np.arctan2(ya, xa)
     R, t = rover_pose(terrain, spec, x, y, heading)
+    check_tilt(spec, s_acq, R, t)
     speed = spec["trajectory"]["speed_m_s"]
     settings = ptu_settings(spec)
     out = []

@@ -217,7 +217,8 @@ class CraterTest(unittest.TestCase):
     def test_fresh_profile_depth_and_rim(self):
         s = spec.resolve({"terrain": {"relief": "cratered", "size_x_m": 200, "size_y_m": 200,
                                       "craters": {"degraded_fraction": 0.0, "coverage": 0.08,
-                                                  "background_amplitude_m": 0.0}}})
+                                                  "background_amplitude_m": 0.0,
+                                                  "max_path_wall_slope_deg": 89.0}}})
         T = Terrain(s)
         c = T.craters
         checked = 0
@@ -240,6 +241,30 @@ class CraterTest(unittest.TestCase):
             self.assertLess(abs((rim - ring) / D / s["terrain"]["craters"]["rim_ratio"] - 1), 0.20)
             checked += 1
         self.assertGreater(checked, 3)
+
+    def test_craters_on_the_path_are_eased(self):
+        scene = os.path.join(REPO, "scenes", "paper17", "p17_12_cratered_sun20.json")
+        steep = spec.load(scene)
+        steep["terrain"]["craters"]["max_path_wall_slope_deg"] = 89.0
+        T0 = Terrain(steep)
+        P = trajectory.plan_path(steep)
+        # as drawn, the straight path crosses fresh walls no rover drives
+        with self.assertRaises(spec.SpecError) as cm:
+            trajectory.acquisitions(steep, T0, P)
+        self.assertIn("rover.max_tilt_deg", str(cm.exception))
+        s = spec.load(scene)
+        T = Terrain(s)
+        tilt = trajectory.tilt_deg(np.array([a["R"] for a in trajectory.acquisitions(s, T, P)]))
+        self.assertLess(tilt.max(), s["terrain"]["craters"]["max_path_wall_slope_deg"] + 3.0)
+        self.assertGreater(np.percentile(tilt, 90), 8.0)  # the path still goes through craters
+        # only craters near the path changed, and only in depth and rim, by one factor each
+        near = np.array([np.min(np.hypot(P[::10, 0] - c[0], P[::10, 1] - c[1])) <= c[2] + 1.0 for c in T0.craters])
+        changed = np.any(T.craters != T0.craters, axis=1)
+        self.assertGreater(changed.sum(), 0)
+        self.assertFalse(np.any(changed & ~near))
+        np.testing.assert_array_equal(T.craters[:, [0, 1, 2, 5]], T0.craters[:, [0, 1, 2, 5]])
+        np.testing.assert_allclose(T.craters[changed, 3] / T0.craters[changed, 3],
+                                   T.craters[changed, 4] / T0.craters[changed, 4])
 
     def test_size_frequency_coverage(self):
         s = spec.resolve({"terrain": {"relief": "cratered", "size_x_m": 400, "size_y_m": 400}})
@@ -347,6 +372,19 @@ class TrajectoryDriftTest(unittest.TestCase):
         yaw = lambda R: math.degrees(math.atan2(R[1, 0], R[0, 0]))
         dist = sum(np.linalg.norm(acq[k]["p"][:2] - acq[k - 1]["p"][:2]) for k in range(1, len(acq)))
         self.assertAlmostEqual(yaw(od[-1]["R"]) - yaw(acq[-1]["R"]), 0.5 * dist, delta=0.01)
+
+    def test_hills_a_rover_drives(self):
+        s = spec.resolve({"terrain": {"relief": "hilly"}})
+        P = trajectory.plan_path(s)
+        tilt = trajectory.tilt_deg(np.array([a["R"] for a in trajectory.acquisitions(s, Terrain(s), P)]))
+        self.assertGreater(np.median(tilt), 4.0)  # hilly, not flat
+        self.assertLess(tilt.max(), 25.0)
+        # the hills of the first defaults (2.5 m r.m.s., persistence 0.45) tilted it past 40 deg
+        steep = spec.resolve({"terrain": {"relief": "hilly", "hills": {"amplitude_m": 2.5, "persistence": 0.45}}})
+        with self.assertRaises(spec.SpecError) as cm:
+            trajectory.acquisitions(steep, Terrain(steep), P)
+        self.assertIn("rover.max_tilt_deg", str(cm.exception))
+        self.assertIn("terrain.hills.amplitude_m", str(cm.exception))
 
     def test_trajectory_outside_terrain_is_refused(self):
         s = spec.resolve({"trajectory": {"length_m": 70}})
