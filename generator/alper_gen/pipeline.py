@@ -94,9 +94,30 @@ def _with_defaults(scene: Dict[str, Any], defaults: Dict[str, Any]) -> Dict[str,
     return out
 
 
+def _shaping(spec: Dict[str, Any]) -> Dict[str, Any]:
+    """The spec without the terrain keys its relief does not read: the hills
+    shape hilly ground and the undulation under craters, the craters only
+    cratered ground, the heightmap only its own relief."""
+    out = dict(spec)
+    t = dict(out.get("terrain", {}))
+    relief = t.get("relief")
+    if relief not in ("hilly", "cratered"):
+        t.pop("hills", None)
+    if relief != "cratered":
+        t.pop("craters", None)
+    if relief != "heightmap":
+        t.pop("heightmap", None)
+    out["terrain"] = t
+    return out
+
+
 def same_scene(prev: Dict[str, Any], spec: Dict[str, Any]) -> Optional[str]:
-    ps = _with_defaults(prev.get("scene", {}), spec_mod.defaults())
-    cur = dict(spec)
+    stored = prev.get("scene", {})
+    if spec["terrain"]["relief"] == "cratered" and \
+            "max_path_wall_slope_deg" not in stored.get("terrain", {}).get("craters", {}):
+        return "scene rendered before the craters near the path were eased (terrain.craters.max_path_wall_slope_deg)"
+    ps = _shaping(_with_defaults(stored, spec_mod.defaults()))
+    cur = _shaping(spec)
     if ps != cur:
         keys = [k for k in set(ps) | set(cur) if ps.get(k) != cur.get(k)]
         return "scene differs in %s" % ", ".join(sorted(keys))

@@ -61,6 +61,32 @@ class SpecTest(unittest.TestCase):
                     trajectory.check_inside(s, trajectory.plan_path(s))
 
 
+class SameSceneTest(unittest.TestCase):
+    def manifest(self, scene):
+        from alper_gen import __version__
+        return {"scene": scene, "generator": {"version": __version__}}
+
+    def test_only_the_keys_a_relief_reads_make_another_scene(self):
+        from alper_gen import pipeline
+        flat = spec.resolve({})
+        old = json.loads(json.dumps(flat))
+        old["terrain"]["hills"].update(amplitude_m=2.5, persistence=0.45)  # the first hilly defaults
+        self.assertIsNone(pipeline.same_scene(self.manifest(old), flat))
+        hilly = spec.resolve({"terrain": {"relief": "hilly"}})
+        old = json.loads(json.dumps(hilly))
+        old["terrain"]["hills"]["persistence"] = 0.45
+        self.assertIn("terrain", pipeline.same_scene(self.manifest(old), hilly))
+        old["terrain"]["hills"]["persistence"] = 0.3
+        old["terrain"]["craters"]["coverage"] = 1.0  # not read on hilly ground
+        self.assertIsNone(pipeline.same_scene(self.manifest(old), hilly))
+        # a cratered dataset rendered before the craters near the path were eased
+        cratered = spec.resolve({"terrain": {"relief": "cratered"}})
+        old = json.loads(json.dumps(cratered))
+        self.assertIsNone(pipeline.same_scene(self.manifest(old), cratered))
+        del old["terrain"]["craters"]["max_path_wall_slope_deg"]
+        self.assertIn("eased", pipeline.same_scene(self.manifest(old), cratered))
+
+
 class CameraTest(unittest.TestCase):
     def test_blender_flip(self):
         m = np.eye(4)
