@@ -456,13 +456,22 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
                  -std::numeric_limits<double>::infinity(), extra, matches);
   };
   // Hypotheses below the best by more than any margin the decision could
-  // use do not matter: prune them. Nor do those below min_score by that
-  // margin: if the best passes min_score they cannot make it ambiguous, and
-  // if it does not there is no estimate anyway.
+  // use do not matter: prune them. Nor do those below the acceptance
+  // threshold by that margin: if the best passes it they cannot make it
+  // ambiguous, and if it does not there is no estimate anyway. The threshold
+  // grows with the hypotheses counted, of which those counted so far are a
+  // lower bound (docs/cm.md, Speed).
   const double prune_margin = o.ambiguity_margin + o.ambiguity_margin_per_log_hypothesis * std::log1p(o.max_hypotheses) + 1.0;
   Gates gates;
 
   bool budget_spent = false;
+  // What the thresholds will count, as far as known (see counted_hypotheses
+  // below): the earlier attempts' share, and the hypotheses scored from
+  // rep.hypotheses == counted_from on (not the carried ones).
+  const double counted_memory = new_only && memory->counted_triangles > 0
+                                    ? memory->counted_hypotheses * rep.triangles_skipped / memory->counted_triangles
+                                    : 0.0;
+  int counted_from = new_only ? std::numeric_limits<int>::max() : 0;
   const TripletIndex::CacheStats stats0 = index->cache_stats();
   // The hypotheses of a local triangle: those of the orbital triplets the
   // index finds for it, or of the one `triplet` given.
@@ -526,7 +535,12 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
         const Eigen::Vector3d d(dt.x(), dt.y(), yaw);
         prior_nll = 0.5 * d.dot(hp_inv * d);
       }
-      const double bar = top.empty() ? o.min_score : std::max(top[0].score, o.min_score);
+      // The acceptance threshold grows with the hypotheses counted: at least
+      // with those counted so far (the earlier attempts' share included).
+      const double counted_lower =
+          std::min<double>(o.max_hypotheses, counted_memory + std::max(0, rep.hypotheses - counted_from));
+      const double floor_score = o.min_score + o.min_score_per_log_hypothesis * std::log1p(counted_lower);
+      const double bar = top.empty() ? floor_score : std::max(top[0].score, floor_score);
       const double cutoff = bar - prune_margin + prior_nll;
       // Below the cutoff a hypothesis is dropped, whether its scoring stopped
       // early or not: what is kept does not depend on the order in which its
@@ -576,6 +590,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     search(tri, &triplet);
   }
   const int carried_hypotheses = rep.hypotheses;
+  counted_from = carried_hypotheses;
   for (const auto& tri : tris) {
     if (budget_spent || (!top.empty() && top[0].score >= o.early_stop_score)) break;
     ++rep.triangles_tried;

@@ -260,8 +260,9 @@ TEST(MatchConstellation, IncrementalAttemptSearchesTheNewTriangles) {
   EXPECT_EQ(r3.triangles_tried, whole.local_triangles);
 }
 
-// The true pose found at one attempt but refused (here: by an unreachable
-// threshold) is scored again at the next, whose only new landmark has
+// The true pose found at one attempt but refused (here: as ambiguous under
+// an unreachable margin; a score threshold would prune it, as the scoring
+// drops what could not pass) is scored again at the next, whose only new landmark has
 // no orbital counterpart: no new triangle can find it, the carried
 // hypothesis does.
 TEST(MatchConstellation, TheBestHypothesesOfAnAttemptCompeteAtTheNext) {
@@ -270,7 +271,7 @@ TEST(MatchConstellation, TheBestHypothesesOfAnAttemptCompeteAtTheNext) {
   for (size_t m = 0; m < s.local.landmarks.size(); ++m) s.local.landmarks[m].id = static_cast<int>(m);
   const Eigen::Matrix3d cov = Eigen::Vector3d(4, 4, 0.01).asDiagonal();
   ConstellationMatchingOptions strict;
-  strict.min_score_per_log_hypothesis = 100;  // scored as usual, refused at the end
+  strict.ambiguity_margin = 1000;  // every distinct hypothesis a witness: refused at the end
   LocalConstellation more = s.local;
   // A rock the orbital network lacks, 3 m from every orbital landmark's
   // place in O, among the others.
@@ -293,7 +294,7 @@ TEST(MatchConstellation, TheBestHypothesesOfAnAttemptCompeteAtTheNext) {
     MatchMemory memory;
     ConstellationMatchingReport r1, r2;
     ASSERT_FALSE(MatchConstellation(s.local, s.orbital, &index, cov, strict, &r1, &memory));
-    EXPECT_NE(r1.message.find("need"), std::string::npos) << r1.message;
+    EXPECT_NE(r1.message.find("ambiguous"), std::string::npos) << r1.message;
     ASSERT_FALSE(memory.carried.empty());
     if (!carry) memory.carried.clear();
     const bool ok = MatchConstellation(more, s.orbital, &index, cov, ConstellationMatchingOptions(), &r2, &memory);
