@@ -472,6 +472,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
                                     ? memory->counted_hypotheses * rep.triangles_skipped / memory->counted_triangles
                                     : 0.0;
   int counted_from = new_only ? std::numeric_limits<int>::max() : 0;
+  double floor_counted = -1, floor_score = o.min_score;
   const TripletIndex::CacheStats stats0 = index->cache_stats();
   // The hypotheses of a local triangle: those of the orbital triplets the
   // index finds for it, or of the one `triplet` given.
@@ -539,7 +540,12 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       // with those counted so far (the earlier attempts' share included).
       const double counted_lower =
           std::min<double>(o.max_hypotheses, counted_memory + std::max(0, rep.hypotheses - counted_from));
-      const double floor_score = o.min_score + o.min_score_per_log_hypothesis * std::log1p(counted_lower);
+      // Taken again when the count has grown by a percent (an older value is
+      // lower: still a bound), not a log per hypothesis.
+      if (counted_lower > floor_counted * 1.01 + 1) {
+        floor_counted = counted_lower;
+        floor_score = o.min_score + o.min_score_per_log_hypothesis * std::log1p(counted_lower);
+      }
       const double bar = top.empty() ? floor_score : std::max(top[0].score, floor_score);
       const double cutoff = bar - prune_margin + prior_nll;
       // Below the cutoff a hypothesis is dropped, whether its scoring stopped
