@@ -71,6 +71,32 @@ void ConstellationMatchingOptions::Check() const {
 
 namespace {
 
+// PriorTermLowerBound, inlined into the hypothesis loop.
+[[gnu::always_inline]] inline double PriorLower(const Eigen::Matrix3d& h_inv, const Eigen::Vector2d& dt, double ct,
+                                                double st) {
+  // The yaw y has the sign of st, and 2 (1 - ct) <= y^2 <= pi^2 (1 - ct) / 2
+  // for |y| <= pi (1 - cos y <= y^2 / 2, and cos y <= 1 - 2 y^2 / pi^2); the
+  // term is a quadratic in y, least at its vertex clamped to that interval.
+  const double q = h_inv(0, 0) * dt.x() * dt.x() + 2 * h_inv(0, 1) * dt.x() * dt.y() + h_inv(1, 1) * dt.y() * dt.y();
+  const double b = h_inv(0, 2) * dt.x() + h_inv(1, 2) * dt.y(), a = h_inv(2, 2);
+  const double om = std::max(0.0, 1 - ct);
+  const double ylo = std::sqrt(2 * om), yhi = M_PI * std::sqrt(0.5 * om);
+  auto least = [&](double lo, double hi) {
+    const double y = std::clamp(-b / a, lo, hi);
+    return 0.5 * (q + 2 * b * y + a * y * y);
+  };
+  const double l = st > 0 ? least(ylo, yhi) : st < 0 ? least(-yhi, -ylo) : std::min(least(ylo, yhi), least(-yhi, -ylo));
+  return l - 1e-9 * (1 + std::abs(l));  // the rounding of ct and of the sums
+}
+
+}  // namespace
+
+double PriorTermLowerBound(const Eigen::Matrix3d& h_inv, const Eigen::Vector2d& dt, double ct, double st) {
+  return PriorLower(h_inv, dt, ct, st);
+}
+
+namespace {
+
 // One search and decision; with `memory`, an incremental one (the triangles
 // with a new landmark, and the carried hypotheses).
 bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
@@ -520,22 +546,6 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       const Eigen::Vector2d dt = rover - c;
       if (dt.dot(hp_xy_inv * dt) > window2) return;
       if (++rep.hypotheses >= o.max_hypotheses) budget_spent = true;
-      const double yaw = std::atan2(scross, sdot);
-      Hypothesis h;
-      h.world_from_odom = Pose2(tr.x(), tr.y(), yaw);
-      h.rover = rover;
-      h.centroid = Eigen::Vector2d(ct * centre.x() - st * centre.y() + tr.x(),
-                                   st * centre.x() + ct * centre.y() + tr.y());
-      h.yaw = WrapAngle(yaw + local.odom_from_rover.yaw);
-      h.tri_local = tri.v;
-      h.tri_orbital = {ov[0], ov[1], ov[2]};
-      // Bayesian weighting by the input pose prior (relative to its peak):
-      // far hypotheses need more evidence.
-      double prior_nll = 0;
-      if (o.use_prior) {
-        const Eigen::Vector3d d(dt.x(), dt.y(), yaw);
-        prior_nll = 0.5 * d.dot(hp_inv * d);
-      }
       // The acceptance threshold grows with the hypotheses counted: at least
       // with those counted so far (the earlier attempts' share included).
       const double counted_lower =
@@ -547,16 +557,45 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
         floor_score = o.min_score + o.min_score_per_log_hypothesis * std::log1p(counted_lower);
       }
       const double bar = top.empty() ? floor_score : std::max(top[0].score, floor_score);
-      const double cutoff = bar - prune_margin + prior_nll;
+      // Bayesian weighting by the input pose prior (relative to its peak):
+      // far hypotheses need more evidence. The scoring runs against a cutoff
+      // with a lower bound of the prior's term that needs no angle
+      // (PriorTermLowerBound). A hypothesis whose scoring stops below it
+      // is below the exact cutoff too; one that does not has its exact score
+      // and is held to the exact cutoff (the same hypotheses kept, the yaw's
+      // atan2 for those only).
+      const double prior_lower = o.use_prior ? PriorLower(hp_inv, dt, ct, st) : 0.0;
+      int extra = 0;
+      const std::array<int, 3> tri_o{ov[0], ov[1], ov[2]};
+      const double cutoff_lower = bar - prune_margin + prior_lower;
       // Below the cutoff a hypothesis is dropped, whether its scoring stopped
       // early or not: what is kept does not depend on the order in which its
       // landmarks were scored.
-      const double raw = o.bounded_scoring ? score_bounded(tr, ct, st, h.tri_orbital, gates, cutoff, &h.extra)
-                                           : score(tr, ct, st, h.tri_orbital, gates, cutoff, &h.extra, nullptr);
-      if (!(raw >= cutoff)) {
+      const double raw = o.bounded_scoring ? score_bounded(tr, ct, st, tri_o, gates, cutoff_lower, &extra)
+                                           : score(tr, ct, st, tri_o, gates, cutoff_lower, &extra, nullptr);
+      if (!(raw >= cutoff_lower)) {
         ++rep.pruned;
         return;
       }
+      const double yaw = std::atan2(scross, sdot);
+      double prior_nll = 0;
+      if (o.use_prior) {
+        const Eigen::Vector3d d(dt.x(), dt.y(), yaw);
+        prior_nll = 0.5 * d.dot(hp_inv * d);
+      }
+      if (!(raw >= bar - prune_margin + prior_nll)) {
+        ++rep.pruned;
+        return;
+      }
+      Hypothesis h;
+      h.world_from_odom = Pose2(tr.x(), tr.y(), yaw);
+      h.rover = rover;
+      h.centroid = Eigen::Vector2d(ct * centre.x() - st * centre.y() + tr.x(),
+                                   st * centre.x() + ct * centre.y() + tr.y());
+      h.yaw = WrapAngle(yaw + local.odom_from_rover.yaw);
+      h.tri_local = tri.v;
+      h.tri_orbital = tri_o;
+      h.extra = extra;
       h.score = raw - prior_nll;
       insert(h);
     };

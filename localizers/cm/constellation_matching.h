@@ -148,6 +148,12 @@ struct MatchMemory {
   void Clear() { *this = MatchMemory(); }
 };
 
+// A lower bound of the input prior's term 0.5 d' h_inv d, d = (dt, y), of a
+// hypothesis whose yaw y (in (-pi, pi]) has cosine ct and sine st, without
+// the angle (h_inv positive definite): MatchConstellation scores against it
+// and takes atan2 for the hypotheses that pass.
+double PriorTermLowerBound(const Eigen::Matrix3d& h_inv, const Eigen::Vector2d& dt, double ct, double st);
+
 // `index` is a cache kept across the attempts of a run: its neighbour
 // lists and triplet queries serve again (its region is set at each attempt).
 // `memory` (may be null: every attempt searches afresh) is read and written

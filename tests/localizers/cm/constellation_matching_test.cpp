@@ -310,6 +310,37 @@ TEST(MatchConstellation, TheBestHypothesesOfAnAttemptCompeteAtTheNext) {
   }
 }
 
+// The bound the scoring prunes against holds for any yaw and any positive
+// definite prior, correlated ones included, and is close where the yaw is
+// small (the campaigns' priors are diagonal).
+TEST(MatchConstellation, PriorTermLowerBoundHolds) {
+  Rng rng(11);
+  int tight = 0, small = 0;
+  for (int i = 0; i < 20000; ++i) {
+    Eigen::Matrix3d l = Eigen::Matrix3d::Zero();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c <= r; ++c) l(r, c) = r == c ? rng.Uniform(0.1, 2.0) : (i % 2 ? rng.Uniform(-1.0, 1.0) : 0.0);
+    const Eigen::Matrix3d h = l * l.transpose();
+    const Eigen::Vector2d dt(rng.Uniform(-30, 30), rng.Uniform(-30, 30));
+    const double yaw = i % 3 == 0 ? rng.Uniform(-0.5, 0.5) : rng.Uniform(-M_PI, M_PI);
+    const Eigen::Vector3d d(dt.x(), dt.y(), yaw);
+    const double exact = 0.5 * d.dot(h * d);
+    const double bound = PriorTermLowerBound(h, dt, std::cos(yaw), std::sin(yaw));
+    ASSERT_LE(bound, exact) << "yaw " << yaw << " dt " << dt.transpose();
+    if (i % 6 == 0) {  // diagonal, |yaw| < 0.5
+      ++small;
+      tight += exact - bound <= 1e-3 * (1 + exact);
+    }
+  }
+  EXPECT_GT(tight, 0.99 * small);
+  // The two signs of a yaw of pi (st = 0): either may be the angle.
+  const Eigen::Matrix3d h = (Eigen::Matrix3d() << 1, 0, 0.5, 0, 1, 0, 0.5, 0, 1).finished();
+  for (const double yaw : {M_PI, -M_PI}) {
+    const Eigen::Vector3d d(3, 0, yaw);
+    EXPECT_LE(PriorTermLowerBound(h, Eigen::Vector2d(3, 0), -1.0, 0.0), 0.5 * d.dot(h * d));
+  }
+}
+
 TEST(MatchConstellation, ReportsWhyThereIsNoEstimate) {
   Rng rng(5);
   Scenario s = MakeScenario(rng, 8, 0, 1.0 / 16, 0.05, Pose2(1, 1, 0.1));
