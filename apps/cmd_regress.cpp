@@ -79,6 +79,7 @@ void AddRegressCommand(CLI::App& app) {
       for (auto& [method, m] : baseline["methods"].items()) {
         m.erase("per_noise");
         m.erase("per_terrain");
+        m.erase("per_dataset");  // in the campaign folder; the baseline compares the whole level
       }
       SaveJsonFileAtomic(baseline_path, baseline);
       std::printf("regress: baseline written to %s\n", baseline_path.c_str());
