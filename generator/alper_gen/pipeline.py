@@ -111,13 +111,23 @@ def _shaping(spec: Dict[str, Any]) -> Dict[str, Any]:
     return out
 
 
+def _has(tree: Dict[str, Any], path: str) -> bool:
+    for k in path.split("."):
+        if not isinstance(tree, dict) or k not in tree:
+            return False
+        tree = tree[k]
+    return True
+
+
 def same_scene(prev: Dict[str, Any], spec: Dict[str, Any]) -> Optional[str]:
     stored = prev.get("scene", {})
-    if spec["terrain"]["relief"] == "cratered" and \
-            "max_path_wall_slope_deg" not in stored.get("terrain", {}).get("craters", {}):
-        return "scene rendered before the craters near the path were eased (terrain.craters.max_path_wall_slope_deg)"
-    ps = _shaping(_with_defaults(stored, spec_mod.defaults()))
     cur = _shaping(spec)
+    # A key the scene reads that was added with a change of output, absent
+    # from the stored scene: the dataset was made before that change.
+    for path, what in spec_mod.changed_output_keys():
+        if _has(cur, path) and not _has(stored, path):
+            return "scene rendered before %s (%s)" % (what, path)
+    ps = _shaping(_with_defaults(stored, spec_mod.defaults()))
     if ps != cur:
         keys = [k for k in set(ps) | set(cur) if ps.get(k) != cur.get(k)]
         return "scene differs in %s" % ", ".join(sorted(keys))

@@ -24,7 +24,7 @@ class F:
     def __init__(self, kind: str, default: Any, unit: str = "", lo: Any = None, hi: Any = None,
                  choices: Optional[List[str]] = None, doc: str = "", lo_open: bool = False,
                  hi_open: bool = False, length: Optional[Tuple[int, int]] = None,
-                 nullable: bool = False):
+                 nullable: bool = False, changed_output: str = ""):
         self.kind = kind  # number | integer | bool | string | enum | numbers | points
         self.default = default
         self.unit = unit
@@ -34,6 +34,11 @@ class F:
         self.doc = doc
         self.length = length  # (min, max) items for numbers / points
         self.nullable = nullable
+        # A key added with a change of what the generator makes at its
+        # default: what changed. A dataset whose stored scene lacks the key
+        # was made before (pipeline.same_scene); other keys added later, at
+        # their default, describe the same scene.
+        self.changed_output = changed_output
 
     def range_text(self) -> str:
         if self.kind == "enum":
@@ -98,7 +103,8 @@ SCHEMA: Dict[str, Any] = {
             "rim_ratio": F("number", 0.036, "", 0, 0.1, doc="rim height above the surroundings / D of a fresh crater"),
             "degraded_fraction": F("number", 0.5, "", 0, 1, doc="fraction of craters that are degraded (shallower, lower and smoother rim)"),
             "background_amplitude_m": F("number", 0.3, "m", 0, 10, doc="r.m.s. height of the gentle undulation under the craters (hills wavelength and octaves)"),
-            "max_path_wall_slope_deg": F("number", 20.0, "deg", 1, 89, doc="a crater within 2 radii + 1 m of the rover's path whose steepest slope (bowl, rim or ejecta) is steeper is made shallower, depth and rim scaled together down to this slope, as a traverse avoids fresh steep walls (rover.max_tilt_deg)"),
+            "max_path_wall_slope_deg": F("number", 20.0, "deg", 1, 89, doc="a crater within 2 radii + 1 m of the rover's path whose steepest slope (bowl, rim or ejecta) is steeper is made shallower, depth and rim scaled together down to this slope, as a traverse avoids fresh steep walls (rover.max_tilt_deg)",
+                                         changed_output="the craters near the path were eased"),
         },
         "heightmap": {
             "path": F("string", "", doc="EXR (channel Y, R or V) or PNG (8/16-bit grey or RGB) heightmap stretched over the terrain, row 0 = north; relative paths are relative to the spec file", nullable=False),
@@ -237,6 +243,11 @@ def _walk(schema: Dict[str, Any], prefix: str = ""):
             yield from _walk(v, path + ".")
         else:
             yield path, v
+
+
+def changed_output_keys(schema: Dict[str, Any] = SCHEMA) -> List[Tuple[str, str]]:
+    """(key path, what changed) of the keys added with a change of output (F.changed_output)."""
+    return [(path, f.changed_output) for path, f in _walk(schema) if f.changed_output]
 
 
 def defaults(schema: Dict[str, Any] = SCHEMA) -> Dict[str, Any]:
