@@ -17,7 +17,11 @@ Progress::~Progress() { Finish(); }
 std::string Progress::FormatDuration(double s) {
   char buf[32];
   if (!std::isfinite(s)) return "?";
-  if (s < 60) std::snprintf(buf, sizeof buf, "%.1fs", s);
+  // Per-item times of fast runs are milliseconds: "0.0s/item" told nothing.
+  if (s <= 0) std::snprintf(buf, sizeof buf, "0s");
+  else if (s < 0.01) std::snprintf(buf, sizeof buf, "%.2fms", 1e3 * s);
+  else if (s < 1) std::snprintf(buf, sizeof buf, "%.0fms", 1e3 * s);
+  else if (s < 60) std::snprintf(buf, sizeof buf, "%.1fs", s);
   else if (s < 3600) std::snprintf(buf, sizeof buf, "%dm%02ds", int(s) / 60, int(s) % 60);
   else std::snprintf(buf, sizeof buf, "%dh%02dm", int(s) / 3600, (int(s) / 60) % 60);
   return buf;

@@ -1,10 +1,14 @@
 #include "core/parallel.h"
 
+#include <cmath>
+
 #include <atomic>
 #include <stdexcept>
 #include <vector>
 
 #include <gtest/gtest.h>
+
+#include "core/progress.h"
 
 namespace alper {
 namespace {
@@ -32,6 +36,17 @@ TEST(ParallelFor, RethrowsTheFirstFailure) {
   EXPECT_LT(done.load(), 100000 - 1);
   EXPECT_GE(DefaultThreads(0), 1);
   EXPECT_EQ(DefaultThreads(3), 3);
+}
+
+// The progress line's durations: per-item times of fast runs in ms.
+TEST(Progress, DurationsReadAtEveryScale) {
+  EXPECT_EQ(Progress::FormatDuration(0.0021), "2.10ms");
+  EXPECT_EQ(Progress::FormatDuration(0.044), "44ms");
+  EXPECT_EQ(Progress::FormatDuration(12.34), "12.3s");
+  EXPECT_EQ(Progress::FormatDuration(125), "2m05s");
+  EXPECT_EQ(Progress::FormatDuration(7300), "2h01m");
+  EXPECT_EQ(Progress::FormatDuration(0), "0s");
+  EXPECT_EQ(Progress::FormatDuration(NAN), "?");
 }
 
 }  // namespace
