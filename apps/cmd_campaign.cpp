@@ -23,7 +23,7 @@ struct CampaignArgs {
   std::vector<std::string> datasets, methods;
   int runs = 0;
   long long seed = -1;
-  std::vector<double> offsets, headings, steps;
+  std::vector<double> offsets, headings, steps, scales, drifts;
   std::vector<std::string> merge_dirs;
   std::string merge_out;
 };
@@ -33,17 +33,28 @@ struct CampaignArgs {
 std::vector<campaign::NoiseConfig> NoiseProduct(const CampaignArgs& a,
                                                 const std::vector<campaign::NoiseConfig>& base) {
   auto values = [](const std::vector<double>& v) { return v.empty() ? std::vector<double>{NAN} : v; };
+  const std::pair<const char*, const std::vector<double>*> given[] = {
+      {"--initial-offset-m", &a.offsets}, {"--initial-heading-deg", &a.headings}, {"--step-error-m", &a.steps},
+      {"--scale-error-pct", &a.scales},   {"--heading-drift-deg-per-m", &a.drifts}};
+  for (const auto& [option, list] : given)
+    for (double v : *list)
+      if (!(v >= 0) || !std::isfinite(v))
+        throw Error(std::string(option) + ": '" + std::to_string(v) + "' must be a finite number >= 0");
   std::vector<campaign::NoiseConfig> out;
   for (const auto& b : base)
     for (double o : values(a.offsets))
       for (double h : values(a.headings))
-        for (double s : values(a.steps)) {
-          campaign::NoiseConfig n = b;
-          if (!std::isnan(o)) n.initial_offset_m = o;
-          if (!std::isnan(h)) n.initial_heading_deg = h;
-          if (!std::isnan(s)) n.step_error_m = s;
-          out.push_back(n);
-        }
+        for (double s : values(a.steps))
+          for (double sc : values(a.scales))
+            for (double dr : values(a.drifts)) {
+              campaign::NoiseConfig n = b;
+              if (!std::isnan(o)) n.initial_offset_m = o;
+              if (!std::isnan(h)) n.initial_heading_deg = h;
+              if (!std::isnan(s)) n.step_error_m = s;
+              if (!std::isnan(sc)) n.scale_error_pct = sc;
+              if (!std::isnan(dr)) n.heading_drift_deg_per_m = dr;
+              out.push_back(n);
+            }
   return out;
 }
 
@@ -62,7 +73,8 @@ campaign::CampaignConfig ResolveConfig(const CampaignArgs& a) {
     throw Error(source + ": a campaign needs datasets and methods (--config C, or --datasets "
                 "and --methods)");
   campaign::CampaignConfig c = campaign::CampaignConfig::FromJson(j, source);
-  if (!a.offsets.empty() || !a.headings.empty() || !a.steps.empty())
+  if (!a.offsets.empty() || !a.headings.empty() || !a.steps.empty() || !a.scales.empty() ||
+      !a.drifts.empty())
     c.noise = NoiseProduct(a, c.noise);
   return c;
 }
@@ -96,6 +108,8 @@ void AddCampaignCommands(CLI::App& app) {
   AddListOption(cmd, "--initial-offset-m", a->offsets, "initial position offsets, m");
   AddListOption(cmd, "--initial-heading-deg", a->headings, "initial heading errors, deg");
   AddListOption(cmd, "--step-error-m", a->steps, "relative errors per acquisition step, m");
+  AddListOption(cmd, "--scale-error-pct", a->scales, "systematic odometry scale errors, % of the distance");
+  AddListOption(cmd, "--heading-drift-deg-per-m", a->drifts, "systematic odometry heading drifts, deg per m");
   auto* merge = cmd->add_subcommand("merge", "Combine shard folders into one campaign result");
   merge->add_option("--out", a->merge_out, "merged output folder")->required();
   merge->add_option("SHARDS", a->merge_dirs, "shard output folders")->required();

@@ -1,5 +1,7 @@
 #include "campaign/noise.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 
@@ -11,34 +13,53 @@
 namespace alper::campaign {
 
 std::string NoiseConfig::Label() const {
-  char buf[160];
-  std::snprintf(buf, sizeof buf, "off=%gm hdg=%gdeg step=%gm/%gdeg feat=%gpx", initial_offset_m,
-                initial_heading_deg, step_error_m, step_heading_deg, feature_noise_px);
+  char buf[224];
+  int n = std::snprintf(buf, sizeof buf, "off=%gm hdg=%gdeg step=%gm/%gdeg feat=%gpx", initial_offset_m,
+                        initial_heading_deg, step_error_m, step_heading_deg, feature_noise_px);
+  if (scale_error_pct > 0 || heading_drift_deg_per_m > 0)
+    std::snprintf(buf + n, sizeof buf - n, " scale=%g%% drift=%gdeg/m", scale_error_pct, heading_drift_deg_per_m);
   return buf;
 }
 
+namespace {
+
+// The configuration keys, in the order of NoiseConfig's fields.
+constexpr const char* kKeys[] = {"initial_offset_m", "initial_heading_deg", "step_error_m",
+                                 "step_heading_deg", "scale_error_pct",     "heading_drift_deg_per_m",
+                                 "feature_noise_px", "orbital_noise_px"};
+constexpr int kNumKeys = sizeof kKeys / sizeof kKeys[0];
+
+std::array<double*, kNumKeys> Fields(NoiseConfig& n) {
+  return {&n.initial_offset_m, &n.initial_heading_deg, &n.step_error_m,     &n.step_heading_deg,
+          &n.scale_error_pct,  &n.heading_drift_deg_per_m, &n.feature_noise_px, &n.orbital_noise_px};
+}
+
+}  // namespace
+
 nlohmann::json NoiseConfig::ToJson() const {
-  return {{"initial_offset_m", initial_offset_m}, {"initial_heading_deg", initial_heading_deg},
-          {"step_error_m", step_error_m},         {"step_heading_deg", step_heading_deg},
-          {"feature_noise_px", feature_noise_px}, {"orbital_noise_px", orbital_noise_px}};
+  nlohmann::json j = {{"initial_offset_m", initial_offset_m}, {"initial_heading_deg", initial_heading_deg},
+                      {"step_error_m", step_error_m},         {"step_heading_deg", step_heading_deg},
+                      {"feature_noise_px", feature_noise_px}, {"orbital_noise_px", orbital_noise_px}};
+  // The drift keys came later: a configuration without them reads as before
+  // (the config.json of a campaign to resume compares equal).
+  if (scale_error_pct > 0) j["scale_error_pct"] = scale_error_pct;
+  if (heading_drift_deg_per_m > 0) j["heading_drift_deg_per_m"] = heading_drift_deg_per_m;
+  return j;
 }
 
 NoiseConfig NoiseConfig::FromJson(const nlohmann::json& j, const std::string& where) {
   if (!j.is_object()) throw Error(where + ": a noise configuration must be an object");
-  static const char* kKeys[] = {"initial_offset_m", "initial_heading_deg", "step_error_m",
-                                "step_heading_deg", "feature_noise_px",   "orbital_noise_px"};
   for (const auto& [key, value] : j.items()) {
-    bool known = false;
-    for (const char* k : kKeys) known |= key == k;
-    if (!known)
-      throw Error(where + ": unknown key '" + key +
-                  "' (allowed: initial_offset_m, initial_heading_deg, step_error_m, "
-                  "step_heading_deg, feature_noise_px, orbital_noise_px)");
+    if (std::find_if(std::begin(kKeys), std::end(kKeys), [&](const char* k) { return key == k; }) ==
+        std::end(kKeys)) {
+      std::string allowed;
+      for (const char* k : kKeys) allowed += (allowed.empty() ? "" : ", ") + std::string(k);
+      throw Error(where + ": unknown key '" + key + "' (allowed: " + allowed + ")");
+    }
   }
   NoiseConfig n;
-  double* fields[] = {&n.initial_offset_m, &n.initial_heading_deg, &n.step_error_m,
-                      &n.step_heading_deg, &n.feature_noise_px,   &n.orbital_noise_px};
-  for (int i = 0; i < 6; ++i) {
+  const auto fields = Fields(n);
+  for (int i = 0; i < kNumKeys; ++i) {
     *fields[i] = JsonGetOr<double>(j, kKeys[i], where, 0.0);
     if (!(*fields[i] >= 0) || !std::isfinite(*fields[i]))
       throw Error(where + ": key '" + kKeys[i] + "' must be a finite number >= 0");
@@ -57,6 +78,14 @@ OdometryBelief OdometryBeliefOf(const Dataset& dataset) {
   return b;
 }
 
+Eigen::Vector2d OdometryVariance(const OdometryBelief& belief, double d) {
+  const double drift = DegToRad(belief.heading_drift_deg_per_m);
+  const double sys_xy = belief.scale_error_pct / 100 * d + 0.5 * drift * d * d;
+  const double sys_yaw = drift * d;
+  return {sys_xy * sys_xy + std::pow(belief.position_noise_m_per_sqrt_m, 2) * d,
+          sys_yaw * sys_yaw + std::pow(DegToRad(belief.heading_noise_deg_per_sqrt_m), 2) * d};
+}
+
 NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& gt, int first, int last,
                                     const NoiseConfig& noise, Rng& rng,
                                     const std::vector<FramePose>* odometry, const OdometryBelief& belief) {
@@ -72,6 +101,15 @@ NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& gt, int first,
   // does not depend on what the localiser does with it.
   const double direction = rng.Uniform(0, 2 * M_PI);
   const double heading_sign = rng.Uniform() < 0.5 ? -1.0 : 1.0;
+  // The drift's signs are drawn only when it is configured, so that the
+  // streams of configurations without it are those they always were.
+  const double scale_sign = noise.scale_error_pct > 0 ? (rng.Uniform() < 0.5 ? -1.0 : 1.0) : 0.0;
+  const double drift_sign = noise.heading_drift_deg_per_m > 0 ? (rng.Uniform() < 0.5 ? -1.0 : 1.0) : 0.0;
+  const double scale = 1 + scale_sign * noise.scale_error_pct / 100;
+  const double drift_per_m = drift_sign * DegToRad(noise.heading_drift_deg_per_m);
+  OdometryBelief drift_belief;
+  drift_belief.scale_error_pct = noise.scale_error_pct;
+  drift_belief.heading_drift_deg_per_m = noise.heading_drift_deg_per_m;
   const double sigma_step_axis = noise.step_error_m / std::sqrt(2.0);
   const double sigma_step_yaw = DegToRad(noise.step_heading_deg);
 
@@ -92,9 +130,10 @@ NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& gt, int first,
       // The increment in the rover frame (true, or as the odometry measured it).
       const Pose2 step = steps_from[f - 1].world_from_rover.ToPose2().Inverse() *
                          steps_from[f].world_from_rover.ToPose2();
-      Pose2 noisy_step(step.x + sigma_step_axis * rng.Normal(),
-                       step.y + sigma_step_axis * rng.Normal(),
-                       step.yaw + sigma_step_yaw * rng.Normal());
+      const double length = std::hypot(step.x, step.y);
+      Pose2 noisy_step(scale * step.x + sigma_step_axis * rng.Normal(),
+                       scale * step.y + sigma_step_axis * rng.Normal(),
+                       step.yaw + drift_per_m * length + sigma_step_yaw * rng.Normal());
       input = input * noisy_step;
       var_xy += noise.step_error_m * noise.step_error_m / 2;
       var_yaw += sigma_step_yaw * sigma_step_yaw;
@@ -103,15 +142,9 @@ NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& gt, int first,
     in.frame = f;
     in.t = gt[f].t;
     in.world_from_rover = input;
-    double odo_xy = 0, odo_yaw = 0;
-    if (odometry) {
-      const double drift = DegToRad(belief.heading_drift_deg_per_m);
-      const double sys_xy = belief.scale_error_pct / 100 * distance + 0.5 * drift * distance * distance;
-      const double sys_yaw = drift * distance;
-      odo_xy = sys_xy * sys_xy + std::pow(belief.position_noise_m_per_sqrt_m, 2) * distance;
-      odo_yaw = sys_yaw * sys_yaw + std::pow(DegToRad(belief.heading_noise_deg_per_sqrt_m), 2) * distance;
-    }
-    in.covariance = Eigen::Vector3d(var_xy + odo_xy, var_xy + odo_xy, var_yaw + odo_yaw).asDiagonal();
+    Eigen::Vector2d odo = OdometryVariance(drift_belief, distance);
+    if (odometry) odo += OdometryVariance(belief, distance);
+    in.covariance = Eigen::Vector3d(var_xy + odo.x(), var_xy + odo.x(), var_yaw + odo.y()).asDiagonal();
     in.distance_m = distance;
     out.inputs.push_back(in);
     out.truth.push_back(truth);

@@ -1,5 +1,6 @@
 #include "campaign/runner.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -50,7 +51,8 @@ double XyError(const Pose2& a, const Pose2& b) { return std::hypot(a.x - b.x, a.
 const std::vector<std::string>& RunColumns() {
   static const std::vector<std::string> cols = {
       "run_id", "dataset", "method", "noise_id", "initial_offset_m", "initial_heading_deg",
-      "step_error_m", "step_heading_deg", "feature_noise_px", "orbital_noise_px", "roll",
+      "step_error_m", "step_heading_deg", "scale_error_pct", "heading_drift_deg_per_m",
+      "feature_noise_px", "orbital_noise_px", "roll",
       "first_frame", "last_frame", "segment_length_m", "estimated", "estimate_frame",
       "estimates", "error_xy_m", "error_yaw_deg", "input_error_xy_m", "input_error_yaw_deg",
       "dr_distance_m", "final_error_xy_m", "final_dr_error_xy_m", "runtime_ms", "inliers",
@@ -61,7 +63,8 @@ const std::vector<std::string>& RunColumns() {
 std::vector<std::string> RunRecord::ToCells() const {
   return {std::to_string(run_id), dataset, method, std::to_string(noise_id),
           F(noise.initial_offset_m), F(noise.initial_heading_deg), F(noise.step_error_m),
-          F(noise.step_heading_deg), F(noise.feature_noise_px), F(noise.orbital_noise_px),
+          F(noise.step_heading_deg), F(noise.scale_error_pct), F(noise.heading_drift_deg_per_m),
+          F(noise.feature_noise_px), F(noise.orbital_noise_px),
           std::to_string(roll), std::to_string(first_frame), std::to_string(last_frame),
           F(segment_length_m), estimated ? "1" : "0", std::to_string(estimate_frame),
           std::to_string(estimates), F(error_xy_m), F(error_yaw_deg), F(input_error_xy_m),
@@ -86,6 +89,8 @@ RunRecord RunRecord::FromCells(const std::vector<std::string>& c, const std::str
   r.noise.initial_heading_deg = d();
   r.noise.step_error_m = d();
   r.noise.step_heading_deg = d();
+  r.noise.scale_error_pct = d();
+  r.noise.heading_drift_deg_per_m = d();
   r.noise.feature_noise_px = d();
   r.noise.orbital_noise_px = d();
   r.roll = static_cast<int>(k());
@@ -175,16 +180,23 @@ RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset&
   return r;
 }
 
-std::vector<RunRecord> ReadRuns(const std::string& path, bool* dropped_cut_line) {
+std::vector<RunRecord> ReadRuns(const std::string& path, bool* dropped_cut_line, bool* legacy_columns) {
   const CsvTable t = CsvTable::Read(path, /*drop_incomplete_last_line=*/true);
-  t.RequireColumns(RunColumns());
+  // A runs.csv written before the drift columns existed: read with no drift.
+  const auto drift_at = std::find(RunColumns().begin(), RunColumns().end(), "scale_error_pct") - RunColumns().begin();
+  const bool legacy = !t.HasColumn("scale_error_pct");
+  std::vector<std::string> columns = RunColumns();
+  if (legacy) columns.erase(columns.begin() + drift_at, columns.begin() + drift_at + 2);
+  t.RequireColumns(columns);
   std::vector<RunRecord> runs;
   for (size_t row = 0; row < t.num_rows(); ++row) {
     std::vector<std::string> cells;
-    for (size_t c = 0; c < RunColumns().size(); ++c) cells.push_back(t.Cell(row, static_cast<int>(c)));
+    for (size_t c = 0; c < columns.size(); ++c) cells.push_back(t.Cell(row, static_cast<int>(c)));
+    if (legacy) cells.insert(cells.begin() + drift_at, 2, "0");
     runs.push_back(RunRecord::FromCells(cells, path + ":" + std::to_string(t.LineOf(row))));
   }
   if (dropped_cut_line) *dropped_cut_line = t.dropped_last_line();
+  if (legacy_columns) *legacy_columns = legacy;
   return runs;
 }
 
@@ -232,10 +244,12 @@ CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& 
     if (fs::exists(config_path) && LoadJsonFile(config_path) != config_json)
       throw Error(config_path + ": the campaign in this folder differs from the one asked to "
                   "resume (config or shard); use another --out");
-    previous = ReadRuns(runs_path, &result.recovered_cut_line);
+    bool legacy = false;
+    previous = ReadRuns(runs_path, &result.recovered_cut_line, &legacy);
     for (const auto& r : previous) done.insert(r.run_id);
-    // Rewrite without the cut line, so appending continues on a clean file.
-    if (result.recovered_cut_line) WriteRunsSorted(runs_path, previous);
+    // Rewrite without the cut line (or in today's columns), so appending
+    // continues on a clean file.
+    if (result.recovered_cut_line || legacy) WriteRunsSorted(runs_path, previous);
   } else if (fs::exists(runs_path) && !opt.resume) {
     fs::remove(runs_path);
   }

@@ -62,8 +62,10 @@ struct CampaignResult {
 // runs.csv (appended and flushed per run), summary.json at the end.
 CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& options);
 
-// Reads runs.csv; a cut last line is dropped (and reported).
-std::vector<RunRecord> ReadRuns(const std::string& path, bool* dropped_cut_line = nullptr);
+// Reads runs.csv; a cut last line is dropped (and reported). A file from
+// before the drift columns reads with no drift (and is reported).
+std::vector<RunRecord> ReadRuns(const std::string& path, bool* dropped_cut_line = nullptr,
+                               bool* legacy_columns = nullptr);
 
 // Combines shard folders into `out_dir`: runs sorted by run id, each run id
 // exactly once; the configs must be the same campaign. Writes runs.csv,

@@ -3,6 +3,9 @@
 #include <cmath>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
 
 namespace alper::campaign {
 namespace {
@@ -69,6 +72,57 @@ TEST(Noise, StepErrorsAccumulateLikeARandomWalk) {
   // Without heading noise the end error is a sum of `steps` independent
   // steps of RMS 0.1 m: E[e^2] = steps * 0.01. 400 runs give ±10 % (2σ of a chi-square mean).
   EXPECT_NEAR(sum_sq / runs, steps * 0.01, 0.15 * steps * 0.01);
+}
+
+// The systematic drift: a scale error stretches the path from its start by
+// the same factor, a heading drift turns the input by the same angle per
+// metre; each has a sign per run, both signs come up, and the input's
+// covariance covers the drift at 1 sigma.
+TEST(Noise, SystematicDriftScalesAndTurnsTheSteps) {
+  NoiseConfig n;
+  n.scale_error_pct = 5;
+  n.heading_drift_deg_per_m = 0.2;
+  const auto arc = Arc();
+  int longer = 0, left = 0;
+  const int runs = 200;
+  for (int run = 0; run < runs; ++run) {
+    Rng rng = Rng::ForStream(11, run);
+    const auto s = MakeNoisyTrajectory(arc, 0, 100, n, rng);
+    const double d = s.inputs.back().distance_m;
+    const double yaw_error = WrapAngle(s.inputs.back().world_from_rover.yaw - s.truth.back().yaw);
+    ASSERT_NEAR(std::abs(yaw_error), DegToRad(0.2) * d, 1e-9);
+    left += yaw_error > 0;
+    // The length driven in the input, against the truth's.
+    double input_length = 0;
+    for (size_t i = 1; i < s.inputs.size(); ++i)
+      input_length += std::hypot(s.inputs[i].world_from_rover.x - s.inputs[i - 1].world_from_rover.x,
+                                 s.inputs[i].world_from_rover.y - s.inputs[i - 1].world_from_rover.y);
+    ASSERT_NEAR(std::abs(input_length / d - 1), 0.05, 1e-6);
+    longer += input_length > d;
+    const double sys_xy = 0.05 * d + 0.5 * DegToRad(0.2) * d * d;
+    EXPECT_NEAR(s.inputs.back().covariance(0, 0), std::pow(0.05, 2) + sys_xy * sys_xy, 1e-12);
+    EXPECT_NEAR(s.inputs.back().covariance(2, 2),
+                std::pow(DegToRad(0.5), 2) + std::pow(DegToRad(0.2) * d, 2), 1e-12);
+  }
+  // Binomial(200, 1/2): 100 ± 30 at 4 sigma.
+  EXPECT_NEAR(longer, runs / 2, 30);
+  EXPECT_NEAR(left, runs / 2, 30);
+}
+
+TEST(Noise, DriftKeysAreReadAndChecked) {
+  const NoiseConfig n = NoiseConfig::FromJson({{"scale_error_pct", 4}, {"heading_drift_deg_per_m", 0.1}}, "c.json");
+  EXPECT_EQ(n.scale_error_pct, 4);
+  EXPECT_EQ(n.heading_drift_deg_per_m, 0.1);
+  EXPECT_EQ(NoiseConfig::FromJson(n.ToJson(), "again").heading_drift_deg_per_m, 0.1);
+  EXPECT_EQ(n.Label(), "off=0m hdg=0deg step=0m/0deg feat=0px scale=4% drift=0.1deg/m");
+  // Without drift the JSON is what it was before the keys existed.
+  EXPECT_FALSE(NoiseConfig{}.ToJson().contains("scale_error_pct"));
+  try {
+    NoiseConfig::FromJson({{"heading_drift_deg_per_m", -0.1}}, "c.json: noise[2]");
+    FAIL() << "a negative drift was accepted";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "c.json: noise[2]: key 'heading_drift_deg_per_m' must be a finite number >= 0");
+  }
 }
 
 TEST(Noise, SubSegmentsHaveTheAskedLength) {

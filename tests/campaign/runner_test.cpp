@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "campaign/metrics.h"
+#include "core/csv.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/json_io.h"
@@ -156,6 +157,42 @@ TEST(Campaign, ResumeRecoversACutLineAndRedoesOnlyMissingRuns) {
   CampaignConfig other = config;
   other.seed = 7;
   EXPECT_THROW(RunCampaign(other, opt), Error);
+}
+
+// A runs.csv written before the drift columns existed resumes as a campaign
+// without drift: its rows kept, the file rewritten in today's columns.
+TEST(Campaign, ResumeReadsARunsFileWithoutTheDriftColumns) {
+  const std::string root = FreshDir("data");
+  const CampaignConfig config = SmallConfig(root);
+  CampaignOptions opt;
+  opt.out_dir = FreshDir("out");
+  opt.progress = false;
+  RunCampaign(config, opt);
+  const std::string full = RowsWithoutRuntime(opt.out_dir);
+  const std::string path = opt.out_dir + "/runs.csv";
+  const CsvTable t = CsvTable::Read(path);
+  const int drop = t.Column("scale_error_pct");
+  ASSERT_EQ(t.Column("heading_drift_deg_per_m"), drop + 1);
+  std::string old;
+  auto line = [&](auto cell, size_t n) {
+    std::string l;
+    for (size_t c = 0; c < n; ++c)
+      if (static_cast<int>(c) != drop && static_cast<int>(c) != drop + 1) l += (l.empty() ? "" : ",") + cell(c);
+    return l + "\n";
+  };
+  old += line([&](size_t c) { return t.header()[c]; }, t.header().size());
+  for (size_t r = 0; r < 30; ++r)  // half of the runs done
+    old += line([&](size_t c) { return CsvWriter::Quote(t.Cell(r, static_cast<int>(c))); }, t.header().size());
+  std::ofstream(path, std::ios::trunc) << old;
+  bool legacy = false;
+  EXPECT_EQ(ReadRuns(path, nullptr, &legacy).size(), 30u);
+  EXPECT_TRUE(legacy);
+  opt.resume = true;
+  const CampaignResult r = RunCampaign(config, opt);
+  EXPECT_EQ(r.runs_skipped, 30u);
+  EXPECT_EQ(r.runs_done, 30u);
+  EXPECT_EQ(RowsWithoutRuntime(opt.out_dir), full);
+  EXPECT_TRUE(CsvTable::Read(path).HasColumn("scale_error_pct"));
 }
 
 TEST(Campaign, BadInputIsNamed) {
