@@ -23,6 +23,7 @@ struct CampaignArgs {
   std::vector<std::string> datasets, methods;
   int runs = 0;
   long long seed = -1;
+  long long trace_run = -1;
   std::vector<double> offsets, headings, steps, scales, drifts;
   std::vector<std::string> merge_dirs;
   std::string merge_out;
@@ -105,6 +106,9 @@ void AddCampaignCommands(CLI::App& app) {
   AddListOption(cmd, "--methods", a->methods, "localisers: dr, cm, dicor, tpt (override)");
   cmd->add_option("--runs", a->runs, "runs per configuration (override)");
   cmd->add_option("--seed", a->seed, "master seed (override)");
+  cmd->add_option("--trace-run", a->trace_run,
+                  "run this run id alone, printing each acquisition; writes no folder")
+      ->check(CLI::NonNegativeNumber);
   AddListOption(cmd, "--initial-offset-m", a->offsets, "initial position offsets, m");
   AddListOption(cmd, "--initial-heading-deg", a->headings, "initial heading errors, deg");
   AddListOption(cmd, "--step-error-m", a->steps, "relative errors per acquisition step, m");
@@ -120,6 +124,10 @@ void AddCampaignCommands(CLI::App& app) {
   });
   cmd->callback([a, merge] {
     if (merge->parsed()) return;
+    if (a->trace_run >= 0) {
+      campaign::TraceRun(ResolveConfig(*a), static_cast<size_t>(a->trace_run), stdout);
+      return;
+    }
     if (a->out.empty()) throw Error("campaign: --out is required");
     const campaign::CampaignConfig config = ResolveConfig(*a);
     campaign::CampaignOptions opt;

@@ -127,7 +127,7 @@ std::string TerrainLabel(const Dataset& dataset, const std::vector<std::string>&
 }
 
 RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset& dataset,
-                 const loc::LocalizerFactory& factory, const std::string& terrain) {
+                 const loc::LocalizerFactory& factory, const std::string& terrain, std::FILE* trace) {
   const auto start = std::chrono::steady_clock::now();
   const MethodInfo& info = FindMethod(config.methods[key.method].method);
   RunRecord r;
@@ -154,6 +154,18 @@ RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset&
   for (size_t i = 0; i < traj.inputs.size(); ++i) {
     const loc::LocalizerInput& in = traj.inputs[i];
     const loc::LocalizerEstimate e = localizer->Process(in);
+    if (trace) {
+      const double input_error = XyError(in.world_from_rover, traj.truth[i]);
+      char yaw[32] = "-";
+      if (e.estimated && e.has_yaw) std::snprintf(yaw, sizeof yaw, "%.2f", YawErrorDeg(e.world_from_rover, traj.truth[i]));
+      if (e.estimated)
+        std::fprintf(trace, "frame %d, %.2f m driven: estimate %.3f m, %s deg off%s (input %.3f m), %d inliers, score %.4g\n",
+                     in.frame, in.distance_m, XyError(e.world_from_rover, traj.truth[i]), yaw,
+                     e.degraded ? " (degraded)" : "", input_error, e.inliers, e.score);
+      else
+        std::fprintf(trace, "frame %d, %.2f m driven: no estimate (input %.3f m): %s\n", in.frame,
+                     in.distance_m, input_error, e.reason.c_str());
+    }
     if (!e.estimated) {
       r.reason = e.reason;
       continue;
@@ -177,6 +189,20 @@ RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset&
   }
   r.final_dr_error_xy_m = XyError(traj.inputs.back().world_from_rover, traj.truth.back());
   r.runtime_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+RunRecord TraceRun(const CampaignConfig& config, size_t run_id, std::FILE* out) {
+  if (run_id >= config.TotalRuns())
+    throw Error("--trace-run " + std::to_string(run_id) + ": the campaign has runs 0.." +
+                std::to_string(config.TotalRuns() - 1));
+  const RunKey k = DecodeRunId(config, run_id);
+  const Dataset dataset = Dataset::Open(config.DatasetPath(k.dataset));
+  const auto factory = MakeFactory(config.methods[k.method].method, dataset, config.methods[k.method].options);
+  const RunRecord r = RunOne(config, k, dataset, *factory, TerrainLabel(dataset, config.characteristics), out);
+  const auto& columns = RunColumns();
+  const auto cells = r.ToCells();
+  for (size_t i = 0; i < columns.size(); ++i) std::fprintf(out, "%s=%s\n", columns[i].c_str(), cells[i].c_str());
   return r;
 }
 

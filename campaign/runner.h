@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -38,9 +39,16 @@ struct RunRecord {
   static RunRecord FromCells(const std::vector<std::string>& cells, const std::string& where);
 };
 
-// Runs one run; `factory` is the (dataset, method) cache.
+// Runs one run; `factory` is the (dataset, method) cache. With `trace`, one
+// line per acquisition goes there (the estimate's error or the reason for none).
 RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset& dataset,
-                 const loc::LocalizerFactory& factory, const std::string& terrain);
+                 const loc::LocalizerFactory& factory, const std::string& terrain,
+                 std::FILE* trace = nullptr);
+
+// Runs run `run_id` of the campaign alone, acquisition by acquisition into
+// `out`, then its row; writes no campaign folder (`alper campaign
+// --trace-run`). Throws naming the run id when the campaign has no such run.
+RunRecord TraceRun(const CampaignConfig& config, size_t run_id, std::FILE* out);
 
 struct CampaignOptions {
   std::string out_dir;

@@ -195,6 +195,37 @@ TEST(Campaign, ResumeReadsARunsFileWithoutTheDriftColumns) {
   EXPECT_TRUE(CsvTable::Read(path).HasColumn("scale_error_pct"));
 }
 
+// --trace-run: one run alone, a line per acquisition, the row it has in the
+// campaign; an id past the campaign's runs is refused naming the range.
+TEST(Campaign, TraceRunGivesTheRunOfTheCampaign) {
+  const std::string root = FreshDir("data");
+  const CampaignConfig config = SmallConfig(root);
+  CampaignOptions opt;
+  opt.out_dir = FreshDir("out");
+  opt.progress = false;
+  RunCampaign(config, opt);
+  const auto runs = ReadRuns(opt.out_dir + "/runs.csv");
+  const std::string trace_path = FreshDir("trace") + "/trace.txt";
+  std::FILE* f = std::fopen(trace_path.c_str(), "w");
+  RunRecord traced = TraceRun(config, 37, f);
+  std::fclose(f);
+  RunRecord row = runs[37];
+  traced.runtime_ms = row.runtime_ms = 0;
+  EXPECT_EQ(traced.ToCells(), row.ToCells());
+  const std::string text = ReadTextFile(trace_path);
+  int acquisitions = 0;
+  for (size_t pos = 0; (pos = text.find("\nframe ", pos)) != std::string::npos; ++pos) ++acquisitions;
+  acquisitions += text.rfind("frame ", 0) == 0;
+  EXPECT_EQ(acquisitions, row.last_frame - row.first_frame + 1);
+  EXPECT_NE(text.find("run_id=37\n"), std::string::npos);
+  try {
+    TraceRun(config, 60, stdout);
+    FAIL() << "run 60 of 60 was traced";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "--trace-run 60: the campaign has runs 0..59");
+  }
+}
+
 TEST(Campaign, BadInputIsNamed) {
   const std::string root = FreshDir("data");
   auto message = [](auto&& f) {
