@@ -88,6 +88,7 @@ void VisitMembers(Options& o, Visitor&& v) {
   v("pose.outlier_probability", p.outlier_probability);
   v("pose.consistency_probability", p.consistency_probability);
   v("pose.max_heading_sigma_deg", p.max_heading_sigma_deg);
+  v("pose.prior_probability", p.prior_probability);
   v("pose.pair_sigmas", p.pair_sigmas);
   v("pose.landmark_extent_sigma_m", p.landmark_extent_sigma_m);
   v("pose.click_hypotheses", p.click_hypotheses);
@@ -192,6 +193,8 @@ void PoseOptions::Check() const {
               (consistency_probability > 0.5 && consistency_probability < 1),
           "pose.consistency_probability", consistency_probability, "0 (off) or in (0.5, 1)");
   NonNegative("pose.max_heading_sigma_deg", max_heading_sigma_deg);
+  Require(prior_probability == 0 || (prior_probability > 0.5 && prior_probability < 1),
+          "pose.prior_probability", prior_probability, "0 (off) or in (0.5, 1)");
   Positive("pose.pair_sigmas", pair_sigmas);
   NonNegative("pose.landmark_extent_sigma_m", landmark_extent_sigma_m);
   Require(click_hypotheses >= 1, "pose.click_hypotheses", click_hypotheses, ">= 1");

@@ -107,6 +107,9 @@ struct PoseOptions {
                                            // refused as inconsistent (0: never)
   double max_heading_sigma_deg = 4;  // a fit of 3 or more whose heading sigma exceeds this is
                                      // refused (deg; 0: never)
+  double prior_probability = 0.9999; // χ²(3) quantile beyond which a fit (2 tie-points too) that
+                                     // the input pose and its covariance cannot hold is refused
+                                     // (0: never)
   double pair_sigmas = 4;            // a pair of landmarks whose local distance differs from the
                                      // orbital one by more σ is broken (constellation check)
   double landmark_extent_sigma_m = 0.1;   // σ per axis between a rock's centre and its

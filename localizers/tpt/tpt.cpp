@@ -521,6 +521,25 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
       refusal = b;
     }
   }
+  // A fit the rover's own belief cannot hold: two tie-points read on the
+  // wrong rocks fit exactly, and a fix 17 m and 100 deg from an input known
+  // to 5 cm was accepted and then carried by the features it created
+  // (tpt_traverse_drift.json; docs/tpt.md). The input is dead reckoning,
+  // independent of the earlier fixes, so a wrong fix cannot vouch for the
+  // next one.
+  if (refusal.empty() && enough && fit.success && po.prior_probability > 0) {
+    const Pose2 pose = fit.dst_from_src * in.world_from_rover;
+    const Eigen::Vector3d d(pose.x - in.world_from_rover.x, pose.y - in.world_from_rover.y,
+                            WrapAngle(pose.yaw - in.world_from_rover.yaw));
+    const double m2 = d.dot((in.covariance + fit.covariance).ldlt().solve(d));
+    const double limit = loc::Chi2Quantile(3, po.prior_probability);
+    if (!(m2 <= limit)) {
+      char b[128];
+      std::snprintf(b, sizeof b, "inconsistent with the input pose: %.2f m, %.1f deg off, chi2 %.0f > %.1f (%d tie-points)",
+                    d.head<2>().norm(), RadToDeg(d.z()), m2, limit, n);
+      refusal = b;
+    }
+  }
   if (!enough || !fit.success || !refusal.empty()) {
     e.reason = !enough ? "too few tie-points: " + std::to_string(n) + " < " +
                              std::to_string(po.min_tie_points)

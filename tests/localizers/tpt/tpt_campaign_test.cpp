@@ -36,43 +36,6 @@ const Dataset& Data() {
 Pose2 Truth(int f) { return Data().poses()[f].world_from_rover.ToPose2(); }
 double XyError(const Pose2& a, const Pose2& b) { return std::hypot(a.x - b.x, a.y - b.y); }
 
-// Dead reckoning of one run: the true increments with a scale error and a
-// heading drift per metre (the odometry of the paper's 2-9 % error range),
-// from a start pose with an initial error.
-struct Roll {
-  double scale = 0, heading_deg_per_m = 0, offset_m = 0, heading_deg = 0, direction = 0;
-};
-
-std::vector<loc::LocalizerInput> DeadReckoning(int first, int last, const Roll& r) {
-  const Pose2 t0 = Truth(first);
-  Pose2 in(t0.x + r.offset_m * std::cos(r.direction), t0.y + r.offset_m * std::sin(r.direction),
-           t0.yaw + DegToRad(r.heading_deg));
-  std::vector<loc::LocalizerInput> out;
-  double distance = 0;
-  for (int f = first; f <= last; ++f) {
-    if (f > first) {
-      Pose2 step = Truth(f - 1).Inverse() * Truth(f);
-      const double d = std::hypot(step.x, step.y);
-      distance += d;
-      step.x *= 1 + r.scale;
-      step.y *= 1 + r.scale;
-      step.yaw += DegToRad(r.heading_deg_per_m) * d;
-      in = in * step;
-    }
-    loc::LocalizerInput i;
-    i.frame = f;
-    i.t = Data().poses()[f].t;
-    i.world_from_rover = in;
-    const double sxy = std::max(r.offset_m, 0.05) + 0.09 * distance;
-    const double syaw = DegToRad(std::max(r.heading_deg, 0.5)) +
-                        DegToRad(std::abs(r.heading_deg_per_m) + 0.3) * distance;
-    i.covariance = Eigen::Vector3d(sxy * sxy, sxy * sxy, syaw * syaw).asDiagonal();
-    i.distance_m = distance;
-    out.push_back(i);
-  }
-  return out;
-}
-
 struct RunResult {
   int first = 0, last = 0;
   double distance_m = 0;
@@ -92,23 +55,23 @@ RunResult RunOne(const TptFactory& factory, uint64_t seed, uint64_t run, double 
   Rng method_rng = Rng::ForStream(seed, 2 * run + 1);
   RunResult res;
   std::tie(res.first, res.last) = campaign::PickSubSegment(Data().poses(), min_m, max_m, roll_rng);
-  Roll r;
   // The drift: a scale error and a heading drift sharing a total error
-  // drawn in [2, 9] % of the distance.
+  // drawn in [2, 9] % of the distance (the campaign's systematic drift,
+  // whose signs it draws).
   const double pct = roll_rng.Uniform(2.0, 9.0) / 100.0;
   const double share = roll_rng.Uniform(0.2, 0.8);
-  r.scale = (roll_rng.Uniform() < 0.5 ? -1 : 1) * pct * share;
-  // A heading drift h deg/m gives a lateral error of about h·d²/2 (rad): h
-  // chosen for (1 - share) of the pct at the segment's length.
-  r.offset_m = offset_m;
-  r.heading_deg = (roll_rng.Uniform() < 0.5 ? -1 : 1) * heading_deg;
-  r.direction = roll_rng.Uniform(0, 2 * M_PI);
   double length = 0;
   for (int f = res.first + 1; f <= res.last; ++f) length += XyError(Truth(f), Truth(f - 1));
   length = std::max(length, 1.0);
-  r.heading_deg_per_m = (roll_rng.Uniform() < 0.5 ? -1 : 1) *
-                        RadToDeg(2 * pct * (1 - share) / length);
-  const auto inputs = DeadReckoning(res.first, res.last, r);
+  campaign::NoiseConfig noise;
+  noise.initial_offset_m = offset_m;
+  noise.initial_heading_deg = heading_deg;
+  noise.scale_error_pct = 100 * pct * share;
+  // A heading drift h deg/m gives a lateral error of about h·d²/2 (rad): h
+  // chosen for (1 - share) of the pct at the segment's length.
+  noise.heading_drift_deg_per_m = RadToDeg(2 * pct * (1 - share) / length);
+  const std::vector<loc::LocalizerInput> inputs =
+      campaign::MakeNoisyTrajectory(Data().poses(), res.first, res.last, noise, roll_rng).inputs;
   auto loc = factory.NewTptRun(res.first, method_rng, {feature_px, 0.0});
   bool have_fix = false;
   Pose2 fix, input_at_fix;
@@ -225,8 +188,9 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
   for (int run = 0; run < runs; ++run) {
     const RunResult a = RunOne(factory, seed, run, min_m, max_m, feature_px, 5.0, 5.0);
     if (a.tie_points >= 2 && !a.first_estimated &&
-        a.first_reason.rfind("inconsistent fit", 0) == 0) {
-      ++refused;  // pose.consistency_probability
+        (a.first_reason.rfind("inconsistent fit", 0) == 0 ||
+         a.first_reason.rfind("inconsistent with the input pose", 0) == 0)) {
+      ++refused;  // pose.consistency_probability, pose.prior_probability
     } else if (a.tie_points >= 3 && !a.first_estimated &&
                a.first_reason.rfind("heading too uncertain", 0) == 0) {
       ++uncertain;  // pose.max_heading_sigma_deg
@@ -266,7 +230,7 @@ TEST(TptCampaign, InitialPoseAndTrajectoryTargets) {
   std::printf("  initial pose, 2 tie-points (degraded): %zu runs, mean error %.3f m, %.2f deg\n",
               two_xy.size(), Mean(two_xy), Mean(two_yaw));
   std::printf("  initial pose, < 2 tie-points in view: %d runs (no estimate)\n", too_few);
-  std::printf("  initial pose, refused as an inconsistent fit: %d runs\n", refused);
+  std::printf("  initial pose, refused as an inconsistent fit or by the input pose: %d runs\n", refused);
   std::printf("  initial pose, refused for its heading sigma: %d runs\n", uncertain);
   std::printf("  trajectory: final error %.3f m = %.2f %% of the distance (dead reckoning %.3f m "
               "= %.2f %%), TPT better in %d/%d runs\n",

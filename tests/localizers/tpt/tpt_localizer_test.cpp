@@ -250,6 +250,44 @@ TEST(TptLocalizer, TwoTiePointsGiveAFlaggedDegradedEstimate) {
   EXPECT_EQ(e.reason, "too few tie-points: 2 < 3");
 }
 
+// The input pose is a prior: a fit its covariance cannot hold is refused
+// (pose.prior_probability), 2 tie-points too, and one it can hold is the
+// fit it was without the gate.
+TEST(TptLocalizer, AFitTheInputCannotHoldIsRefused) {
+  int refused = 0, kept = 0;
+  for (int tie_points : {2, 3}) {
+    TptOptions o;
+    o.operator_sim.num_tie_points = tie_points;
+    const TptFactory gated(Data(), o);
+    o.pose.prior_probability = 0;
+    const TptFactory ungated(Data(), o);
+    for (int run = 0; run < 10; ++run) {
+      Rng rng = Rng::ForStream(303, run);
+      const TiePointSet set = gated.SimulateTiePoints(0, rng, {10.0, 0.0});
+      ASSERT_EQ(set.NumTiePoints(), tie_points);
+      // 5 m / 5 deg off, stated as such: held.
+      const loc::LocalizerInput loose = Input(0, 5.0, 5.0, 0);
+      const loc::LocalizerEstimate free = ungated.NewRunWithTiePoints(0, set)->Process(loose);
+      const loc::LocalizerEstimate e = gated.NewRunWithTiePoints(0, set)->Process(loose);
+      ASSERT_TRUE(free.estimated) << free.reason;
+      ASSERT_TRUE(e.estimated) << e.reason;
+      EXPECT_EQ(e.world_from_rover.x, free.world_from_rover.x);
+      kept += e.estimated;
+      // The same input claiming 0.5 m / 0.5 deg: the fit near the truth is
+      // 5 m from it, beyond any quantile of its covariance.
+      loc::LocalizerInput tight = loose;
+      tight.covariance = Eigen::Vector3d(0.25, 0.25, std::pow(DegToRad(0.5), 2)).asDiagonal();
+      const loc::LocalizerEstimate r = gated.NewRunWithTiePoints(0, set)->Process(tight);
+      EXPECT_FALSE(r.estimated);
+      EXPECT_EQ(r.reason.rfind("inconsistent with the input pose: ", 0), 0u) << r.reason;
+      refused += !r.estimated;
+      EXPECT_TRUE(ungated.NewRunWithTiePoints(0, set)->Process(tight).estimated);
+    }
+  }
+  EXPECT_EQ(kept, 20);
+  EXPECT_EQ(refused, 20);
+}
+
 TEST(TptLocalizer, OneTiePointGivesNoEstimateAndSaysWhy) {
   TptOptions o;
   o.operator_sim.num_tie_points = 1;
