@@ -75,6 +75,12 @@ def noise_label(n):
         parts.append(f"hdg {n['initial_heading_deg']:g}°")
     if n["step_error_m"]:
         parts.append(f"step {n['step_error_m']:g} m")
+    if n.get("step_heading_deg"):
+        parts.append(f"step {n['step_heading_deg']:g}°")
+    if n.get("scale_error_pct"):
+        parts.append(f"scale {n['scale_error_pct']:g} %")
+    if n.get("heading_drift_deg_per_m"):
+        parts.append(f"drift {n['heading_drift_deg_per_m']:g}°/m")
     if n["feature_noise_px"]:
         parts.append(f"feat {n['feature_noise_px']:g} px")
     return ", ".join(parts)
