@@ -200,6 +200,47 @@ def figure_tpt_feature_noise(runs, out_dir):
     return ["tpt_feature_noise.png"]
 
 
+def figure_trajectory_end(runs, out_dir):
+    """Figure 7's question: TPT's error at the end of each sub-segment against the
+    run's own dead reckoning, both in % of the distance driven (TPT covers its
+    sub-segment; CM and DICOR stop at their first estimate)."""
+    rs = [r for r in runs if r["method"] == "tpt" and int(r["last_frame"]) > int(r["first_frame"])
+          and float(r["segment_length_m"]) > 0 and not math.isnan(r["final_error_xy_m"])]
+    if len(rs) < 2:
+        return [], []
+    length = [float(r["segment_length_m"]) for r in rs]
+    dr = [100 * r["final_dr_error_xy_m"] / d for r, d in zip(rs, length)]
+    tpt = [100 * r["final_error_xy_m"] / d for r, d in zip(rs, length)]
+    band = [i for i, x in enumerate(dr) if 2 <= x <= 9]
+    below = sum(tpt[i] < dr[i] for i in band)
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    ax.axvspan(2, 9, color="#dddddd", label="dead reckoning 2–9 %")
+    # Log axes: the errors span three decades; an exact 0 is drawn at the floor.
+    floor = 0.01
+    ax.scatter([max(x, floor) for x in dr], [max(y, floor) for y in tpt], s=8, color="#c1440e", label="runs")
+    lo = max(floor, min(min(dr), min(tpt)) / 1.5)
+    hi = max(max(dr), max(tpt)) * 1.5
+    ax.plot([lo, hi], [lo, hi], color="black", lw=0.8, label="TPT = dead reckoning")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlim(lo, hi)
+    ax.set_ylim(lo, hi)
+    ax.set_xlabel("dead reckoning at the end (% of the distance)")
+    ax.set_ylabel("TPT at the end (% of the distance)")
+    ax.set_title(f"TPT vs dead reckoning: below in {below} of {len(band)} runs (2–9 %)", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, "tpt_trajectory_end.png"), dpi=110)
+    plt.close(fig)
+    mean = lambda v: sum(v) / len(v) if v else float("nan")
+    md = ["### tpt: end of the trajectory against dead reckoning", "",
+          "| runs | below dead reckoning | TPT, % of the distance | dead reckoning, % |", "|---|---|---|---|",
+          f"| all {len(rs)} | {sum(t < d for t, d in zip(tpt, dr))} | {mean(tpt):.2f} | {mean(dr):.2f} |",
+          f"| dead reckoning 2–9 %: {len(band)} | {below} | {mean([tpt[i] for i in band]):.2f} | "
+          f"{mean([dr[i] for i in band]):.2f} |", ""]
+    return ["tpt_trajectory_end.png"], md
+
+
 def main():
     if len(sys.argv) != 2:
         fail("usage: report.py CAMPAIGN_DIR")
@@ -222,8 +263,11 @@ def main():
         if len(m.get("per_dataset", {})) > 1:
             md += metrics_table(f"{method}: per dataset",
                                 [(os.path.basename(d.rstrip("/")) or d, g) for d, g in m["per_dataset"].items()])
+    trajectory_figures, trajectory_md = figure_trajectory_end(runs, out_dir)
+    md += trajectory_md
     figures = (figure_error_vs_noise(summary, out_dir) + figure_repartition(summary, out_dir)
-               + figure_terrain_deviation(runs, thr, out_dir) + figure_tpt_feature_noise(runs, out_dir))
+               + figure_terrain_deviation(runs, thr, out_dir) + figure_tpt_feature_noise(runs, out_dir)
+               + trajectory_figures)
     md += ["## Figures", ""] + [f"![{f}]({f})" for f in figures]
     with open(os.path.join(out_dir, "summary.md"), "w") as f:
         f.write("\n".join(md) + "\n")

@@ -26,4 +26,5 @@ set_tests_properties(localizers/tpt_campaign_test PROPERTIES FIXTURES_REQUIRED t
 alper_add_test(localizers tpt_campaign_noise_test SOURCES ${_tpt}/tpt_campaign_noise_test.cpp
                ${_tpt}/tpt_test_data.cpp LIBS alper_tpt alper_campaign alper_test_support)
 set_tests_properties(localizers/tpt_campaign_noise_test PROPERTIES FIXTURES_REQUIRED tpt_small_dataset)
+add_dependencies(localizers_tpt_campaign_noise_test alper)  # its report test runs `alper report`
 endif()

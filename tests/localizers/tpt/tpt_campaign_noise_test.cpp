@@ -3,6 +3,8 @@
 // (LocalizerFactory::NewRun with loc::GroundNoise), on the rendered fixture,
 // through the real campaign engine.
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <map>
 #include <string>
 
@@ -11,6 +13,7 @@
 #include "campaign/methods.h"
 #include "campaign/runner.h"
 #include "core/error.h"
+#include "core/file_util.h"
 #include "tests/core/test_dataset.h"
 #include "tests/localizers/tpt/tpt_test_data.h"
 
@@ -94,6 +97,43 @@ TEST(TptCampaignNoise, OperatorNoiseInTheMethodOptionsIsRefused) {
   }
   EXPECT_NO_THROW(campaign::MakeFactory("tpt", testing::SmallDataset(),
                                         {{"operator", {{"num_tie_points", 4}}}}));
+}
+
+// A systematic odometry drift reaches the runs (dead reckoning ends the
+// configured share of the distance off), TPT ends below it, and the report
+// draws and tabulates the end of the trajectory against dead reckoning.
+TEST(TptCampaignNoise, ADriftCampaignReportsTheTrajectoryEnd) {
+  const nlohmann::json j = {
+      {"datasets", {testing::SmallDatasetDir()}},
+      {"methods", {"dr", {{"method", "tpt"}, {"options", {{"pose", {{"propagate", true}}}}}}}},
+      {"noise", {{{"scale_error_pct", 9}, {"heading_drift_deg_per_m", 0.5}, {"feature_noise_px", 10}}}},
+      {"runs_per_config", 10},
+      {"segment_length_m", {100, 100}},  // the whole 3 m drive
+      {"seed", 3}};
+  const auto config = campaign::CampaignConfig::FromJson(j, "test");
+  campaign::CampaignOptions opt;
+  opt.out_dir = alper::testing::FreshDir("tpt_campaign_drift");
+  opt.progress = false;
+  campaign::RunCampaign(config, opt);
+  int tpt_runs = 0, below = 0;
+  for (const auto& r : campaign::ReadRuns(opt.out_dir + "/runs.csv")) {
+    // 9 % along the path, 0.5 deg/m x d^2 / 2 across it: 9.1 % at 3 m.
+    const double dr_pct = 100 * r.final_dr_error_xy_m / r.segment_length_m;
+    EXPECT_GT(dr_pct, 8.9) << "run " << r.run_id;
+    EXPECT_LT(dr_pct, 9.5) << "run " << r.run_id;
+    if (r.method != "tpt") continue;
+    ++tpt_runs;
+    below += r.final_error_xy_m < r.final_dr_error_xy_m;
+  }
+  ASSERT_EQ(tpt_runs, 10);
+  EXPECT_GE(below, 7);
+  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper report " + opt.out_dir + " > " +
+                          opt.out_dir + "/report.log 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadTextFile(opt.out_dir + "/report.log");
+  const std::string md = ReadTextFile(opt.out_dir + "/summary.md");
+  EXPECT_NE(md.find("| all 10 | " + std::to_string(below) + " | "), std::string::npos) << md;
+  EXPECT_NE(md.find("scale 9 %, drift 0.5°/m"), std::string::npos) << md;
+  EXPECT_GT(std::filesystem::file_size(opt.out_dir + "/tpt_trajectory_end.png"), 5000u);
 }
 
 }  // namespace
