@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <numeric>
 #include <set>
 
 #include "campaign/metrics.h"
@@ -192,6 +193,16 @@ RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset&
   return r;
 }
 
+std::vector<size_t> InterleavedOrder(const std::vector<size_t>& ids) {
+  const size_t n = ids.size();
+  if (n < 3) return ids;
+  size_t stride = static_cast<size_t>(0.6180339887 * n);
+  while (std::gcd(stride, n) != 1) ++stride;
+  std::vector<size_t> out(n);
+  for (size_t i = 0, k = 0; i < n; ++i, k = (k + stride) % n) out[i] = ids[k];
+  return out;
+}
+
 RunRecord TraceRun(const CampaignConfig& config, size_t run_id, std::FILE* out) {
   if (run_id >= config.TotalRuns())
     throw Error("--trace-run " + std::to_string(run_id) + ": the campaign has runs 0.." +
@@ -287,6 +298,12 @@ CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& 
     if (done.count(id)) ++result.runs_skipped;
     else pending.push_back(id);
   }
+  // Handed out in a fixed interleaved order rather than by run id, so that
+  // the progress line's rate and ETA are those of the campaign's mix from
+  // the start (by id, a dataset's dead-reckoning runs come first and take
+  // no time; a CM campaign's widest noise comes last and takes half of it).
+  // A run's rows do not depend on when it runs (its streams are its id's).
+  pending = InterleavedOrder(pending);
   // Factories for the (dataset, method) pairs this shard needs.
   std::map<std::pair<size_t, size_t>, std::unique_ptr<loc::LocalizerFactory>> factories;
   for (size_t id : pending) {

@@ -45,6 +45,12 @@ RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset&
                  const loc::LocalizerFactory& factory, const std::string& terrain,
                  std::FILE* trace = nullptr);
 
+// The order in which a campaign hands out its runs: `ids` visited with a
+// stride near the golden ratio of their count, coprime with it, so that
+// every stretch of the order samples the whole list evenly (the progress
+// line's rate and ETA are the campaign's from the start).
+std::vector<size_t> InterleavedOrder(const std::vector<size_t>& ids);
+
 // Runs run `run_id` of the campaign alone, acquisition by acquisition into
 // `out`, then its row; writes no campaign folder (`alper campaign
 // --trace-run`). Throws naming the run id when the campaign has no such run.

@@ -1,5 +1,6 @@
 #include "campaign/runner.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -224,6 +225,26 @@ TEST(Campaign, TraceRunGivesTheRunOfTheCampaign) {
   } catch (const Error& e) {
     EXPECT_STREQ(e.what(), "--trace-run 60: the campaign has runs 0..59");
   }
+}
+
+// The runs are handed out interleaved: a permutation whose first tenth
+// holds about a tenth of every tenth of the ids (a Weyl sequence: within a
+// few points).
+TEST(Campaign, RunsAreHandedOutInterleaved) {
+  for (size_t n : {1000u, 1760u, 17000u}) {
+    std::vector<size_t> ids(n);
+    for (size_t i = 0; i < n; ++i) ids[i] = 3 * i + 1;  // a shard's ids
+    const std::vector<size_t> order = InterleavedOrder(ids);
+    std::vector<size_t> sorted = order;
+    std::sort(sorted.begin(), sorted.end());
+    EXPECT_EQ(sorted, ids) << n;
+    std::vector<int> per_tenth(10, 0);
+    for (size_t i = 0; i < n / 10; ++i) ++per_tenth[((order[i] - 1) / 3) * 10 / n];
+    // (By id, the first tenth would hold the first tenth only.)
+    const double expected = n / 100.0;
+    for (int t = 0; t < 10; ++t) EXPECT_NEAR(per_tenth[t], expected, 0.35 * expected) << n << " tenth " << t;
+  }
+  EXPECT_EQ(InterleavedOrder({4, 9}), (std::vector<size_t>{4, 9}));
 }
 
 TEST(Campaign, BadInputIsNamed) {
