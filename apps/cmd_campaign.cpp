@@ -30,32 +30,35 @@ struct CampaignArgs {
 };
 
 // Noise configurations: the product of the values given on the command line;
-// a knob not given keeps the config's value (or 0).
+// a knob not given keeps the config's value (or 0). Without any, the config's.
 std::vector<campaign::NoiseConfig> NoiseProduct(const CampaignArgs& a,
                                                 const std::vector<campaign::NoiseConfig>& base) {
-  auto values = [](const std::vector<double>& v) { return v.empty() ? std::vector<double>{NAN} : v; };
-  const std::pair<const char*, const std::vector<double>*> given[] = {
-      {"--initial-offset-m", &a.offsets}, {"--initial-heading-deg", &a.headings}, {"--step-error-m", &a.steps},
-      {"--scale-error-pct", &a.scales},   {"--heading-drift-deg-per-m", &a.drifts}};
-  for (const auto& [option, list] : given)
-    for (double v : *list)
+  struct Knob {
+    const char* option;
+    const std::vector<double>& values;
+    double campaign::NoiseConfig::*field;
+  };
+  const Knob knobs[] = {{"--initial-offset-m", a.offsets, &campaign::NoiseConfig::initial_offset_m},
+                        {"--initial-heading-deg", a.headings, &campaign::NoiseConfig::initial_heading_deg},
+                        {"--step-error-m", a.steps, &campaign::NoiseConfig::step_error_m},
+                        {"--scale-error-pct", a.scales, &campaign::NoiseConfig::scale_error_pct},
+                        {"--heading-drift-deg-per-m", a.drifts, &campaign::NoiseConfig::heading_drift_deg_per_m}};
+  std::vector<campaign::NoiseConfig> out = base;
+  // Knob by knob, each value of a knob inside each configuration so far: the
+  // base's order, then the first knob's, and so on.
+  for (const Knob& k : knobs) {
+    if (k.values.empty()) continue;
+    for (double v : k.values)
       if (!(v >= 0) || !std::isfinite(v))
-        throw Error(std::string(option) + ": '" + std::to_string(v) + "' must be a finite number >= 0");
-  std::vector<campaign::NoiseConfig> out;
-  for (const auto& b : base)
-    for (double o : values(a.offsets))
-      for (double h : values(a.headings))
-        for (double s : values(a.steps))
-          for (double sc : values(a.scales))
-            for (double dr : values(a.drifts)) {
-              campaign::NoiseConfig n = b;
-              if (!std::isnan(o)) n.initial_offset_m = o;
-              if (!std::isnan(h)) n.initial_heading_deg = h;
-              if (!std::isnan(s)) n.step_error_m = s;
-              if (!std::isnan(sc)) n.scale_error_pct = sc;
-              if (!std::isnan(dr)) n.heading_drift_deg_per_m = dr;
-              out.push_back(n);
-            }
+        throw Error(std::string(k.option) + ": '" + std::to_string(v) + "' must be a finite number >= 0");
+    std::vector<campaign::NoiseConfig> product;
+    for (const auto& n : out)
+      for (double v : k.values) {
+        product.push_back(n);
+        product.back().*k.field = v;
+      }
+    out = std::move(product);
+  }
   return out;
 }
 
@@ -74,9 +77,7 @@ campaign::CampaignConfig ResolveConfig(const CampaignArgs& a) {
     throw Error(source + ": a campaign needs datasets and methods (--config C, or --datasets "
                 "and --methods)");
   campaign::CampaignConfig c = campaign::CampaignConfig::FromJson(j, source);
-  if (!a.offsets.empty() || !a.headings.empty() || !a.steps.empty() || !a.scales.empty() ||
-      !a.drifts.empty())
-    c.noise = NoiseProduct(a, c.noise);
+  c.noise = NoiseProduct(a, c.noise);
   return c;
 }
 

@@ -56,6 +56,16 @@ CampaignConfig SmallConfig(const std::string& root) {
   return CampaignConfig::FromJson(j, "test");
 }
 
+// The small campaign run to its end in a fresh folder; the options to run
+// it again with (a resume).
+CampaignOptions RunToEnd(const CampaignConfig& config) {
+  CampaignOptions opt;
+  opt.out_dir = FreshDir("out");
+  opt.progress = false;
+  RunCampaign(config, opt);
+  return opt;
+}
+
 // runs.csv without the runtime column, the only one that is wall time.
 std::string RowsWithoutRuntime(const std::string& dir) {
   std::string s;
@@ -99,12 +109,8 @@ TEST(Campaign, SameRowsWhateverThreadsOrShards) {
 }
 
 TEST(Campaign, DeadReckoningErrorsAreTheInputErrors) {
-  const std::string root = FreshDir("data");
-  const CampaignConfig config = SmallConfig(root);
-  CampaignOptions opt;
-  opt.out_dir = FreshDir("out");
-  opt.progress = false;
-  RunCampaign(config, opt);
+  const CampaignConfig config = SmallConfig(FreshDir("data"));
+  CampaignOptions opt = RunToEnd(config);
   const auto runs = ReadRuns(opt.out_dir + "/runs.csv");
   for (const auto& r : runs) {
     ASSERT_TRUE(r.estimated);
@@ -134,12 +140,8 @@ TEST(Campaign, DeadReckoningErrorsAreTheInputErrors) {
 }
 
 TEST(Campaign, ResumeRecoversACutLineAndRedoesOnlyMissingRuns) {
-  const std::string root = FreshDir("data");
-  const CampaignConfig config = SmallConfig(root);
-  CampaignOptions opt;
-  opt.out_dir = FreshDir("out");
-  opt.progress = false;
-  RunCampaign(config, opt);
+  const CampaignConfig config = SmallConfig(FreshDir("data"));
+  CampaignOptions opt = RunToEnd(config);
   const std::string full = RowsWithoutRuntime(opt.out_dir);
   // Kill simulation: keep the header and 20 rows, then half of the 21st.
   const std::string path = opt.out_dir + "/runs.csv";
@@ -163,27 +165,26 @@ TEST(Campaign, ResumeRecoversACutLineAndRedoesOnlyMissingRuns) {
 // A runs.csv written before the drift columns existed resumes as a campaign
 // without drift: its rows kept, the file rewritten in today's columns.
 TEST(Campaign, ResumeReadsARunsFileWithoutTheDriftColumns) {
-  const std::string root = FreshDir("data");
-  const CampaignConfig config = SmallConfig(root);
-  CampaignOptions opt;
-  opt.out_dir = FreshDir("out");
-  opt.progress = false;
-  RunCampaign(config, opt);
+  const CampaignConfig config = SmallConfig(FreshDir("data"));
+  CampaignOptions opt = RunToEnd(config);
   const std::string full = RowsWithoutRuntime(opt.out_dir);
   const std::string path = opt.out_dir + "/runs.csv";
   const CsvTable t = CsvTable::Read(path);
   const int drop = t.Column("scale_error_pct");
   ASSERT_EQ(t.Column("heading_drift_deg_per_m"), drop + 1);
-  std::string old;
-  auto line = [&](auto cell, size_t n) {
+  // The header and half of the rows, without the two drift cells.
+  auto line = [&](std::vector<std::string> cells) {
+    cells.erase(cells.begin() + drop, cells.begin() + drop + 2);
     std::string l;
-    for (size_t c = 0; c < n; ++c)
-      if (static_cast<int>(c) != drop && static_cast<int>(c) != drop + 1) l += (l.empty() ? "" : ",") + cell(c);
+    for (const auto& c : cells) l += (l.empty() ? "" : ",") + CsvWriter::Quote(c);
     return l + "\n";
   };
-  old += line([&](size_t c) { return t.header()[c]; }, t.header().size());
-  for (size_t r = 0; r < 30; ++r)  // half of the runs done
-    old += line([&](size_t c) { return CsvWriter::Quote(t.Cell(r, static_cast<int>(c))); }, t.header().size());
+  std::string old = line(t.header());
+  for (size_t r = 0; r < 30; ++r) {
+    std::vector<std::string> cells;
+    for (size_t c = 0; c < t.header().size(); ++c) cells.push_back(t.Cell(r, static_cast<int>(c)));
+    old += line(cells);
+  }
   std::ofstream(path, std::ios::trunc) << old;
   bool legacy = false;
   EXPECT_EQ(ReadRuns(path, nullptr, &legacy).size(), 30u);
@@ -199,12 +200,8 @@ TEST(Campaign, ResumeReadsARunsFileWithoutTheDriftColumns) {
 // --trace-run: one run alone, a line per acquisition, the row it has in the
 // campaign; an id past the campaign's runs is refused naming the range.
 TEST(Campaign, TraceRunGivesTheRunOfTheCampaign) {
-  const std::string root = FreshDir("data");
-  const CampaignConfig config = SmallConfig(root);
-  CampaignOptions opt;
-  opt.out_dir = FreshDir("out");
-  opt.progress = false;
-  RunCampaign(config, opt);
+  const CampaignConfig config = SmallConfig(FreshDir("data"));
+  CampaignOptions opt = RunToEnd(config);
   const auto runs = ReadRuns(opt.out_dir + "/runs.csv");
   const std::string trace_path = FreshDir("trace") + "/trace.txt";
   std::FILE* f = std::fopen(trace_path.c_str(), "w");
@@ -294,11 +291,7 @@ namespace alper::campaign {
 namespace {
 
 TEST(Report, WritesTablesAndFiguresFromACampaign) {
-  const std::string root = alper::testing::FreshDir("data");
-  CampaignOptions opt;
-  opt.out_dir = alper::testing::FreshDir("out");
-  opt.progress = false;
-  RunCampaign(SmallConfig(root), opt);
+  const CampaignOptions opt = RunToEnd(SmallConfig(alper::testing::FreshDir("data")));
   const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper report " + opt.out_dir +
                           " > " + opt.out_dir + "/report.log 2>&1";
   ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadTextFile(opt.out_dir + "/report.log");
