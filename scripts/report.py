@@ -97,18 +97,23 @@ def figure_error_vs_noise(summary, out_dir):
         xs = range(len(groups))
         means = [g["mean_error_m"] if g["mean_error_m"] is not None else float("nan") for g in groups]
         stds = [g["std_error_m"] if g["std_error_m"] is not None else 0 for g in groups]
-        ax.bar(xs, means, yerr=stds, capsize=4, color="#c1440e", ecolor="black")
+        # An error is never negative: the bar below the mean stops at 0 m.
+        below = [min(s, m) if not math.isnan(m) else 0 for s, m in zip(stds, means)]
+        ax.bar(xs, means, yerr=[below, stds], capsize=4, color="#c1440e", ecolor="black", label="mean error ± std")
         ax.axhline(summary["success_threshold_m"], color="grey", ls="--", label="success threshold")
+        ax.set_ylim(bottom=0)
         ax.set_xticks(list(xs))
         ax.set_xticklabels([noise_label(g["noise"]) for g in groups], rotation=30, ha="right", fontsize=8)
         ax.set_ylabel("position error (m)")
-        ax.set_title(f"{method.upper()}: pose estimation error vs input noise")
         ax2 = ax.twinx()
         ax2.plot(list(xs), [100 * g["success_rate"] for g in groups], "o-", color="#1f5fa8", label="success rate")
         ax2.plot(list(xs), [100 * g["estimation_rate"] for g in groups], "s--", color="#2a9d3a", label="estimation rate")
         ax2.set_ylim(0, 105)
         ax2.set_ylabel("rate (%)")
-        ax2.legend(loc="upper right", fontsize=8)
+        # One legend for both axes, above the plot: inside it hid the rates at 100 %.
+        handles = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
+        ax.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, fontsize=8, frameon=False)
+        ax.set_title(f"{method.upper()}: pose estimation error vs input noise", pad=22)
         fig.tight_layout()
         name = f"error_vs_noise_{method}.png"
         fig.savefig(os.path.join(out_dir, name), dpi=110)
@@ -148,6 +153,12 @@ def figure_terrain_deviation(runs, thr, out_dir):
     for method, rs in by_method.items():
         offsets = sorted({r["initial_offset_m"] for r in rs})
         terrain_values = sorted({t for r in rs for t in r["terrain"].split("|") if t})
+        # A characteristic with one value in the campaign deviates by nothing:
+        # drawn, its line would only hide the axis.
+        values_of = defaultdict(set)
+        for tv in terrain_values:
+            values_of[tv.partition("=")[0]].add(tv)
+        terrain_values = [tv for tv in terrain_values if len(values_of[tv.partition("=")[0]]) > 1]
         if len(offsets) < 2 or len(terrain_values) < 2:
             continue
 

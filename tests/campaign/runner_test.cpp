@@ -22,11 +22,12 @@ namespace {
 using alper::testing::FreshDir;
 
 // A 60-frame straight traverse (tiny images: the dead-reckoning baseline
-// does not look at them) written through the real dataset writer.
-std::string WriteTraverse(const std::string& root, const std::string& name) {
+// does not look at them) written through the real dataset writer; its scene
+// names a rock spacing, a terrain characteristic of the campaign's.
+std::string WriteTraverse(const std::string& root, const std::string& name, double rock_spacing_m = 4) {
   DatasetContent c = alper::testing::TinyDatasetContent();
   c.name = name;
-  c.scene = {{"terrain", {{"relief", "flat"}}}, {"rocks", {{"mean_distance_m", 4}}}};
+  c.scene = {{"terrain", {{"relief", "flat"}}}, {"rocks", {{"mean_distance_m", rock_spacing_m}}}};
   const auto frame = c.frames[0];
   c.frames.clear();
   c.poses.clear();
@@ -44,9 +45,9 @@ std::string WriteTraverse(const std::string& root, const std::string& name) {
   return name;
 }
 
-CampaignConfig SmallConfig(const std::string& root) {
+CampaignConfig SmallConfig(const std::string& root, double b_rock_spacing_m = 6) {
   const nlohmann::json j = {
-      {"datasets", {WriteTraverse(root, "a"), WriteTraverse(root, "b")}},
+      {"datasets", {WriteTraverse(root, "a"), WriteTraverse(root, "b", b_rock_spacing_m)}},
       {"datasets_root", root},
       {"methods", {"dr"}},
       {"noise", {{{"initial_offset_m", 5}}, {{"initial_offset_m", 2}, {"step_error_m", 0.1}}}},
@@ -290,17 +291,30 @@ TEST(Campaign, BadInputIsNamed) {
 namespace alper::campaign {
 namespace {
 
+// `alper report DIR`, its output in DIR/report.log.
+void Report(const std::string& dir) {
+  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper report " + dir + " > " + dir + "/report.log 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadTextFile(dir + "/report.log");
+}
+
 TEST(Report, WritesTablesAndFiguresFromACampaign) {
   const CampaignOptions opt = RunToEnd(SmallConfig(alper::testing::FreshDir("data")));
-  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper report " + opt.out_dir +
-                          " > " + opt.out_dir + "/report.log 2>&1";
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadTextFile(opt.out_dir + "/report.log");
+  ASSERT_NO_FATAL_FAILURE(Report(opt.out_dir));
   const std::string md = ReadTextFile(opt.out_dir + "/summary.md");
   // 60 dr runs; the 5 m offset group never succeeds, the 2 m one neither.
   EXPECT_NE(md.find("| dr | 60 | 100.0 % | 0.0 % |"), std::string::npos) << md;
   EXPECT_NE(md.find("| off 5 m | 30 | 100.0 % | 0.0 % | 5 |"), std::string::npos) << md;
   for (const char* png : {"error_vs_noise_dr.png", "error_repartition.png", "terrain_deviation_dr.png"})
     EXPECT_GT(fs::file_size(opt.out_dir + "/" + png), 5000u) << png;
+}
+
+// Figure 11 draws the characteristics that vary: where every dataset has the
+// same relief and rock spacing there is no deviation to draw.
+TEST(Report, DrawsNoDeviationWhereNoCharacteristicVaries) {
+  const CampaignOptions opt = RunToEnd(SmallConfig(alper::testing::FreshDir("data"), 4));
+  ASSERT_NO_FATAL_FAILURE(Report(opt.out_dir));
+  EXPECT_GT(fs::file_size(opt.out_dir + "/error_vs_noise_dr.png"), 5000u);
+  EXPECT_FALSE(fs::exists(opt.out_dir + "/terrain_deviation_dr.png"));
 }
 
 }  // namespace
