@@ -129,15 +129,26 @@ def figure_repartition(summary, out_dir):
         return []
     keys = [("below_threshold", "< 1.25 m", "#2a9d3a"), ("threshold_to_3m", "1.25–3 m", "#e9c46a"),
             ("3_to_10m", "3–10 m", "#f4a261"), ("above_10m", "> 10 m", "#c1440e")]
-    fig, ax = plt.subplots(figsize=(5, 3.5))
+    fig, ax = plt.subplots(figsize=(2.5 + 1.6 * len(methods), 3.8))
+    xs = list(range(len(methods)))
     bottom = [0.0] * len(methods)
     for key, label, color in keys:
         vals = [100 * summary["methods"][m]["repartition"][key] for m in methods]
-        ax.bar(methods, vals, bottom=bottom, label=label, color=color)
+        ax.bar(xs, vals, bottom=bottom, width=0.6, label=label, color=color)
+        for x, b, v in zip(xs, bottom, vals):
+            if v >= 6:
+                ax.text(x, b + v / 2, f"{v:.1f} %", ha="center", va="center", fontsize=8)
         bottom = [b + v for b, v in zip(bottom, vals)]
+    # The shares under each bar too: a 0.5 % slice is a line on the bar.
+    ax.set_xticks(xs)
+    ax.set_xticklabels([
+        f"{m} ({summary['methods'][m]['estimates']} estimates)\n" +
+        " / ".join(f"{100 * summary['methods'][m]['repartition'][k]:.1f}" for k, _, _ in keys) + " %"
+        for m in methods], fontsize=8)
+    ax.set_ylim(0, 100)
     ax.set_ylabel("share of estimates (%)")
-    ax.set_title("Repartition of the pose estimation errors")
-    ax.legend(fontsize=8)
+    ax.set_title("Repartition of the pose estimation errors", fontsize=10)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "error_repartition.png"), dpi=110)
     plt.close(fig)
