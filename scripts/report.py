@@ -51,6 +51,13 @@ def fmt(x, unit=""):
     return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g}{unit}"
 
 
+def fmt_rate(x):
+    """A throughput: whole numbers from 100 on (%.3g wrote 1880 as 1.88e+03)."""
+    if x is None or math.isnan(x):
+        return "–"
+    return f"{x:.0f}" if x >= 100 else f"{x:.3g}"
+
+
 def metrics_table(title, groups):
     out = [f"### {title}", "",
            "| group | runs | estimation rate | success rate | mean error (m) | std (m) | median (m) | mean yaw error (deg) "
@@ -65,7 +72,7 @@ def metrics_table(title, groups):
         out.append(f"| {name} | {m['runs']} | {pct(m['estimation_rate'])} | {of_estimates(m['success_rate'])} | "
                    f"{fmt(m['mean_error_m'])} | {fmt(m['std_error_m'])} | {fmt(m['median_error_m'])} | "
                    f"{fmt(m['mean_yaw_error_deg'])} | {of_estimates(m['repartition']['above_10m'])} | "
-                   f"{'–' if wrong_runs is None else f'{100 * wrong_runs:.2f} %'} | {fmt(m.get('runs_per_core_second'))} |")
+                   f"{'–' if wrong_runs is None else f'{100 * wrong_runs:.2f} %'} | {fmt_rate(m.get('runs_per_core_second'))} |")
     return out + [""]
 
 
