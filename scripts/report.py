@@ -48,7 +48,11 @@ def pct(x):
 
 
 def fmt(x, unit=""):
-    return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g}{unit}"
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "–"
+    # Below a nanometre (or nano-degree) is rounding: dead reckoning's spread
+    # of a constant offset came out as 7e-15.
+    return f"{0.0 if abs(x) < 1e-9 else x:.3g}{unit}"
 
 
 def fmt_rate(x):
