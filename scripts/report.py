@@ -104,7 +104,8 @@ def figure_error_vs_noise(summary, out_dir):
         groups = m["per_noise"]
         if not groups:
             continue
-        fig, ax = plt.subplots(figsize=(max(5, 0.8 * len(groups) + 2), 4))
+        width = max(6, 1.1 * len(groups) + 2)
+        fig, ax = plt.subplots(figsize=(width, 4.2))
         xs = range(len(groups))
         means = [g["mean_error_m"] if g["mean_error_m"] is not None else float("nan") for g in groups]
         stds = [g["std_error_m"] if g["std_error_m"] is not None else 0 for g in groups]
@@ -114,7 +115,11 @@ def figure_error_vs_noise(summary, out_dir):
         ax.axhline(summary["success_threshold_m"], color="grey", ls="--", label="success threshold")
         ax.set_ylim(bottom=0)
         ax.set_xticks(list(xs))
-        ax.set_xticklabels([noise_label(g["noise"]) for g in groups], rotation=30, ha="right", fontsize=8)
+        # Two knobs a line: a campaign's five-knob labels, slanted, squeezed the plot.
+        def wrapped(label):
+            parts = label.split(", ")
+            return "\n".join(", ".join(parts[i:i + 2]) for i in range(0, len(parts), 2))
+        ax.set_xticklabels([wrapped(noise_label(g["noise"])) for g in groups], fontsize=7)
         ax.set_ylabel("position error (m)")
         ax2 = ax.twinx()
         ax2.plot(list(xs), [100 * g["success_rate"] for g in groups], "o-", color="#1f5fa8", label="success rate")
@@ -123,8 +128,9 @@ def figure_error_vs_noise(summary, out_dir):
         ax2.set_ylabel("rate (%)")
         # One legend for both axes, above the plot: inside it hid the rates at 100 %.
         handles = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
-        ax.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, fontsize=8, frameon=False)
-        ax.set_title(f"{method.upper()}: pose estimation error vs input noise", pad=22)
+        ax.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4 if width >= 9 else 2,
+                  fontsize=8, frameon=False)
+        ax.set_title(f"{method.upper()}: pose estimation error vs input noise", pad=22 if width >= 9 else 36)
         fig.tight_layout()
         name = f"error_vs_noise_{method}.png"
         fig.savefig(os.path.join(out_dir, name), dpi=110)
