@@ -219,20 +219,39 @@ def figure_terrain_deviation(runs, thr, out_dir):
 
 
 def figure_tpt_feature_noise(runs, out_dir):
-    """Figure 6: TPT first-estimate error vs operator feature noise."""
+    """Figure 6: TPT first-estimate error vs operator feature noise, for the
+    estimates on three tie-points or more and on two (the paper's two cases;
+    `inliers` is the tie-point count), mean with std bars."""
     rs = [r for r in runs if r["method"] == "tpt" and r["estimated"]]
     levels = sorted({r["feature_noise_px"] for r in rs})
     if len(levels) < 2:
         return []
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    means = []
-    for lv in levels:
-        e = [r["error_xy_m"] for r in rs if r["feature_noise_px"] == lv]
-        means.append(sum(e) / len(e))
-    ax.plot(levels, means, "o-", color="#c1440e")
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    # Each class a little aside (dx, in px) so that their bars do not overlap.
+    step = min(b - a for a, b in zip(levels, levels[1:]))
+    classes = [("≥ 3 tie-points", lambda n: n >= 3, "#c1440e", "o-", -0.06 * step),
+               ("2 tie-points", lambda n: n == 2, "#1f5fa8", "s--", 0.06 * step)]
+    for label, keep, color, style, dx in classes:
+        xs, means, below, above, count = [], [], [], [], 0
+        for lv in levels:
+            e = [r["error_xy_m"] for r in rs if r["feature_noise_px"] == lv and keep(int(r["inliers"]))]
+            if not e:
+                continue
+            mean = sum(e) / len(e)
+            std = math.sqrt(sum((x - mean) ** 2 for x in e) / len(e))
+            xs.append(lv + dx)
+            means.append(mean)
+            below.append(min(std, mean))  # an error is never negative
+            above.append(std)
+            count += len(e)
+        if xs:
+            ax.errorbar(xs, means, yerr=[below, above], fmt=style, color=color, capsize=3,
+                        label=f"{label} ({count} estimates)")
+    ax.set_ylim(bottom=0)
     ax.set_xlabel("visual feature error (px)")
-    ax.set_ylabel("mean position error (m)")
-    ax.set_title("TPT: estimation error vs visual feature error")
+    ax.set_ylabel("position error (m)")
+    ax.set_title("TPT: first estimate error vs visual feature error", fontsize=10)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "tpt_feature_noise.png"), dpi=110)
     plt.close(fig)

@@ -291,10 +291,10 @@ TEST(Campaign, BadInputIsNamed) {
 namespace alper::campaign {
 namespace {
 
-// `alper report DIR`, its output in DIR/report.log.
+// `alper report DIR`, which must succeed.
 void Report(const std::string& dir) {
-  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper report " + dir + " > " + dir + "/report.log 2>&1";
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadTextFile(dir + "/report.log");
+  std::string log;
+  ASSERT_EQ(alper::testing::RunAlper("report " + dir, &log), 0) << log;
 }
 
 TEST(Report, WritesTablesAndFiguresFromACampaign) {

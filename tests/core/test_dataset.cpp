@@ -1,9 +1,13 @@
 #include "tests/core/test_dataset.h"
 
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 
 #include <gtest/gtest.h>
 
@@ -18,6 +22,17 @@ std::string FreshDir(const std::string& name) {
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
   return p.string();
+}
+
+int RunAlper(const std::string& args, std::string* output) {
+  const std::string log = FreshDir("alper_log") + "/out.txt";
+  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper " + args + " > " + log + " 2>&1";
+  const int status = WEXITSTATUS(std::system(cmd.c_str()));
+  if (output) {
+    std::ifstream in(log);
+    *output = std::string(std::istreambuf_iterator<char>(in), {});
+  }
+  return status;
 }
 
 DatasetContent TinyDatasetContent() {

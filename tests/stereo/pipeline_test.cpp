@@ -144,16 +144,7 @@ TEST(Pipeline, ComputeDatasetComputesMissingFramesInParallel) {
   EXPECT_THROW(ComputeDataset(d, 0, 4, options, 1, false), Error);
 }
 
-int RunAlper(const std::string& args, std::string* output = nullptr) {
-  const std::string log = testing::FreshDir("log") + "/out.txt";
-  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper " + args + " > " + log + " 2>&1";
-  const int status = WEXITSTATUS(std::system(cmd.c_str()));
-  if (output) {
-    std::ifstream in(log);
-    *output = std::string(std::istreambuf_iterator<char>(in), {});
-  }
-  return status;
-}
+using testing::RunAlper;
 
 TEST(Pipeline, StereoCommandFillsTheCache) {
   const std::string dir = WriteSyntheticDataset("ds");

@@ -18,14 +18,7 @@ namespace {
 
 const std::string kTiny = std::string(ALPER_BINARY_DIR) + "/test-data/tiny";
 
-int RunAlper(const std::string& args, std::string* output) {
-  const std::string log = testing::FreshDir("cm_extract_log") + "/out.txt";
-  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper " + args + " > " + log + " 2>&1";
-  const int status = WEXITSTATUS(std::system(cmd.c_str()));
-  std::ifstream in(log);
-  *output = std::string(std::istreambuf_iterator<char>(in), {});
-  return status;
-}
+using testing::RunAlper;
 
 TEST(CmExtract, WritesThePictureAndTheBlobTable) {
   const std::string out = testing::FreshDir("cm_extract");

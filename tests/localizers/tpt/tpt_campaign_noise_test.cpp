@@ -84,6 +84,10 @@ TEST(TptCampaignNoise, LargerFeatureNoiseGivesLargerInitialErrorsDeterministical
   // options' 10 px and give errors of one population: 30 px clicks (and
   // 0.5 m orbital clicks) must cost clearly more than 2 px ones.
   EXPECT_GT(mean_30px, 2 * mean_2px);
+  // Two feature-noise levels: the report draws Figure 6.
+  std::string log;
+  ASSERT_EQ(alper::testing::RunAlper("report " + one.out_dir, &log), 0) << log;
+  EXPECT_GT(std::filesystem::file_size(one.out_dir + "/tpt_feature_noise.png"), 5000u);
 }
 
 TEST(TptCampaignNoise, OperatorNoiseInTheMethodOptionsIsRefused) {
@@ -127,9 +131,8 @@ TEST(TptCampaignNoise, ADriftCampaignReportsTheTrajectoryEnd) {
   }
   ASSERT_EQ(tpt_runs, 10);
   EXPECT_GE(below, 7);
-  const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper report " + opt.out_dir + " > " +
-                          opt.out_dir + "/report.log 2>&1";
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << ReadTextFile(opt.out_dir + "/report.log");
+  std::string log;
+  ASSERT_EQ(alper::testing::RunAlper("report " + opt.out_dir, &log), 0) << log;
   const std::string md = ReadTextFile(opt.out_dir + "/summary.md");
   EXPECT_NE(md.find("| all 10 | " + std::to_string(below) + " | "), std::string::npos) << md;
   EXPECT_NE(md.find("scale 9 %, drift 0.5°/m"), std::string::npos) << md;
