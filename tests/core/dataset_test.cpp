@@ -148,14 +148,11 @@ TEST(Dataset, CheckFindsContractViolationsInValidFiles) {
 
 TEST(Dataset, AlperCheckExitStatusAndListing) {
   const std::string dir = WriteTiny();
-  const std::string alper = std::string(ALPER_BINARY_DIR) + "/apps/alper";
-  const std::string out = dir + "/../check.txt";
-  EXPECT_EQ(std::system((alper + " check " + dir + " > " + out + " 2>&1").c_str()), 0);
-  EXPECT_NE(ReadTextFile(out).find("valid dataset"), std::string::npos);
+  std::string text;
+  EXPECT_EQ(testing::RunAlper("check " + dir, &text), 0) << text;
+  EXPECT_NE(text.find("valid dataset"), std::string::npos);
   fs::remove(dir + "/rover/frames/000000/left.png");
-  const int status = std::system((alper + " check " + dir + " > " + out + " 2>&1").c_str());
-  EXPECT_EQ(WEXITSTATUS(status), 1);
-  const std::string text = ReadTextFile(out);
+  EXPECT_EQ(testing::RunAlper("check " + dir, &text), 1);
   EXPECT_NE(text.find("rover/frames/000000/left.png: listed in manifest.json but missing"),
             std::string::npos) << text;
   EXPECT_NE(text.find("2 problem(s)"), std::string::npos) << text;

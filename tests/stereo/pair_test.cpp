@@ -163,11 +163,9 @@ TEST(PairBadInput, ClearErrorsAndNothingWritten) {
   s.right.rowRange(0, 252).copyTo(shifted.rowRange(4, 256));  // 4 px down
   WritePng(dir + "/shifted.png", shifted);
   auto run = [&](const std::string& args, const std::string& out) {
-    const std::string cmd = std::string(ALPER_BINARY_DIR) + "/apps/alper stereo-pair " + args +
-                            " --out " + out + " > " + dir + "/log.txt 2>&1";
-    const int status = WEXITSTATUS(std::system(cmd.c_str()));
-    std::ifstream in(dir + "/log.txt");
-    return std::make_pair(status, std::string(std::istreambuf_iterator<char>(in), {}));
+    std::string log;
+    const int status = testing::RunAlper("stereo-pair " + args + " --out " + out, &log);
+    return std::make_pair(status, log);
   };
   const std::string flags = " --fx 277.128 --cx 159.5 --cy 127.5 --baseline-m 0.2";
   const auto ok = run(dir + "/left.png " + dir + "/right.png" + flags, dir + "/ok");
