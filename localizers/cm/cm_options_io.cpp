@@ -188,6 +188,7 @@ Fields<ConstellationMatchingOptions> MatchingFields() {
       .Add("index_margin_m", &M::index_margin_m)
       .Add("max_local_triangles", &M::max_local_triangles)
       .Add("max_hypotheses", &M::max_hypotheses)
+      .Add("budget_density_m2", &M::budget_density_m2)
       .Add("side_tolerance_sigmas", &M::side_tolerance_sigmas)
       .Add("window_sigmas", &M::window_sigmas)
       .Add("min_window_radius_m", &M::min_window_radius_m)

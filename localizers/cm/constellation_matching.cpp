@@ -50,6 +50,7 @@ void ConstellationMatchingOptions::Check() const {
   index.Check();
   req(max_local_triangles >= 1, "max_local_triangles must be >= 1");
   req(max_hypotheses >= 1, "max_hypotheses must be >= 1");
+  req(budget_density_m2 >= 0, "budget_density_m2 must be >= 0");
   req(side_tolerance_sigmas > 0, "side_tolerance_sigmas must be > 0");
   req(window_sigmas > 0, "window_sigmas must be > 0");
   req(min_window_radius_m > 0, "min_window_radius_m must be > 0");
@@ -164,6 +165,12 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
   // credited every chance match (1 rock / 4 m^2 read as 1 / 11 m^2: about a
   // nat per match, wrong poses 15-37 m off accepted on p17_07_dense).
   const double density = index->density_per_m2();
+  // The transforms this attempt scores at most.
+  const int budget = o.budget_density_m2 > 0 && density > o.budget_density_m2
+                         ? std::max(1, static_cast<int>(o.max_hypotheses * (o.budget_density_m2 / density)))
+                         : o.max_hypotheses;
+  rep.budget = budget;
+  rep.density_per_m2 = density;
 
   // -- local triangles, most promising first.
   std::vector<double> pair_var(static_cast<size_t>(n) * n, 0.0);
@@ -550,7 +557,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       const Eigen::Vector2d rover(ct * c.x() - st * c.y() + tr.x(), st * c.x() + ct * c.y() + tr.y());
       const Eigen::Vector2d dt = rover - c;
       if (dt.dot(hp_xy_inv * dt) > window2) return;
-      if (++rep.hypotheses >= o.max_hypotheses) budget_spent = true;
+      if (++rep.hypotheses >= budget) budget_spent = true;
       // The acceptance threshold grows with the hypotheses counted: at least
       // with those counted so far (the earlier attempts' share included).
       const double counted_lower =
@@ -649,11 +656,19 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
   // What the thresholds count: the hypotheses a search of every triangle
   // would have scored, those of the new triangles plus those the earlier
   // attempts counted, in proportion of their triangles still here.
-  rep.counted_hypotheses = rep.hypotheses;
+  // Under a budget cut for the density, the triangles not reached count as
+  // many hypotheses as those tried gave, up to max_hypotheses: the
+  // thresholds read what the whole budget would have counted.
+  double new_counted = rep.hypotheses - carried_hypotheses;
+  if (budget_spent && budget < o.max_hypotheses) {
+    const double per_triangle = new_counted / rep.triangles_tried;
+    new_counted = std::max(new_counted, std::min<double>(o.max_hypotheses, per_triangle * tris.size()));
+  }
+  rep.counted_hypotheses = carried_hypotheses + new_counted;
   if (new_only && memory->counted_triangles > 0)
-    rep.counted_hypotheses = std::min<double>(
-        o.max_hypotheses, rep.hypotheses - carried_hypotheses + memory->counted_hypotheses * rep.triangles_skipped /
-                                                                    memory->counted_triangles);
+    rep.counted_hypotheses =
+        std::min<double>(o.max_hypotheses, new_counted + memory->counted_hypotheses * rep.triangles_skipped /
+                                                               memory->counted_triangles);
   if (incremental) {
     memory->orbital_serial = orbital.serial();
     memory->searched_ids.clear();

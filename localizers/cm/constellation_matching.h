@@ -32,7 +32,15 @@ struct ConstellationMatchingOptions {
   TripletIndexOptions index;          // orbital triangles; also the shape rules of local triangles
   double index_margin_m = 8.0;        // the index's region is the search window plus this (m)
   int max_local_triangles = 250;      // local triangles tried at most (RANSAC-like bound)
-  int max_hypotheses = 20000;         // transforms scored at most
+  int max_hypotheses = 20000;         // transforms scored at most (and counted by the thresholds at most)
+  // Where the search region holds more landmarks per m^2 than this, the
+  // transforms scored are max_hypotheses x this / density: there a local
+  // triangle's orbital triplets are chance alignments by the thousand, and
+  // the first triangles fill the whole budget. The thresholds count what the
+  // search of every triangle would have scored (the hypotheses per triangle
+  // tried, times the triangles; at most max_hypotheses), as with the whole
+  // budget. 0: max_hypotheses everywhere (docs/cm.md, Speed).
+  double budget_density_m2 = 0.0625;
   double side_tolerance_sigmas = 3.0; // side lengths agree within this many sigmas
   // Search window: the input pose covariance, floored.
   double window_sigmas = 3.0;         // extent of the window in sigmas of the input pose
@@ -111,6 +119,8 @@ struct ConstellationMatchingReport {
   int num_orbital_in_window = 0;      // orbital landmarks in the search window
   int local_triangles = 0;            // well-shaped local triangles
   int triangles_tried = 0, hypotheses = 0;
+  int budget = 0;                     // hypotheses this search could score (max_hypotheses, or less in a dense field)
+  double density_per_m2 = 0;          // orbital landmarks per m^2 in the search region
   // Triplet queries of the tried triangles answered from the index's cache
   // (asked at an earlier attempt) and enumerated (TripletIndex::QueryCached).
   int cached_queries = 0, enumerated_queries = 0;

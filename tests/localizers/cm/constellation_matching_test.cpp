@@ -117,6 +117,57 @@ TEST(MatchConstellation, DenseFieldWideWindow) {
   EXPECT_GE(estimated, 2);  // 30 precise landmarks: the truth stands out
 }
 
+// In a field four times as dense as 1 / 16 m^2 (budget_density_m2), a
+// search scores a quarter of max_hypotheses, and its thresholds count what
+// the whole budget would have: the hypotheses of the triangles tried,
+// extrapolated to every triangle, up to max_hypotheses. At 20 m / 10 deg the
+// whole budget itself covers two local triangles of the ~3800 here, and
+// the cut one a part of the first: it may miss the truth that the whole
+// one finds (one trial of four), never gives a wrong pose. Below 1 / 16 m^2
+// the budget is the whole one.
+TEST(MatchConstellation, ADenseFieldScoresACutBudget) {
+  Rng rng(8);
+  int estimated = 0, estimated_whole = 0;
+  for (int trial = 0; trial < 4; ++trial) {
+    const Pose2 w_from_o(rng.Uniform(-14, 14), rng.Uniform(-14, 14), DegToRad(rng.Uniform(-10, 10)));
+    Scenario s = MakeScenario(rng, 30, 3, 0.25, 0.05, w_from_o);
+    const Eigen::Matrix3d cov = Eigen::Vector3d(400, 400, std::pow(DegToRad(10), 2)).asDiagonal();
+    ConstellationMatchingOptions o, whole;
+    whole.budget_density_m2 = 0;
+    TripletIndex index, index_whole;
+    ConstellationMatchingReport rep, rep_whole;
+    const bool ok = MatchConstellation(s.local, s.orbital, &index, cov, o, &rep);
+    const bool ok_whole = MatchConstellation(s.local, s.orbital, &index_whole, cov, whole, &rep_whole);
+    EXPECT_NEAR(rep.density_per_m2, 0.25, 0.03);
+    EXPECT_EQ(rep.budget, static_cast<int>(o.max_hypotheses * o.budget_density_m2 / rep.density_per_m2));
+    EXPECT_EQ(rep_whole.budget, o.max_hypotheses);
+    EXPECT_LE(rep.hypotheses, rep.budget);
+    EXPECT_GT(rep_whole.hypotheses, rep.budget);  // the whole budget scores more here
+    if (rep.hypotheses == rep.budget) {
+      EXPECT_GT(rep.counted_hypotheses, rep.hypotheses);
+      EXPECT_LE(rep.counted_hypotheses, o.max_hypotheses);
+    }
+    for (const auto& [r, found] : {std::pair{&rep, ok}, std::pair{&rep_whole, ok_whole}}) {
+      if (!found) continue;
+      EXPECT_LT(std::hypot(r->world_from_rover.x - s.world_from_rover.x, r->world_from_rover.y - s.world_from_rover.y),
+                1.25);
+    }
+    estimated += ok;
+    estimated_whole += ok_whole;
+  }
+  EXPECT_GE(estimated, 2);
+  EXPECT_GE(estimated, estimated_whole - 1);
+
+  Scenario s = MakeScenario(rng, 10, 3, 1.0 / 32, 0.1, Pose2(3, -4, DegToRad(5)));
+  TripletIndex index;
+  ConstellationMatchingReport rep;
+  MatchConstellation(s.local, s.orbital, &index, Eigen::Vector3d(100, 100, 0.03).asDiagonal(),
+                     ConstellationMatchingOptions(), &rep);
+  EXPECT_GT(rep.density_per_m2, 0.02);
+  EXPECT_LT(rep.density_per_m2, 0.0625);
+  EXPECT_EQ(rep.budget, ConstellationMatchingOptions().max_hypotheses);
+}
+
 // Two searches that must agree to the bit: their message, hypotheses
 // counted and dropped, best score and best pose.
 void ExpectTheSameSearch(const ConstellationMatchingReport& a, const ConstellationMatchingReport& b) {
