@@ -660,10 +660,10 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
   // many hypotheses as those tried gave, up to max_hypotheses: the
   // thresholds read what the whole budget would have counted.
   double new_counted = rep.hypotheses - carried_hypotheses;
-  if (budget_spent && budget < o.max_hypotheses) {
-    const double per_triangle = new_counted / rep.triangles_tried;
-    new_counted = std::max(new_counted, std::min<double>(o.max_hypotheses, per_triangle * tris.size()));
-  }
+  // (At least the hypotheses scored: they number budget < max_hypotheses,
+  // and tris.size() >= triangles_tried.)
+  if (budget_spent && budget < o.max_hypotheses)
+    new_counted = std::min<double>(o.max_hypotheses, new_counted * tris.size() / rep.triangles_tried);
   rep.counted_hypotheses = carried_hypotheses + new_counted;
   if (new_only && memory->counted_triangles > 0)
     rep.counted_hypotheses =
