@@ -1,5 +1,6 @@
 #!/usr/bin/python3
-"""Writes scenes/table1/*.json, scenes/paper17/*.json and scenes/sets/*.json.
+"""Writes scenes/table1/*.json, scenes/paper17/*.json, scenes/train/*.json,
+scenes/heldout/*.json and scenes/sets/*.json.
 
 Re-run after changing the study design; the JSON files are committed.
 Table 1 of the paper: sun inclination 20 / 45 / 90 deg x mean rock-to-rock
@@ -72,7 +73,35 @@ for i, (tag, sun, dist, relief, traj, acq) in enumerate(P17):
                                           comment="Paper set %d/17: %s" % (i + 1, tag)))
     paper.append("paper17/%s.json" % name)
 
+# Generalisation sets: parameters of the localisers are chosen on "train"
+# and reported on "heldout", whose seeds, cells (relief, sun, rock spacing)
+# and trajectory types none of the studies above uses, and which nobody tunes
+# on. Each is 30 m long (100 stereo pairs, 5 in panorama mode).
+GEN = {
+    "train": [
+        ("flat_d3_sun35_turns", 7101, 35, 3, "flat", {"type": "random_turns", "length_m": 30.0, "heading_deg": 250}, None),
+        ("hilly_d4_sun55_straight", 7102, 55, 4, "hilly", {"type": "straight", "length_m": 30.0, "heading_deg": 160}, None),
+        ("cratered_d3_sun40_arc", 7103, 40, 3, "cratered", {"type": "arc", "length_m": 30.0, "arc_radius_m": 22.0, "heading_deg": 80}, None),
+    ],
+    "heldout": [
+        ("flat_d2.5_sun70_arc", 8201, 70, 2.5, "flat", {"type": "arc", "length_m": 30.0, "arc_radius_m": 18.0, "arc_left": False, "heading_deg": 300}, None),
+        ("hilly_d3.5_sun30_turns", 8202, 30, 3.5, "hilly", {"type": "random_turns", "length_m": 30.0, "heading_deg": 20}, None),
+        ("cratered_d2_sun60_straight", 8203, 60, 2, "cratered", {"type": "straight", "length_m": 30.0, "heading_deg": 215}, None),
+        ("hilly_d6_sun50_straight", 8204, 50, 6, "hilly", {"type": "straight", "length_m": 30.0, "heading_deg": 105}, None),
+    ],
+}
+gen_sets = {}
+for set_name, cells in GEN.items():
+    gen_sets[set_name] = []
+    for tag, seed, sun, dist, relief, traj, acq in cells:
+        name = "%s_%s" % (set_name, tag.replace(".", "p"))
+        write("%s/%s.json" % (set_name, name), scene(name, seed, sun, dist, relief, traj, acq,
+                                                 comment="Generalisation set '%s': %s, sun %d deg, one rock per %g m x %g m, %s" % (set_name, relief, sun, dist, dist, traj["type"])))
+        gen_sets[set_name].append("%s/%s.json" % (set_name, name))
+
 write("sets/table1.json", {"_comment": "Paper Table 1 matrix (27 scenes)", "scenes": table1})
 write("sets/paper17.json", {"_comment": "17-dataset paper set (docs/generator.md)", "scenes": paper})
 write("sets/default.json", {"_comment": "the embedded default scene", "scenes": ["default.json"]})
+write("sets/train.json", {"_comment": "generalisation: the scenes parameters are chosen on", "scenes": gen_sets["train"]})
+write("sets/heldout.json", {"_comment": "generalisation: the scenes figures are reported on, never tuned on", "scenes": gen_sets["heldout"]})
 write("sets/tiny.json", {"_comment": "tiny test scene", "scenes": ["tiny.json"]})
