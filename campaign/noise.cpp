@@ -121,6 +121,7 @@ NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& gt, int first,
   // the step errors' variance accumulated.
   double var_xy = std::pow(std::max(noise.initial_offset_m, 0.05), 2);
   double var_yaw = std::pow(std::max(DegToRad(noise.initial_heading_deg), DegToRad(0.5)), 2);
+  const double var_xy0 = var_xy, var_yaw0 = var_yaw;
   double distance = 0;
   for (int f = first; f <= last; ++f) {
     const Pose2 truth = gt[f].world_from_rover.ToPose2();
@@ -146,6 +147,18 @@ NoisyTrajectory MakeNoisyTrajectory(const std::vector<FramePose>& gt, int first,
     if (odometry) odo += OdometryVariance(belief, distance);
     in.covariance = Eigen::Vector3d(var_xy + odo.x(), var_xy + odo.x(), var_yaw + odo.y()).asDiagonal();
     in.distance_m = distance;
+    in.odometry.known = true;
+    in.odometry.random_var_xy = var_xy - var_xy0;
+    in.odometry.random_var_yaw = var_yaw - var_yaw0;
+    in.odometry.scale_sigma = noise.scale_error_pct / 100;
+    in.odometry.heading_rate_sigma = DegToRad(noise.heading_drift_deg_per_m);
+    if (odometry) {
+      in.odometry.random_var_xy += std::pow(belief.position_noise_m_per_sqrt_m, 2) * distance;
+      in.odometry.random_var_yaw += std::pow(DegToRad(belief.heading_noise_deg_per_sqrt_m), 2) * distance;
+      in.odometry.scale_sigma = std::hypot(in.odometry.scale_sigma, belief.scale_error_pct / 100);
+      in.odometry.heading_rate_sigma =
+          std::hypot(in.odometry.heading_rate_sigma, DegToRad(belief.heading_drift_deg_per_m));
+    }
     out.inputs.push_back(in);
     out.truth.push_back(truth);
   }

@@ -78,7 +78,7 @@ loc::LocalizerEstimate CmLocalizer::ProcessCandidates(const loc::LocalizerInput&
     est.reason = "invalid input: non-finite pose or covariance";
     return est;
   }
-  network_.Update(input.world_from_rover, input.covariance, input.distance_m, candidates, &report_.network);
+  network_.Update(input, candidates, &report_.network);
   report_.network_ms = MsSince(t0);
 
   const int confirmed = network_.NumConfirmed();

@@ -142,6 +142,10 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     centre += local.points[m];
   }
   centre /= n;
+  // The points and variances that scoring reads: the network's, or during a
+  // refinement under a stated odometry drift its drift-corrected ones.
+  const std::vector<Eigen::Vector2d>* pts = &local.points;
+  const std::vector<double>* var_of = &rover_var;
   double roi_r = 0;
   for (int m = 0; m < n; ++m) roi_r = std::max(roi_r, (local.points[m] - centre).norm() + window_r[m]);
   {
@@ -380,7 +384,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       if (m == tri_l[0] || m == tri_l[1] || m == tri_l[2]) continue;
       double var;
       if (tri_l[0] < 0) {
-        var = rover_var[m] + orb_var;  // against a pose fixed by all the matches
+        var = (*var_of)[m] + orb_var;  // against a pose fixed by all the matches
       } else {
         const double pv =
             std::min({pair_var[m * n + tri_l[0]], pair_var[m * n + tri_l[1]], pair_var[m * n + tri_l[2]]});
@@ -406,7 +410,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
   // hypothesis (t: its translation, (ct, st) the cosine and sine of its
   // yaw), or -1; the squared distance in *d2.
   auto counterpart = [&](int m, const Eigen::Vector2d& t, double ct, double st, const Gates& g, double* d2) {
-    const Eigen::Vector2d& p = local.points[m];
+    const Eigen::Vector2d& p = (*pts)[m];
     return orbital.Nearest(Eigen::Vector2d(ct * p.x() - st * p.y() + t.x(), st * p.x() + ct * p.y() + t.y()),
                            g.radius[m], d2);
   };
@@ -710,6 +714,8 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
     std::string message;                       // why not, when !ok
     loc::Rigid2dFit fit;
     std::vector<std::pair<int, int>> matches;  // of the last pass
+    std::vector<std::pair<int, int>> matches_prev;  // of the pass before (the drift's)
+    Eigen::Vector2d drift = Eigen::Vector2d::Zero();  // estimated (scale, heading rad/m)
     // The refined score with each match scored by its leave-one-out residual
     // (rescore_refined; else the triangle score).
     double loo_score = -std::numeric_limits<double>::infinity();
@@ -717,13 +723,68 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
   loc::Rigid2dFitOptions fo = o.fit;
   fo.use_pivot = true;
   fo.pivot_in_src = c;
+  // Under a stated odometry drift the network is bent: a landmark seen D m
+  // before is displaced by its drift Jacobian times (scale, heading rate).
+  // A refinement estimates the two with the pose, alternately (the drift
+  // given the pose by weighted least squares with the stated sigmas as its
+  // prior, then the pose on the corrected points), and scores the corrected
+  // network under the variances less the drift, plus what remains uncertain
+  // of it; the prior's cost of the estimated drift is subtracted from the
+  // score. Without it the drift could only widen the gates, and a true match
+  // was worth too little to be accepted.
+  const bool drift = local.HasDrift() && local.drift_jacobian.size() == static_cast<size_t>(n);
+  std::vector<double> var_no_drift, corrected_var;
+  std::vector<Eigen::Vector2d> corrected;
+  Eigen::Matrix2d drift_info = Eigen::Matrix2d::Zero();
+  if (drift) {
+    var_no_drift.resize(n);
+    for (int m = 0; m < n; ++m) var_no_drift[m] = local.RoverVarianceWithoutDrift(m);
+    const double ss = std::max(local.scale_sigma, 1e-6), sw = std::max(local.heading_rate_sigma, 1e-7);
+    drift_info.diagonal() << 1 / (ss * ss), 1 / (sw * sw);
+  }
+  struct ScoredOn {  // restores the network's points when a refinement ends
+    const std::vector<Eigen::Vector2d>*& p;
+    const std::vector<double>*& v;
+    const std::vector<Eigen::Vector2d>* p0;
+    const std::vector<double>* v0;
+    ~ScoredOn() { p = p0, v = v0; }
+  };
   auto refine = [&](const Hypothesis& h, Refined* r) {
+    ScoredOn restore{pts, var_of, pts, var_of};
     r->h = h;
     r->loo_score = h.score;
     Pose2 t = h.world_from_odom;
-    for (int pass = 0; pass < 2; ++pass) {
+    Eigen::Vector2d drift_est = Eigen::Vector2d::Zero();
+    const int passes = drift ? 5 : 2;
+    for (int pass = 0; pass < passes; ++pass) {
       r->matches.clear();
       int extra = 0;
+      if (pass >= 2) {
+        // The drift given the pose and the last pass' matches.
+        Eigen::Matrix2d a = drift_info;
+        Eigen::Vector2d b = Eigen::Vector2d::Zero();
+        Eigen::Matrix2d rot;
+        rot << std::cos(t.yaw), -std::sin(t.yaw), std::sin(t.yaw), std::cos(t.yaw);
+        for (const auto& [m, k] : r->matches_prev) {
+          const double sk = orbital.landmarks()[k].sigma_m;
+          const double w = 1.0 / (var_no_drift[m] + sk * sk);
+          const Eigen::Matrix2d jm = rot * local.drift_jacobian[m];
+          a += w * jm.transpose() * jm;
+          b += w * jm.transpose() * (orbital.point(k) - t * local.points[m]);
+        }
+        const Eigen::Matrix2d cov = a.inverse();
+        drift_est = cov * b;
+        corrected.resize(n);
+        corrected_var.resize(n);
+        for (int m = 0; m < n; ++m) {
+          const Eigen::Matrix2d& jm = local.drift_jacobian[m];
+          corrected[m] = local.points[m] + jm * drift_est;
+          const double s = loc::MaxSigma(jm * cov * jm.transpose());
+          corrected_var[m] = var_no_drift[m] + s * s;
+        }
+        pts = &corrected;
+        var_of = &corrected_var;
+      }
       if (pass == 0) {
         for (int e = 0; e < 3; ++e) r->matches.push_back({h.tri_local[e], h.tri_orbital[e]});
         const TriangleGeometry tg = geometry(h.tri_local);
@@ -733,13 +794,14 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
         make_gates({-1, -1, -1}, 0.0, c, 1.0, &gates);
         score_pose(t, {-1, -1, -1}, gates, &extra, &r->matches);
       }
+      r->matches_prev = r->matches;
       std::vector<loc::Correspondence2d> corr;
       corr.reserve(r->matches.size());
       for (const auto& [m, k] : r->matches) {
         loc::Correspondence2d cc;
-        cc.src = local.points[m];
+        cc.src = (*pts)[m];
         cc.dst = orbital.point(k);
-        cc.src_covariance = rover_var[m] * Eigen::Matrix2d::Identity();
+        cc.src_covariance = (*var_of)[m] * Eigen::Matrix2d::Identity();
         const double s = orbital.landmarks()[k].sigma_m;
         cc.dst_covariance = s * s * Eigen::Matrix2d::Identity();
         corr.push_back(cc);
@@ -756,6 +818,8 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       t = r->fit.dst_from_src;
     }
     r->ok = true;
+    r->drift = drift_est;
+    const double drift_nll = drift ? 0.5 * drift_est.dot(drift_info * drift_est) : 0.0;
     if (!o.rescore_refined) return;
     // The score at the refined pose: the landmarks outside the triangle
     // (which agrees by construction) against the gates of a pose fixed by
@@ -783,19 +847,19 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       match_of[m] = k;
       taken.push_back(k);
       const double sk = orbital.landmarks()[k].sigma_m;
-      w[i] = 1.0 / (rover_var[m] + sk * sk);
+      w[i] = 1.0 / ((*var_of)[m] + sk * sk);
       wsum += w[i];
-      wc += w[i] * (t * local.points[m]);
+      wc += w[i] * (t * (*pts)[m]);
     }
     wc /= wsum;
     for (size_t i = 0; i < r->matches.size(); ++i)
-      wa2 += w[i] * (t * local.points[r->matches[i].first] - wc).squaredNorm();
+      wa2 += w[i] * (t * (*pts)[r->matches[i].first] - wc).squaredNorm();
     std::vector<double> weight_of(n, 0.0);
     for (size_t i = 0; i < r->matches.size(); ++i) weight_of[r->matches[i].first] = w[i];
     double loo = 0;
     for (int m = 0; m < n; ++m) {
       if (m == h.tri_local[0] || m == h.tri_local[1] || m == h.tri_local[2]) continue;
-      const Eigen::Vector2d q = t * local.points[m];
+      const Eigen::Vector2d q = t * (*pts)[m];
       double d2 = 0;
       bool found = false;
       if (match_of[m] >= 0) {
@@ -822,8 +886,8 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
       const Eigen::Vector3d d(g.rover.x() - c.x(), g.rover.y() - c.y(), WrapAngle(t.yaw));
       prior_nll = 0.5 * d.dot(prior.inverse() * d);
     }
-    g.score -= prior_nll;
-    r->loo_score = loo - prior_nll;
+    g.score -= prior_nll + drift_nll;
+    r->loo_score = loo - prior_nll - drift_nll;
   };
 
   // The triangle transform is only as good as its three vertices: the gates
@@ -874,6 +938,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
   rep.inliers = static_cast<int>(bestr.matches.size());
   rep.rms_m = bestr.fit.rms_m;
   rep.matches = bestr.matches;
+  rep.drift = bestr.drift;
   if (rep.inliers < 3 + o.min_extra_inliers)
     return finish(false, "no consistent match: the refined pose keeps " + std::to_string(rep.inliers) + " matches");
   return finish(true, "");

@@ -139,6 +139,10 @@ struct ConstellationMatchingReport {
   Pose2 best_world_from_odom;         // and its transform
   int inliers = 0;                    // local landmarks matched by the final pose
   double rms_m = 0;                   // residual of the final fit (m)
+  // The odometry drift the accepted fit estimated since each landmark's
+  // observation (scale error, heading drift in rad/m; zero when the input
+  // states none): LocalConstellation::drift_jacobian.
+  Eigen::Vector2d drift = Eigen::Vector2d::Zero();
   std::vector<std::pair<int, int>> matches;  // (local index, orbital index)
   double ms = 0;                      // wall-clock of the whole estimation
 };

@@ -31,20 +31,41 @@ void LocalNetworkOptions::Check() const {
   if (!(fragment_radius_m >= 0)) throw Error("LocalNetworkOptions: fragment_radius_m must be >= 0");
 }
 
+namespace {
+
+// The systematic part of the variance (m^2 per axis) between two instants
+// `ds` metres of driving apart, for a point `lever2` (m^2) from the rover.
+double SystematicVariance(double per_m, double scale, double heading_rate, double ds, double lever2) {
+  const double shift = (per_m + scale) * ds + 0.5 * heading_rate * ds * ds;
+  const double turn = heading_rate * ds;
+  return shift * shift + turn * turn * lever2;
+}
+
+}  // namespace
+
 double LocalConstellation::PairVariance(int i, int j) const {
   const LocalLandmark &a = landmarks[i], &b = landmarks[j];
   const LocalLandmark& later = a.odometer_m >= b.odometer_m ? a : b;
   const double ds = std::abs(a.odometer_m - b.odometer_m);
-  const double sys = systematic_per_m * ds;
-  return a.measurement_var + b.measurement_var + std::abs(a.clock_var - b.clock_var) + sys * sys +
-         std::abs(a.clock_heading_var - b.clock_heading_var) * later.lever_m * later.lever_m;
+  const double lever2 = later.lever_m * later.lever_m;
+  return a.measurement_var + b.measurement_var + std::abs(a.clock_var - b.clock_var) +
+         SystematicVariance(systematic_per_m, scale_sigma, heading_rate_sigma, ds, lever2) +
+         std::abs(a.clock_heading_var - b.clock_heading_var) * lever2;
 }
 
 double LocalConstellation::RoverVariance(int i) const {
   const LocalLandmark& l = landmarks[i];
-  const double sys = systematic_per_m * (odometer_m - l.odometer_m);
   const double lever2 = (l.point_in_odom - odom_from_rover.translation()).squaredNorm();
-  return l.measurement_var + (clock_var - l.clock_var) + sys * sys +
+  return l.measurement_var + (clock_var - l.clock_var) +
+         SystematicVariance(systematic_per_m, scale_sigma, heading_rate_sigma, odometer_m - l.odometer_m, lever2) +
+         (clock_heading_var - l.clock_heading_var) * lever2;
+}
+
+double LocalConstellation::RoverVarianceWithoutDrift(int i) const {
+  const LocalLandmark& l = landmarks[i];
+  const double lever2 = (l.point_in_odom - odom_from_rover.translation()).squaredNorm();
+  return l.measurement_var + (clock_var - l.clock_var) +
+         SystematicVariance(systematic_per_m, 0, 0, odometer_m - l.odometer_m, lever2) +
          (clock_heading_var - l.clock_heading_var) * lever2;
 }
 
@@ -54,12 +75,15 @@ void LocalNetwork::Clear() {
   landmarks_.clear();
   started_ = false;
   clock_var_ = clock_heading_var_ = odometer_m_ = 0;
+  last_odometry_ = {};
+  path_.clear();
 }
 
 double LocalNetwork::RoverVariance(const LocalLandmark& l) const {
-  const double sys = options_.drift.systematic_per_m * (odometer_m_ - l.odometer_m);
   const double lever2 = (l.point_in_odom - odom_from_rover_.translation()).squaredNorm();
-  return l.measurement_var + (clock_var_ - l.clock_var) + sys * sys +
+  return l.measurement_var + (clock_var_ - l.clock_var) +
+         SystematicVariance(options_.drift.systematic_per_m, last_odometry_.scale_sigma,
+                            last_odometry_.heading_rate_sigma, odometer_m_ - l.odometer_m, lever2) +
          (clock_heading_var_ - l.clock_heading_var) * lever2;
 }
 
@@ -117,7 +141,24 @@ std::vector<RockCandidate> FuseFragments(const std::vector<RockCandidate>& in, d
 }  // namespace
 
 void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& input_cov, double odometer_m,
-                          const std::vector<RockCandidate>& raw_candidates, LocalNetworkUpdateReport* report) {
+                          const std::vector<RockCandidate>& candidates, LocalNetworkUpdateReport* report) {
+  loc::LocalizerInput in;
+  in.world_from_rover = odom_from_rover;
+  in.covariance = input_cov;
+  in.distance_m = odometer_m;
+  Update(in, candidates, report);
+}
+
+void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<RockCandidate>& raw_candidates,
+                          LocalNetworkUpdateReport* report) {
+  const Pose2& odom_from_rover = input.world_from_rover;
+  const Eigen::Matrix3d& input_cov = input.covariance;
+  const double odometer_m = input.distance_m;
+  const loc::OdometryErrorModel& odo = input.odometry;
+  if (odo.known && !(std::isfinite(odo.random_var_xy) && std::isfinite(odo.random_var_yaw) &&
+                     odo.scale_sigma >= 0 && odo.heading_rate_sigma >= 0 && std::isfinite(odo.scale_sigma) &&
+                     std::isfinite(odo.heading_rate_sigma)))
+    throw Error("LocalNetwork::Update: the input's odometry error model is not finite and >= 0");
   const auto t0 = std::chrono::steady_clock::now();
   for (size_t c = 0; c < raw_candidates.size(); ++c)
     if (!raw_candidates[c].point_in_level.allFinite() || !(raw_candidates[c].sigma_m > 0))
@@ -134,7 +175,14 @@ void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& i
     longest_step_m_ = std::max(longest_step_m_, ds);
     double dv = d.position_sigma_per_sqrt_m * d.position_sigma_per_sqrt_m * ds;
     double dw = d.heading_sigma_per_sqrt_m * d.heading_sigma_per_sqrt_m * ds;
-    if (d.use_input_covariance && input_cov.allFinite()) {
+    if (odo.known) {
+      // The random walks as the input accumulated them; the systematic
+      // drift enters through its rates (SystematicVariance).
+      if (last_odometry_.known) {
+        dv = std::max(dv, odo.random_var_xy - last_odometry_.random_var_xy);
+        dw = std::max(dw, odo.random_var_yaw - last_odometry_.random_var_yaw);
+      }
+    } else if (d.use_input_covariance && input_cov.allFinite()) {
       // The growth of the input position covariance, less what the heading
       // uncertainty explains (a rotation of the whole odometry frame, which
       // matching estimates, not a relative error): what propagating the
@@ -157,7 +205,9 @@ void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& i
   started_ = true;
   odometer_m_ = std::max(odometer_m_, odometer_m);
   if (input_cov.allFinite()) last_input_cov_ = input_cov;
+  last_odometry_ = odo;
   odom_from_rover_ = odom_from_rover;
+  if (odo.known && (odo.scale_sigma > 0 || odo.heading_rate_sigma > 0)) path_.push_back({odometer_m_, odom_from_rover});
 
   // Candidates in O; gate against the existing landmarks; greedy one-to-one
   // by Mahalanobis distance.
@@ -300,11 +350,43 @@ LocalConstellation LocalNetwork::Constellation() const {
   c.clock_heading_var = clock_heading_var_;
   c.odometer_m = odometer_m_;
   c.systematic_per_m = options_.drift.systematic_per_m;
+  c.scale_sigma = last_odometry_.scale_sigma;
+  c.heading_rate_sigma = last_odometry_.heading_rate_sigma;
   for (const auto& l : landmarks_)
     if (l.observations >= options_.min_observations) {
       c.points.push_back(l.point_in_odom);
       c.landmarks.push_back(l);
     }
+  if (!c.HasDrift() || path_.empty()) return c;
+  // Each landmark relative to its last observation's pose, carried to the
+  // current pose along the path re-integrated backwards with the steps
+  // corrected (length x (1 - s), turn - w x length), differentiated
+  // numerically at s = w = 0 (the drift is small and the model nearly
+  // linear there).
+  const double ds = 1e-3, dw = 1e-4;
+  auto corrected_poses = [&](double scale, double rate) {
+    std::vector<Pose2> out(path_.size());
+    out.back() = path_.back().second;
+    for (size_t k = path_.size() - 1; k-- > 0;) {
+      const Pose2 step = path_[k].second.Inverse() * path_[k + 1].second;
+      const double length = std::hypot(step.x, step.y);
+      const Pose2 fixed((1 - scale) * step.x, (1 - scale) * step.y, step.yaw - rate * length);
+      out[k] = out[k + 1] * fixed.Inverse();
+    }
+    return out;
+  };
+  const std::vector<Pose2> by_scale = corrected_poses(ds, 0), by_rate = corrected_poses(0, dw);
+  c.drift_jacobian.resize(c.size());
+  for (size_t i = 0; i < c.size(); ++i) {
+    // The last path entry at or before the landmark's last observation.
+    size_t e = std::upper_bound(path_.begin(), path_.end(), c.landmarks[i].odometer_m,
+                                [](double d, const std::pair<double, Pose2>& p) { return d < p.first; }) -
+               path_.begin();
+    e = e > 0 ? e - 1 : 0;
+    const Eigen::Vector2d in_e = path_[e].second.Inverse() * c.points[i];
+    c.drift_jacobian[i].col(0) = (by_scale[e] * in_e - c.points[i]) / ds;
+    c.drift_jacobian[i].col(1) = (by_rate[e] * in_e - c.points[i]) / dw;
+  }
   return c;
 }
 

@@ -7,6 +7,7 @@
 
 #include "core/pose.h"
 #include "localizers/cm/rock_extraction.h"
+#include "localizers/common/localizer.h"
 
 namespace alper::cm {
 
@@ -22,13 +23,20 @@ namespace alper::cm {
 // A landmark remembers the clocks when it was last seen, so that the relative
 // variance of two landmarks, or of a landmark and the current rover, is the
 // difference of their clocks (a random walk) plus the systematic term.
+// When the input states its odometry error model (loc::OdometryErrorModel),
+// the clocks follow its random-walk parts and the systematic term its scale
+// and heading-drift rates: over D metres driven between two observations a
+// drift displaces by (b + scale) D + heading_rate D^2 / 2 and turns by
+// heading_rate D, however far the rover drove before (the absolute error's
+// growth, which use_input_covariance reads, is no measure of it).
 
 struct OdometryDriftModel {
   double position_sigma_per_sqrt_m = 0.03;  // random-walk position error per axis (m per sqrt(m))
   double systematic_per_m = 0.005;          // systematic position error (m per m driven)
   double heading_sigma_per_sqrt_m = 0.003;  // random-walk heading error (rad per sqrt(m))
-  // Also let the clocks follow the growth of the input pose covariance
-  // (whichever grows faster), less the part its heading uncertainty explains.
+  // When the input does not state its odometry error model: let the clocks
+  // follow the growth of the input pose covariance (whichever grows faster),
+  // less the part its heading uncertainty explains.
   bool use_input_covariance = true;
   void Check() const;
 };
@@ -82,11 +90,21 @@ struct LocalConstellation {
   Pose2 odom_from_rover;                   // current input pose
   double clock_var = 0, clock_heading_var = 0, odometer_m = 0;  // now
   double systematic_per_m = 0;
+  double scale_sigma = 0, heading_rate_sigma = 0;  // of the input's odometry error model (0: unknown)
+  // How each landmark moves in O, relative to the current rover pose, when
+  // the odometry driven since its last observation is corrected by a scale
+  // error s and a heading drift w (rad/m): columns d point / d s and
+  // d point / d w, same order as `points` (filled when the drift is known).
+  std::vector<Eigen::Matrix2d> drift_jacobian;
   size_t size() const { return points.size(); }
+  bool HasDrift() const { return scale_sigma > 0 || heading_rate_sigma > 0; }
   // Variance (m^2 per axis) of the vector between landmarks i and j.
   double PairVariance(int i, int j) const;
-  // Variance (m^2 per axis) of landmark i relative to the current rover pose.
+  // Variance (m^2 per axis) of landmark i relative to the current rover pose;
+  // without the stated scale and heading drift: what remains once matching
+  // has estimated them.
   double RoverVariance(int i) const;
+  double RoverVarianceWithoutDrift(int i) const;
 };
 
 class LocalNetwork {
@@ -99,6 +117,10 @@ class LocalNetwork {
   // yaw), used when drift.use_input_covariance.
   void Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& input_covariance, double odometer_m,
               const std::vector<RockCandidate>& candidates, LocalNetworkUpdateReport* report = nullptr);
+  // The same from a localiser input: its pose, covariance, distance driven
+  // and, where known, its odometry error model.
+  void Update(const loc::LocalizerInput& input, const std::vector<RockCandidate>& candidates,
+              LocalNetworkUpdateReport* report = nullptr);
 
   const std::vector<LocalLandmark>& landmarks() const { return landmarks_; }
   int NumConfirmed() const;
@@ -117,6 +139,10 @@ class LocalNetwork {
   double clock_var_ = 0, clock_heading_var_ = 0, odometer_m_ = 0;
   double longest_step_m_ = 0;  // between two acquisitions so far (kept by Clear: the data's spacing)
   Eigen::Matrix3d last_input_cov_ = Eigen::Matrix3d::Zero();
+  loc::OdometryErrorModel last_odometry_;
+  // The input poses so far, with the distance driven at each: the path the
+  // drift Jacobians re-integrate.
+  std::vector<std::pair<double, Pose2>> path_;
   Pose2 odom_from_rover_;
 };
 

@@ -16,12 +16,27 @@ namespace alper::loc {
 // pitch) is known from the IMU, so stereo products are expressed in the
 // level rover frame L (see docs/architecture.md) and only (x, y, yaw) is
 // estimated.
+//
+// The odometry's error model behind the covariance, as the rover believes it.
+// A systematic drift's error grows with the square of the distance driven,
+// while the error between two instants a distance D apart grows only with D:
+// a localiser that maps in the odometry frame (CM) needs the parts apart,
+// which the covariance alone cannot tell.
+struct OdometryErrorModel {
+  bool known = false;              // false: only the covariance is known
+  double random_var_xy = 0;        // random-walk variance accumulated since the run started (m^2 per axis)
+  double random_var_yaw = 0;       // ... of the heading (rad^2)
+  double scale_sigma = 0;          // systematic scale error (fraction of the distance driven, 1 sigma)
+  double heading_rate_sigma = 0;   // systematic heading drift (rad per m driven, 1 sigma)
+};
+
 struct LocalizerInput {
   int frame = 0;                   // dataset frame index
   double t = 0;                    // s
   Pose2 world_from_rover;          // the noisy input pose (x, y, yaw) of frame L
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  // of (x m, y m, yaw rad)
   double distance_m = 0;           // driven since the run started
+  OdometryErrorModel odometry;     // the parts of the covariance's growth
 };
 
 // The answer to one acquisition. `estimated` false carries the reason: no

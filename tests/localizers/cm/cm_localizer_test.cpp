@@ -70,6 +70,55 @@ TEST(CmFactory, RunEstimatesThePose) {
   EXPECT_TRUE(estimated);
 }
 
+// Odometry with a systematic drift (5 % scale, 0.15 deg/m, a sign each) and
+// the input covariance as campaigns grow it (its systematic part as 1 sigma
+// at the distance driven): the local network must keep the landmarks seen a
+// few metres apart, whose relative error grows with the distance between
+// their observations only, and CM must find the pose. Read from the
+// covariance alone, the drift's absolute growth made every landmark "too
+// uncertain" a few metres after it was seen, and no run estimated.
+TEST(CmFactory, RunUnderSystematicDriftEstimatesThePose) {
+  const auto& d = Scene();
+  CmFactory factory(d.candidates, d.scene.catalogue, d.ortho, nullptr, Options());
+  const double scale = 0.05, rate = DegToRad(0.15);
+  int estimated = 0;
+  for (const double sign : {1.0, -1.0}) {
+    Rng rng(5);
+    auto run = factory.NewRun(0, rng);
+    Pose2 odo = d.scene.poses[0].ToPose2();
+    odo.x += 4;
+    odo.y -= 3;
+    odo.yaw += DegToRad(5);
+    for (size_t k = 0; k < d.scene.poses.size(); ++k) {
+      const Pose2 t = d.scene.poses[k].ToPose2();
+      if (k > 0) {
+        const Pose2 step = d.scene.poses[k - 1].ToPose2().Inverse() * t;
+        const double length = std::hypot(step.x, step.y);
+        odo = odo * Pose2((1 + sign * scale) * step.x, (1 + sign * scale) * step.y, step.yaw + sign * rate * length);
+      }
+      const double dist = d.scene.distance_m[k];
+      const double sys_xy = scale * dist + 0.5 * rate * dist * dist, sys_yaw = rate * dist;
+      loc::LocalizerInput in;
+      in.frame = static_cast<int>(k);
+      in.world_from_rover = odo;
+      in.covariance =
+          Eigen::Vector3d(25 + sys_xy * sys_xy, 25 + sys_xy * sys_xy, std::pow(DegToRad(5), 2) + sys_yaw * sys_yaw)
+              .asDiagonal();
+      in.distance_m = dist;
+      in.odometry.known = true;
+      in.odometry.scale_sigma = scale;
+      in.odometry.heading_rate_sigma = rate;
+      const auto e = run->Process(in);
+      if (!e.estimated) continue;
+      ++estimated;
+      EXPECT_LT(std::hypot(e.world_from_rover.x - t.x, e.world_from_rover.y - t.y), 1.25) << "frame " << k;
+      EXPECT_LT(std::abs(RadToDeg(WrapAngle(e.world_from_rover.yaw - t.yaw))), 2.0) << "frame " << k;
+      break;
+    }
+  }
+  EXPECT_EQ(estimated, 2);
+}
+
 // Bad input through the localiser: no rocks in view (a frame out of the
 // cache), an empty orbital network, a NaN-filled DEM, a non-finite pose: no
 // estimate and a reason, never a throw or a pose.

@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "core/rng.h"
+#include "localizers/cm/local_network.h"
 
 namespace alper::cm {
 namespace {
@@ -91,6 +92,66 @@ TEST(MatchConstellation, RecoversALargeOffset) {
     EXPECT_LT(std::sqrt(rep.covariance(0, 0)), 0.3);
   }
   EXPECT_GE(ok, 9);  // the network is well determined; one ambiguous roll is tolerated
+}
+
+// A rover drives 16 m east through a 1 / 9 m^2 rock field with odometry
+// 5 % long and turning 0.15 deg/m (the input states both as its drift
+// model), seeing the rocks 1.5-8 m ahead with 5 cm of noise: the local
+// network is bent by up to 0.7 m over its length. Matching estimates the
+// drift with the pose (its report's `drift`), scores the straightened
+// network and finds the pose within 0.3 m and 1 deg, from a 6 m / 5 deg
+// input error, for either sign of the drift.
+TEST(MatchConstellation, EstimatesTheOdometryDriftOfABentNetwork) {
+  const double scale = 0.05, rate = DegToRad(0.15);
+  for (const double sign : {1.0, -1.0}) {
+    Rng rng(sign > 0 ? 31 : 32);
+    std::vector<loc::OrbitalLandmark> orb;
+    for (int i = 0; i < 900; ++i) orb.push_back({i, {rng.Uniform(-30, 60), rng.Uniform(-15, 15)}, 0.1});
+    OrbitalNetwork orbital(orb);
+    LocalNetworkOptions no;
+    LocalNetwork net(no);
+    Pose2 truth(0, 0, 0), odo(5, -3, DegToRad(5));
+    const Pose2 step(0.3, 0, 0);
+    for (int k = 0; k <= 53; ++k) {
+      if (k > 0) {
+        truth = truth * step;
+        odo = odo * Pose2((1 + sign * scale) * step.x, 0, sign * rate * step.x);
+      }
+      const double dist = 0.3 * k;
+      const double sys = scale * dist + 0.5 * rate * dist * dist;
+      loc::LocalizerInput in;
+      in.world_from_rover = odo;
+      in.covariance = Eigen::Vector3d(36 + sys * sys, 36 + sys * sys, std::pow(DegToRad(5), 2) + std::pow(rate * dist, 2))
+                          .asDiagonal();
+      in.distance_m = dist;
+      in.odometry.known = true;
+      in.odometry.scale_sigma = scale;
+      in.odometry.heading_rate_sigma = rate;
+      std::vector<RockCandidate> seen;
+      for (const auto& l : orb) {
+        const Eigen::Vector2d p = truth.Inverse() * l.point_in_world;
+        if (p.x() < 1.5 || p.x() > 8 || std::abs(p.y()) > 4) continue;
+        RockCandidate c;
+        c.point_in_level = p + 0.05 * Eigen::Vector2d(rng.Normal(), rng.Normal());
+        c.sigma_m = 0.05;
+        c.diameter_m = 0.5;
+        c.height_m = 0.25;
+        c.range_m = p.norm();
+        seen.push_back(c);
+      }
+      net.Update(in, seen);
+    }
+    const LocalConstellation local = net.Constellation();
+    ASSERT_EQ(local.drift_jacobian.size(), local.size());
+    TripletIndex index;
+    ConstellationMatchingReport rep;
+    const Eigen::Matrix3d cov = Eigen::Vector3d(36, 36, std::pow(DegToRad(5), 2)).asDiagonal();
+    ASSERT_TRUE(MatchConstellation(local, orbital, &index, cov, ConstellationMatchingOptions(), &rep)) << rep.message;
+    EXPECT_LT(std::hypot(rep.world_from_rover.x - truth.x, rep.world_from_rover.y - truth.y), 0.3) << sign;
+    EXPECT_LT(std::abs(RadToDeg(WrapAngle(rep.world_from_rover.yaw - truth.yaw))), 1.0) << sign;
+    EXPECT_NEAR(rep.drift.x(), sign * scale, 0.03) << sign;
+    EXPECT_NEAR(RadToDeg(rep.drift.y()), sign * 0.15, 0.1) << sign;
+  }
 }
 
 // One rock per 4 m^2 (the paper17 dense scenes) and a 20 m / 10 deg input

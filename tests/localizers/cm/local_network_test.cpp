@@ -127,6 +127,48 @@ TEST(LocalNetwork, ClocksFromTheInputCovariance) {
   }
 }
 
+// A systematic drift (5 %, 0.15 deg/m) displaces a landmark relative to the
+// rover by about (0.005 + 0.05) D + rate D^2 / 2 over the D metres driven
+// since it was seen, however far the rover had driven before; its absolute
+// error, in the covariance, grows with the distance squared. With the
+// input's odometry error model the network keeps a landmark seen 5.4 m ago
+// at 20 m driven (0.36 m of drift); from the covariance's growth alone it
+// was 1.5 m "uncertain" and dropped.
+TEST(LocalNetwork, SystematicDriftCountsTheDistanceBetweenObservations) {
+  const double scale = 0.05, rate = DegToRad(0.15);
+  for (const bool known : {true, false}) {
+    LocalNetworkOptions o;
+    o.min_observations = 1;
+    LocalNetwork net(o);
+    for (int k = 0; k <= 87; ++k) {
+      const double dist = 0.3 * k;
+      const double sys = scale * dist + 0.5 * rate * dist * dist;
+      loc::LocalizerInput in;
+      in.world_from_rover = Pose2(dist, 0, 0);
+      in.covariance = Eigen::Vector3d(4 + sys * sys, 4 + sys * sys, 0.01 + std::pow(rate * dist, 2)).asDiagonal();
+      in.distance_m = dist;
+      in.odometry.known = known;
+      in.odometry.scale_sigma = scale;
+      in.odometry.heading_rate_sigma = rate;
+      std::vector<RockCandidate> seen;
+      if (k == 69) seen.push_back(Cand({3, 1}));  // at 20.7 m, 3 m ahead
+      net.Update(in, seen);
+    }
+    if (!known) {
+      EXPECT_TRUE(net.landmarks().empty());
+      continue;
+    }
+    ASSERT_EQ(net.landmarks().size(), 1u);
+    const LocalConstellation c = net.Constellation();
+    const double ds = 0.3 * (87 - 69);
+    const double shift = (o.drift.systematic_per_m + scale) * ds + 0.5 * rate * ds * ds;
+    const double lever2 = (c.points[0] - c.odom_from_rover.translation()).squaredNorm();
+    const double random = std::pow(o.drift.position_sigma_per_sqrt_m, 2) * ds +
+                          std::pow(o.drift.heading_sigma_per_sqrt_m, 2) * ds * lever2;
+    EXPECT_NEAR(c.RoverVariance(0), 0.05 * 0.05 + shift * shift + std::pow(rate * ds, 2) * lever2 + random, 1e-9);
+  }
+}
+
 // The extraction splits a rock into fragments (cm_nominal: 36 % of the
 // rock-frames, 0.15-0.8 m apart): fragments of one frame are fused into one
 // candidate, and landmarks started by fragments of different frames merge.
