@@ -212,6 +212,8 @@ Fields<ConstellationMatchingOptions> MatchingFields() {
       .Add("incremental", &M::incremental)
       .Add("bounded_scoring", &M::bounded_scoring)
       .Add("whole_search_min_hypotheses", &M::whole_search_min_hypotheses)
+      .Add("null_searches", &M::null_searches)
+      .Add("null_margin", &M::null_margin)
       .Nest("fit", &M::fit, FitFields());
   return f;
 }

@@ -67,6 +67,8 @@ void ConstellationMatchingOptions::Check() const {
   req(distinct_yaw_deg > 0, "distinct_yaw_deg must be > 0");
   req(early_stop_score > 0, "early_stop_score must be > 0");
   req(whole_search_min_hypotheses >= 0, "whole_search_min_hypotheses must be >= 0");
+  req(null_searches >= 0, "null_searches must be >= 0");
+  req(null_margin >= 0, "null_margin must be >= 0");
   fit.Check();
 }
 
@@ -920,6 +922,7 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
   // neighbours: 6-match wrong fixes scoring 10-14 nats on a 1 rock / 9 m^2
   // field); the ranking and the ambiguity test use the refined scores.
   const double accept_score = std::min(best.score, bestr.loo_score);
+  rep.best_accept_score = accept_score;
   if (accept_score < min_score || best.extra < o.min_extra_inliers)
     return finish(false, "no consistent match: best score " + Fmt("%.1f", accept_score) + " with " +
                              std::to_string(best.extra) + " matches beyond the triangle (need " +
@@ -946,12 +949,12 @@ bool Match(const LocalConstellation& local, const OrbitalNetwork& orbital, Tripl
 
 }  // namespace
 
-bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
-                        const Eigen::Matrix3d& input_cov, const ConstellationMatchingOptions& o,
-                        ConstellationMatchingReport* report_out, MatchMemory* memory) {
-  o.Check();
-  if (!input_cov.allFinite()) throw Error("MatchConstellation: the input covariance is not finite");
-  if (index == nullptr) throw Error("MatchConstellation: index must not be null");
+namespace {
+
+// The search and decision without the chance test.
+bool Search(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
+            const Eigen::Matrix3d& input_cov, const ConstellationMatchingOptions& o,
+            ConstellationMatchingReport* report_out, MatchMemory* memory) {
   if (!o.incremental || memory == nullptr) return Match(local, orbital, index, input_cov, o, report_out, nullptr);
   ConstellationMatchingReport inc;
   const bool ok = Match(local, orbital, index, input_cov, o, &inc, memory);
@@ -970,6 +973,59 @@ bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& o
   whole.ms += inc.ms;
   if (report_out) *report_out = whole;
   return whole_ok;
+}
+
+}  // namespace
+
+LocalConstellation Mirrored(const LocalConstellation& local, double angle) {
+  Eigen::Matrix2d m;
+  m << std::cos(2 * angle), std::sin(2 * angle), std::sin(2 * angle), -std::cos(2 * angle);
+  const Eigen::Vector2d c = local.odom_from_rover.translation();
+  LocalConstellation out = local;
+  for (size_t i = 0; i < out.size(); ++i) {
+    out.points[i] = c + m * (local.points[i] - c);
+    out.landmarks[i].point_in_odom = c + m * (local.landmarks[i].point_in_odom - c);
+  }
+  for (auto& j : out.drift_jacobian) j = (m * j).eval();
+  return out;
+}
+
+bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
+                        const Eigen::Matrix3d& input_cov, const ConstellationMatchingOptions& o,
+                        ConstellationMatchingReport* report_out, MatchMemory* memory) {
+  o.Check();
+  if (!input_cov.allFinite()) throw Error("MatchConstellation: the input covariance is not finite");
+  if (index == nullptr) throw Error("MatchConstellation: index must not be null");
+  ConstellationMatchingReport rep;
+  const bool ok = Search(local, orbital, index, input_cov, o, &rep, memory);
+  if (!ok || o.null_searches == 0) {
+    if (report_out) *report_out = rep;
+    return ok;
+  }
+  // The chance test, on an index of its own (the mirrored networks' regions
+  // are not the run's).
+  const auto t0 = Clock::now();
+  // The test stops at the first mirror image that reaches best - null_margin.
+  ConstellationMatchingOptions no = o;
+  no.null_searches = 0;
+  TripletIndex null_index;
+  double null_best = -std::numeric_limits<double>::infinity();
+  for (int k = 0; k < o.null_searches; ++k) {
+    ConstellationMatchingReport nr;
+    Match(Mirrored(local, local.odom_from_rover.yaw + M_PI * k / o.null_searches), orbital, &null_index, input_cov,
+          no, &nr, nullptr);
+    null_best = std::max(null_best, nr.best_accept_score);
+    if (null_best > rep.best_accept_score - o.null_margin) break;
+  }
+  rep.null_best_score = null_best;
+  rep.ms += std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  if (rep.best_accept_score < null_best + o.null_margin) {
+    rep.success = false;
+    rep.message = "not above chance: best score " + Fmt("%.1f", rep.best_accept_score) + ", a mirrored network scores " +
+                  Fmt("%.1f", null_best) + " (need " + Fmt("%.1f", o.null_margin) + " more)";
+  }
+  if (report_out) *report_out = rep;
+  return rep.success;
 }
 
 }  // namespace alper::cm

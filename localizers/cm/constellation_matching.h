@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <utility>
 #include <vector>
@@ -65,20 +66,14 @@ struct ConstellationMatchingOptions {
   double min_score = 4.0;             // accept from this score (nats; campaign/studies/cm.json: docs/cm.md)
   int min_extra_inliers = 3;          // and at least this many matches beyond the triangle
   double ambiguity_margin = 6.0;      // the best beats every distinct hypothesis by this (nats)
-  // ... plus this times ln(1 + hypotheses scored): the more hypotheses, the
-  // higher the best wrong one scores by chance. On the refined scores
-  // (rescore_refined), campaign/studies/cm.json: 0 gives 0.7 % of the runs
-  // > 10 m off, 0.25 none in 2 x 880 runs (seeds 505, 606; docs/cm.md);
-  // after the stereo's texture check 0.25 let one chance alignment through
-  // in 5 x 1760 runs, 0.3 none (session 11, docs/cm.md).
-  double ambiguity_margin_per_log_hypothesis = 0.3;
-  // min_score grows by this times ln(1 + hypotheses scored) too, and is
-  // checked on the cross-validated score of the best (rescore_refined: each
-  // match scored at the pose fitted without it): when the true hypothesis
-  // is weak or absent (rocks the operator missed), the ambiguity test cannot
-  // catch the best chance alignment, whose score grows with the number of
-  // hypotheses tried (docs/cm.md).
-  double min_score_per_log_hypothesis = 0.5;
+  // ... plus this times ln(1 + hypotheses scored), and min_score grows by
+  // the other times it too (on the cross-validated score of the best,
+  // rescore_refined: each match scored at the pose fitted without it): the
+  // more hypotheses, the higher the best wrong one scores by chance. A bound
+  // for the worst case, not a measure: the chance test (null_searches)
+  // measures what chance scores on this network, and with it both are 0.
+  double ambiguity_margin_per_log_hypothesis = 0.0;
+  double min_score_per_log_hypothesis = 0.0;
   double distinct_m = 1.5;            // hypotheses that place a local landmark this far apart are distinct (m)
   double distinct_yaw_deg = 10.0;     // or whose headings differ more (deg)
   double early_stop_score = 40.0;     // stop searching once the best reaches this score (nats)
@@ -101,6 +96,14 @@ struct ConstellationMatchingOptions {
   // When the incremental search accepts after counting at least this many
   // hypotheses, the decision is that of a search of every triangle.
   double whole_search_min_hypotheses = 5000;
+  // The chance test: a search that would accept is run again on the local
+  // network mirrored about null_searches lines through the rover (a mirror
+  // image has no rigid counterpart: whatever it matches is chance, with this
+  // network's geometry, window and orbital density), and the best is
+  // accepted only when it scores null_margin nats above the best of them
+  // (0: no chance test).
+  int null_searches = 4;
+  double null_margin = 3.0;
   loc::Rigid2dFitOptions fit;         // final least-squares refinement
   // The landmarks an attempt needs: min_landmarks, and at least the
   // triangle plus min_extra_inliers (fewer can give no estimate, and an
@@ -133,6 +136,11 @@ struct ConstellationMatchingReport {
   double counted_hypotheses = 0;
   bool whole_search = false;          // this report is of the whole search the incremental one called for
   double best_score = 0, second_score = 0;  // nats
+  // The best's score the acceptance reads (the lower of its refined and
+  // leave-one-out scores), and the best of the mirrored searches' (chance
+  // test; -inf when none found a hypothesis, NaN when not run).
+  double best_accept_score = -std::numeric_limits<double>::infinity();
+  double null_best_score = std::numeric_limits<double>::quiet_NaN();
   int best_extra = 0;                 // matches of the best hypothesis beyond its triangle
   double second_distance_m = 0;       // rover distance between the best and the second hypotheses (m)
   Pose2 best_world_from_rover;        // the best hypothesis' rover pose, accepted or not
@@ -178,5 +186,9 @@ double PriorTermLowerBound(const Eigen::Matrix3d& h_inv, const Eigen::Vector2d& 
 bool MatchConstellation(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
                         const Eigen::Matrix3d& input_covariance, const ConstellationMatchingOptions& options,
                         ConstellationMatchingReport* report, MatchMemory* memory = nullptr);
+
+// `local` mirrored about the line through the current rover position at
+// `angle` (rad, in O): the chance test's networks.
+LocalConstellation Mirrored(const LocalConstellation& local, double angle);
 
 }  // namespace alper::cm

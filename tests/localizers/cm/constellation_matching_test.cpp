@@ -154,6 +154,39 @@ TEST(MatchConstellation, EstimatesTheOdometryDriftOfABentNetwork) {
   }
 }
 
+// A local network whose rocks are not in the orbital network (another
+// field of the same density, 1 / 9 m^2, under it): every pose a search
+// finds is a chance alignment, and a 20 m / 20 deg window holds tens of
+// thousands. With thresholds loose enough to accept some of them (no
+// minimum score, a 2-nat ambiguity margin), the chance test (the best of the
+// network's mirror images, which have no rigid counterpart) still refuses
+// every one, while the same network over its own rocks is accepted.
+TEST(MatchConstellation, RefusesANetworkThatIsNotInTheOrbitalOne) {
+  Rng rng(41);
+  int accepted = 0, accepted_without = 0, true_accepted = 0;
+  const int trials = 40;
+  for (int trial = 0; trial < trials; ++trial) {
+    Scenario s = MakeScenario(rng, 12, 0, 1.0 / 9, 0.05, Pose2(rng.Uniform(-10, 10), rng.Uniform(-10, 10), 0.2));
+    std::vector<loc::OrbitalLandmark> other;
+    for (int i = 0; i < 1111; ++i) other.push_back({i, {rng.Uniform(-50, 50), rng.Uniform(-50, 50)}, 0.25});
+    const OrbitalNetwork displaced(other);
+    const Eigen::Matrix3d cov = Eigen::Vector3d(400 / 9.0, 400 / 9.0, std::pow(DegToRad(20) / 3, 2)).asDiagonal();
+    ConstellationMatchingOptions o;
+    o.min_score = 0;
+    o.ambiguity_margin = 2;
+    ConstellationMatchingReport rep;
+    TripletIndex i1, i2, i3;
+    accepted += MatchConstellation(s.local, displaced, &i1, cov, o, &rep);
+    true_accepted += MatchConstellation(s.local, s.orbital, &i2, cov, o, &rep);
+    EXPECT_TRUE(std::isfinite(rep.null_best_score) || !rep.success);
+    o.null_searches = 0;
+    accepted_without += MatchConstellation(s.local, displaced, &i3, cov, o, &rep);
+  }
+  EXPECT_EQ(accepted, 0);
+  EXPECT_GE(accepted_without, trials / 10) << "the loose thresholds alone";
+  EXPECT_GE(true_accepted, trials * 9 / 10);
+}
+
 // One rock per 4 m^2 (the paper17 dense scenes) and a 20 m / 10 deg input
 // error: ~2800 orbital landmarks in the 3-sigma window. The triplet index
 // must hold them (a table of every triangle overflowed here) and the answer
