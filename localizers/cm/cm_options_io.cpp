@@ -159,7 +159,9 @@ Fields<LocalNetworkOptions> NetworkFields() {
       .Add("unconfirmed_timeout_steps", &LocalNetworkOptions::unconfirmed_timeout_steps)
       .Add("max_relative_sigma_m", &LocalNetworkOptions::max_relative_sigma_m)
       .Add("max_landmarks", &LocalNetworkOptions::max_landmarks)
-      .Add("fragment_radius_m", &LocalNetworkOptions::fragment_radius_m);
+      .Add("fragment_radius_m", &LocalNetworkOptions::fragment_radius_m)
+      .Add("correct_steps", &LocalNetworkOptions::correct_steps)
+      .Add("correction_min_pairs", &LocalNetworkOptions::correction_min_pairs);
   return f;
 }
 

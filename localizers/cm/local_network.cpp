@@ -29,6 +29,7 @@ void LocalNetworkOptions::Check() const {
   if (!(max_relative_sigma_m > 0)) throw Error("LocalNetworkOptions: max_relative_sigma_m must be > 0");
   if (max_landmarks < 3) throw Error("LocalNetworkOptions: max_landmarks must be >= 3");
   if (!(fragment_radius_m >= 0)) throw Error("LocalNetworkOptions: fragment_radius_m must be >= 0");
+  if (correction_min_pairs < 2) throw Error("LocalNetworkOptions: correction_min_pairs must be >= 2");
 }
 
 namespace {
@@ -201,6 +202,10 @@ void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<Ro
     }
     clock_var_ += dv;
     clock_heading_var_ += dw;
+    step_var_ = dv;
+    step_heading_var_ = dw;
+  } else {
+    step_var_ = step_heading_var_ = 0;
   }
   started_ = true;
   odometer_m_ = std::max(odometer_m_, odometer_m);
@@ -211,10 +216,6 @@ void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<Ro
 
   // Candidates in O; gate against the existing landmarks; greedy one-to-one
   // by Mahalanobis distance.
-  struct Pair {
-    double m2;
-    int cand, lm;
-  };
   std::vector<Pair> pairs;
   std::vector<Eigen::Vector2d> cand_pts(candidates.size());
   for (size_t c = 0; c < candidates.size(); ++c) {
@@ -231,9 +232,14 @@ void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<Ro
     return a.m2 < b.m2 || (a.m2 == b.m2 && (a.cand < b.cand || (a.cand == b.cand && a.lm < b.lm)));
   });
   std::vector<char> cand_used(candidates.size(), 0), lm_used(landmarks_.size(), 0);
+  std::vector<Pair> chosen;
   for (const auto& p : pairs) {
     if (cand_used[p.cand] || lm_used[p.lm]) continue;
     cand_used[p.cand] = lm_used[p.lm] = 1;
+    chosen.push_back(p);
+  }
+  if (options_.correct_steps) CorrectStep(candidates, cand_pts, &chosen, &cand_used, &rep);
+  for (const auto& p : chosen) {
     LocalLandmark& l = landmarks_[p.lm];
     const RockCandidate& c = candidates[p.cand];
     const double v_old = RoverVariance(l), v_new = c.sigma_m * c.sigma_m;
@@ -324,6 +330,69 @@ void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<Ro
   rep.confirmed = NumConfirmed();
   rep.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   if (report) *report = rep;
+}
+
+void LocalNetwork::CorrectStep(const std::vector<RockCandidate>& candidates, const std::vector<Eigen::Vector2d>& cand_pts,
+                               std::vector<Pair>* chosen, std::vector<char>* cand_used,
+                               LocalNetworkUpdateReport* rep) {
+  if (static_cast<int>(chosen->size()) < options_.correction_min_pairs || !(step_var_ > 0)) return;
+  const Eigen::Vector2d rover = odom_from_rover_.translation();
+  // The step's error (dx, dy, dyaw about the rover) as weighted least
+  // squares of the re-observations' offsets, under the step's predicted
+  // growth as its prior; twice, the second time without the pairs beyond
+  // 3 sigmas of the first solution (a wrong association).
+  auto solve = [&](const std::vector<Pair>& use, Eigen::Vector3d* x, Eigen::Matrix3d* cov) {
+    Eigen::Matrix3d a = Eigen::Vector3d(1 / step_var_, 1 / step_var_, 1 / std::max(step_heading_var_, 1e-12))
+                            .asDiagonal();
+    Eigen::Vector3d b = Eigen::Vector3d::Zero();
+    for (const auto& p : use) {
+      const LocalLandmark& l = landmarks_[p.lm];
+      const double var = std::max(l.measurement_var, RoverVariance(l) - step_var_) +
+                         candidates[p.cand].sigma_m * candidates[p.cand].sigma_m;
+      const Eigen::Vector2d e = cand_pts[p.cand] - rover;
+      Eigen::Matrix<double, 2, 3> j;
+      j << 1, 0, -e.y(), 0, 1, e.x();
+      a += j.transpose() * j / var;
+      b += j.transpose() * (l.point_in_odom - cand_pts[p.cand]) / var;
+    }
+    *cov = a.inverse();
+    *x = *cov * b;
+  };
+  auto residual2 = [&](const Pair& p, const Eigen::Vector3d& x) {
+    const LocalLandmark& l = landmarks_[p.lm];
+    const double var = std::max(l.measurement_var, RoverVariance(l) - step_var_) +
+                       candidates[p.cand].sigma_m * candidates[p.cand].sigma_m;
+    const Eigen::Vector2d e = cand_pts[p.cand] - rover;
+    const Eigen::Vector2d moved = cand_pts[p.cand] + x.head<2>() + x.z() * Eigen::Vector2d(-e.y(), e.x());
+    return (moved - l.point_in_odom).squaredNorm() / var;
+  };
+  Eigen::Vector3d x;
+  Eigen::Matrix3d cov;
+  solve(*chosen, &x, &cov);
+  std::vector<Pair> kept;
+  for (const auto& p : *chosen)
+    if (residual2(p, x) <= 2 * 9.0) kept.push_back(p);  // 3 sigmas per axis
+  if (static_cast<int>(kept.size()) < options_.correction_min_pairs) return;
+  if (kept.size() < chosen->size()) {
+    for (const auto& p : *chosen)
+      if (residual2(p, x) > 2 * 9.0) (*cand_used)[p.cand] = 0;  // a new landmark, then
+    *chosen = kept;
+    solve(*chosen, &x, &cov);
+  }
+  // The map moves by the inverse of the step's error about the rover (the
+  // input pose stays the rover's): every landmark and the path.
+  const Pose2 about(rover.x(), rover.y(), 0);
+  const Pose2 fix = about * Pose2(x.x(), x.y(), x.z()) * about.Inverse();
+  const Pose2 inv = fix.Inverse();
+  for (auto& l : landmarks_) l.point_in_odom = inv * l.point_in_odom;
+  for (auto& p : path_)
+    if (&p != &path_.back()) p.second = inv * p.second;
+  clock_var_ += std::max(0.0, 0.5 * (cov(0, 0) + cov(1, 1))) - step_var_;
+  clock_heading_var_ += std::max(0.0, cov(2, 2)) - step_heading_var_;
+  step_var_ = 0.5 * (cov(0, 0) + cov(1, 1));
+  step_heading_var_ = cov(2, 2);
+  rep->corrected = true;
+  rep->correction_m = x.head<2>().norm();
 }
 
 int LocalNetwork::NumConfirmed() const {

@@ -59,6 +59,14 @@ struct LocalNetworkOptions {
   // one (area-weighted centroid, the union's extent), and two landmarks closer
   // than this are merged: one rock is one landmark (0: off).
   double fragment_radius_m = 0.6;
+  // Each acquisition's step error estimated from the landmarks it sees again
+  // (at least correction_min_pairs of them), its predicted growth as the
+  // prior: the map moves by its inverse, and the clocks grow by what remains
+  // uncertain of the step. Under a random walk of 5-15 cm per step the
+  // network then holds together as the rocks measure it, not as the
+  // odometry drifted.
+  bool correct_steps = true;
+  int correction_min_pairs = 3;
   void Check() const;
 };
 
@@ -79,6 +87,8 @@ struct LocalLandmark {
 struct LocalNetworkUpdateReport {
   int candidates = 0, merged = 0, created = 0, removed = 0;
   int landmarks = 0, confirmed = 0;
+  bool corrected = false;    // the step was corrected from re-observed landmarks
+  double correction_m = 0;   // by this much (m)
   double ms = 0;  // wall-clock time of the update (ms)
 };
 
@@ -132,11 +142,18 @@ class LocalNetwork {
 
  private:
   double RoverVariance(const LocalLandmark& l) const;
+  struct Pair {
+    double m2;
+    int cand, lm;
+  };
+  void CorrectStep(const std::vector<RockCandidate>& candidates, const std::vector<Eigen::Vector2d>& cand_pts,
+                   std::vector<Pair>* chosen, std::vector<char>* cand_used, LocalNetworkUpdateReport* rep);
   LocalNetworkOptions options_;
   std::vector<LocalLandmark> landmarks_;
   int next_id_ = 0;
   bool started_ = false;
   double clock_var_ = 0, clock_heading_var_ = 0, odometer_m_ = 0;
+  double step_var_ = 0, step_heading_var_ = 0;  // the clocks' growth at this acquisition
   double longest_step_m_ = 0;  // between two acquisitions so far (kept by Clear: the data's spacing)
   Eigen::Matrix3d last_input_cov_ = Eigen::Matrix3d::Zero();
   loc::OdometryErrorModel last_odometry_;

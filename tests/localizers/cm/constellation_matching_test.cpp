@@ -109,6 +109,7 @@ TEST(MatchConstellation, EstimatesTheOdometryDriftOfABentNetwork) {
     for (int i = 0; i < 900; ++i) orb.push_back({i, {rng.Uniform(-30, 60), rng.Uniform(-15, 15)}, 0.1});
     OrbitalNetwork orbital(orb);
     LocalNetworkOptions no;
+    no.correct_steps = false;  // which would straighten the network (LocalNetwork's tests)
     LocalNetwork net(no);
     Pose2 truth(0, 0, 0), odo(5, -3, DegToRad(5));
     const Pose2 step(0.3, 0, 0);

@@ -169,6 +169,75 @@ TEST(LocalNetwork, SystematicDriftCountsTheDistanceBetweenObservations) {
   }
 }
 
+// A random walk of 10 cm per axis and step (the campaigns' 15 cm level),
+// rocks seen again from step to step with 3 cm of noise: correcting each
+// step from the rocks it sees again, the network keeps the rocks' true
+// geometry (pairwise distances 9 cm r.m.s. off over 12 m driven, 30 cm
+// without) and its clock grows by what remains uncertain of the steps
+// (7.5 cm accumulated, against 63 cm without).
+TEST(LocalNetwork, StepsCorrectedFromRocksSeenAgain) {
+  double rms[2], clock[2];
+  for (const bool correct : {true, false}) {
+    LocalNetworkOptions o;
+    o.correct_steps = correct;
+    o.min_observations = 1;
+    LocalNetwork net(o);
+    Rng rng(3);
+    std::vector<Eigen::Vector2d> rocks;
+    for (int i = 0; i < 60; ++i) rocks.push_back({rng.Uniform(0, 20), rng.Uniform(-4, 4)});
+    Pose2 truth(0, 0, 0), odo(0, 0, 0);
+    const double sigma = 0.1, step = 0.3;
+    double var = 0;
+    for (int k = 0; k <= 40; ++k) {
+      if (k > 0) {
+        truth = truth * Pose2(step, 0, 0);
+        odo = odo * Pose2(step + sigma * rng.Normal(), sigma * rng.Normal(), 0);
+        var += sigma * sigma;
+      }
+      loc::LocalizerInput in;
+      in.world_from_rover = odo;
+      in.covariance = Eigen::Vector3d(1 + var, 1 + var, 0.01).asDiagonal();
+      in.distance_m = step * k;
+      in.odometry.known = true;
+      in.odometry.random_var_xy = var;
+      std::vector<RockCandidate> seen;
+      for (const auto& r : rocks) {
+        const Eigen::Vector2d p = truth.Inverse() * r;
+        if (p.x() < 1 || p.x() > 6) continue;
+        RockCandidate c = Cand(p + 0.03 * Eigen::Vector2d(rng.Normal(), rng.Normal()), 0.03);
+        seen.push_back(c);
+      }
+      net.Update(in, seen);
+    }
+    // The network's pairwise distances against the rocks' (each landmark
+    // paired with its nearest rock through the final pose).
+    const auto& lms = net.landmarks();
+    const Pose2 world_from_odom = truth * odo.Inverse();
+    std::vector<Eigen::Vector2d> mine, true_pos;
+    for (const auto& l : lms) {
+      if (l.observations < 3) continue;
+      const Eigen::Vector2d w = world_from_odom * l.point_in_odom;
+      size_t best = 0;
+      for (size_t r = 1; r < rocks.size(); ++r)
+        if ((rocks[r] - w).squaredNorm() < (rocks[best] - w).squaredNorm()) best = r;
+      mine.push_back(l.point_in_odom);
+      true_pos.push_back(rocks[best]);
+    }
+    ASSERT_GE(mine.size(), 20u);
+    double sum = 0;
+    int pairs = 0;
+    for (size_t i = 0; i < mine.size(); ++i)
+      for (size_t j = i + 1; j < mine.size(); ++j, ++pairs)
+        sum += std::pow((mine[i] - mine[j]).norm() - (true_pos[i] - true_pos[j]).norm(), 2);
+    rms[correct ? 0 : 1] = std::sqrt(sum / pairs);
+    clock[correct ? 0 : 1] = net.Constellation().clock_var;
+  }
+  EXPECT_LT(rms[0], 0.12);
+  EXPECT_GT(rms[1], 0.25);
+  EXPECT_LT(clock[0], 0.05 * clock[1]);
+  EXPECT_LT(rms[0], 2 * std::sqrt(clock[0])) << "a clock more confident than the geometry it keeps";
+}
+
 // The extraction splits a rock into fragments (cm_nominal: 36 % of the
 // rock-frames, 0.15-0.8 m apart): fragments of one frame are fused into one
 // candidate, and landmarks started by fragments of different frames merge.
