@@ -66,14 +66,20 @@ struct ConstellationMatchingOptions {
   double min_score = 4.0;             // accept from this score (nats; campaign/studies/cm.json: docs/cm.md)
   int min_extra_inliers = 3;          // and at least this many matches beyond the triangle
   double ambiguity_margin = 6.0;      // the best beats every distinct hypothesis by this (nats)
-  // ... plus this times ln(1 + hypotheses scored), and min_score grows by
-  // the other times it too (on the cross-validated score of the best,
-  // rescore_refined: each match scored at the pose fitted without it): the
-  // more hypotheses, the higher the best wrong one scores by chance. A bound
-  // for the worst case, not a measure: the chance test (null_searches)
-  // measures what chance scores on this network, and with it both are 0.
-  double ambiguity_margin_per_log_hypothesis = 0.0;
-  double min_score_per_log_hypothesis = 0.0;
+  // ... plus this times ln(1 + hypotheses scored): the more hypotheses, the
+  // higher the best wrong one scores by chance. On the refined scores
+  // (rescore_refined), campaign/studies/cm.json: 0 gives 0.7 % of the runs
+  // > 10 m off, 0.25 none in 2 x 880 runs (seeds 505, 606; docs/cm.md);
+  // after the stereo's texture check 0.25 let one chance alignment through
+  // in 5 x 1760 runs, 0.3 none (docs/cm.md).
+  double ambiguity_margin_per_log_hypothesis = 0.3;
+  // min_score grows by this times ln(1 + hypotheses scored) too, and is
+  // checked on the cross-validated score of the best (rescore_refined: each
+  // match scored at the pose fitted without it): when the true hypothesis
+  // is weak or absent (rocks the operator missed), the ambiguity test cannot
+  // catch the best chance alignment, whose score grows with the number of
+  // hypotheses tried (docs/cm.md).
+  double min_score_per_log_hypothesis = 0.5;
   double distinct_m = 1.5;            // hypotheses that place a local landmark this far apart are distinct (m)
   double distinct_yaw_deg = 10.0;     // or whose headings differ more (deg)
   double early_stop_score = 40.0;     // stop searching once the best reaches this score (nats)
@@ -101,8 +107,10 @@ struct ConstellationMatchingOptions {
   // image has no rigid counterpart: whatever it matches is chance, with this
   // network's geometry, window and orbital density), and the best is
   // accepted only when it scores null_margin nats above the best of them
-  // (0: no chance test).
-  int null_searches = 4;
+  // (0: no chance test). Not a calibrated false-alarm test yet: with it in
+  // place of the ln(1 + hypotheses) terms above, 0.6 % of the held-out runs
+  // were > 10 m off in dense fields (docs/cm.md), so it is off by default.
+  int null_searches = 0;
   double null_margin = 3.0;
   loc::Rigid2dFitOptions fit;         // final least-squares refinement
   // The landmarks an attempt needs: min_landmarks, and at least the

@@ -175,6 +175,8 @@ TEST(MatchConstellation, RefusesANetworkThatIsNotInTheOrbitalOne) {
     ConstellationMatchingOptions o;
     o.min_score = 0;
     o.ambiguity_margin = 2;
+    o.ambiguity_margin_per_log_hypothesis = o.min_score_per_log_hypothesis = 0;
+    o.null_searches = 4;
     ConstellationMatchingReport rep;
     TripletIndex i1, i2, i3;
     accepted += MatchConstellation(s.local, displaced, &i1, cov, o, &rep);
