@@ -64,16 +64,19 @@ def fmt_rate(x):
 
 def metrics_table(title, groups):
     out = [f"### {title}", "",
-           "| group | runs | estimation rate | success rate | mean error (m) | std (m) | median (m) | mean yaw error (deg) "
-           "| > 10 m, of the estimates | > 10 m, of the runs | runs/s/core |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+           "| group | runs | estimation rate | success, of the estimates | success, of the runs | mean error (m) | std (m) "
+           "| median (m) | mean yaw error (deg) | > 10 m, of the estimates | > 10 m, of the runs | runs/s/core |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, m in groups:
         # The targets count wrong estimates over the runs (the regress
         # baselines' wrong_rate_runs); the repartition is over the estimates.
         wrong_runs = m.get("wrong_rate_runs")
         # Shares of the estimates mean nothing without one (summary.json holds 0).
         of_estimates = pct if m["estimates"] else (lambda x: "–")
+        # The paper's success rate is over the runs: a run with no estimate
+        # is no success (summary.json's success_rate_runs).
         out.append(f"| {name} | {m['runs']} | {pct(m['estimation_rate'])} | {of_estimates(m['success_rate'])} | "
+                   f"{pct(m['success_rate_runs'])} | "
                    f"{fmt(m['mean_error_m'])} | {fmt(m['std_error_m'])} | {fmt(m['median_error_m'])} | "
                    f"{fmt(m['mean_yaw_error_deg'])} | {of_estimates(m['repartition']['above_10m'])} | "
                    f"{'–' if wrong_runs is None else f'{100 * wrong_runs:.2f} %'} | {fmt_rate(m.get('runs_per_core_second'))} |")
@@ -311,8 +314,8 @@ def main():
         summary = json.load(f)
     thr = summary["success_threshold_m"]
     md = [f"# Campaign report: {os.path.abspath(out_dir)}", "",
-          f"{summary['runs']} runs; success = error ≤ {thr} m. Success rate is over the estimates; "
-          "estimation rate over the runs.", ""]
+          f"{summary['runs']} runs; success = error ≤ {thr} m, counted over the estimates and over the runs "
+          "(the paper's rate: a run with no estimate is no success); estimation rate over the runs.", ""]
     md += metrics_table("Per localiser", [(m, v) for m, v in summary["methods"].items()])
     for method, m in summary["methods"].items():
         md += metrics_table(f"{method}: per noise configuration",
