@@ -302,9 +302,10 @@ TEST(Report, WritesTablesAndFiguresFromACampaign) {
   ASSERT_NO_FATAL_FAILURE(Report(opt.out_dir));
   const std::string md = ReadTextFile(opt.out_dir + "/summary.md");
   // 60 dr runs; the 5 m offset group never succeeds, the 2 m one neither.
-  EXPECT_NE(md.find("| dr | 60 | 100.0 % | 0.0 % |"), std::string::npos) << md;
+  // Success over the estimates and over the runs.
+  EXPECT_NE(md.find("| dr | 60 | 100.0 % | 0.0 % | 0.0 % |"), std::string::npos) << md;
   // A constant 5 m offset: its spread is 0, not a rounding residue.
-  EXPECT_NE(md.find("| off 5 m | 30 | 100.0 % | 0.0 % | 5 | 0 | 5 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| off 5 m | 30 | 100.0 % | 0.0 % | 0.0 % | 5 | 0 | 5 |"), std::string::npos) << md;
   // Dead reckoning's thousands of runs per core-second as a whole number.
   EXPECT_EQ(md.find("e+0"), std::string::npos) << md;
   for (const char* png : {"error_vs_noise_dr.png", "error_repartition.png", "terrain_deviation_dr.png"})
