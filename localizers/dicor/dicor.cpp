@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "core/error.h"
 
@@ -21,6 +22,10 @@ std::string DicorOptions::Check() const {
   if (confirmations < 0) return "confirmations must be >= 0";
   if (!(max_heading_sigma_deg >= 0)) return "max_heading_sigma_deg must be >= 0";
   if (!(confirm_tolerance_m > 0)) return "confirm_tolerance_m must be > 0";
+  if (!(yaw_search_sigmas >= 0)) return "yaw_search_sigmas must be >= 0";
+  if (!(yaw_step_deg > 0)) return "yaw_step_deg must be > 0";
+  if (!(max_yaw_search_deg >= 0)) return "max_yaw_search_deg must be >= 0";
+  if (!(min_yaw_distinctness >= 0)) return "min_yaw_distinctness must be >= 0";
   return "";
 }
 
@@ -116,16 +121,10 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
   if (o.max_heading_sigma_deg > 0 && sigma_yaw_deg > o.max_heading_sigma_deg) {
     char buf[160];
     std::snprintf(buf, sizeof buf,
-                  "heading too uncertain: std %.1f deg > %.1f deg (DICOR lays the mosaic out "
-                  "with the input heading)",
+                  "heading too uncertain: std %.1f deg > %.1f deg (max_heading_sigma_deg)",
                   sigma_yaw_deg, o.max_heading_sigma_deg);
     return fail(buf);
   }
-
-  const auto t0 = std::chrono::steady_clock::now();
-  mosaic_ = BuildMosaic(layers, factory_.orbital().georef(), o.search.coarse_factor);
-  report_.mosaic_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  report_.mosaic_valid_px = mosaic_.valid_count;
 
   const double sx = std::sqrt(std::max(in.covariance(0, 0), 0.0));
   const double sy = std::sqrt(std::max(in.covariance(1, 1), 0.0));
@@ -133,18 +132,105 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
       std::clamp(o.window_sigmas * sx + o.window_margin_m, o.min_window_m, o.max_window_m);
   const double wy =
       std::clamp(o.window_sigmas * sy + o.window_margin_m, o.min_window_m, o.max_window_m);
-  if (!MatchMosaic(o.search, o.analysis, factory_.orbital(), mosaic_, wx, wy, &report_.match))
+
+  // The mosaic turned by `yaw` about the rover, matched.
+  const auto t0 = std::chrono::steady_clock::now();
+  const Pose2 about(in.world_from_rover.x, in.world_from_rover.y, 0);
+  struct Trial {
+    double yaw = 0;
+    bool found = false;
+    MatchReport match;
+    Mosaic mosaic;
+  };
+  auto trial = [&](double yaw) {
+    Trial t;
+    t.yaw = yaw;
+    std::vector<MosaicLayer> turned = layers;
+    if (yaw != 0) {
+      const Pose2 turn = about * Pose2(0, 0, yaw) * about.Inverse();
+      for (auto& l : turned) l.world_from_level = turn * l.world_from_level;
+    }
+    t.mosaic = BuildMosaic(turned, factory_.orbital().georef(), o.search.coarse_factor);
+    t.found = MatchMosaic(o.search, o.analysis, factory_.orbital(), t.mosaic, wx, wy, &t.match);
+    return t;
+  };
+  const double step = DegToRad(o.yaw_step_deg);
+  const double range = std::min(o.yaw_search_sigmas * DegToRad(sigma_yaw_deg), DegToRad(o.max_yaw_search_deg));
+  const int half = static_cast<int>(std::floor(range / step));
+  std::vector<Trial> trials;
+  for (int k = -half; k <= half; ++k) trials.push_back(trial(k * step));
+  int best = -1;
+  for (int k = 0; k < static_cast<int>(trials.size()); ++k)
+    if (trials[k].found && (best < 0 || trials[k].match.analysis.peak_score > trials[best].match.analysis.peak_score))
+      best = k;
+  report_.yaw_trials = static_cast<int>(trials.size());
+  if (best < 0) {
+    mosaic_ = std::move(trials[half].mosaic);
+    report_.mosaic_valid_px = mosaic_.valid_count;
+    report_.match = trials[half].match;
     return fail(report_.match.reason);
+  }
+  std::string yaw_reject;
+  double yaw_sigma = 0;
+  Trial chosen = std::move(trials[best]);
+  if (half > 0) {
+    // A distinct heading as distinct as the best: ambiguous.
+    const ScoreAnalysis& ba = chosen.match.analysis;
+    double other = -std::numeric_limits<double>::infinity(), other_yaw = 0;
+    for (int k = 0; k < static_cast<int>(trials.size()); ++k)
+      if (std::abs(k - best) > 3 && trials[k].found && trials[k].match.analysis.peak_score > other) {
+        other = trials[k].match.analysis.peak_score;
+        other_yaw = trials[k].yaw;
+      }
+    report_.yaw_distinctness = std::isfinite(other) && ba.peak_score > ba.median
+                                   ? (ba.peak_score - other) / (ba.peak_score - ba.median)
+                                   : std::numeric_limits<double>::infinity();
+    if (report_.yaw_distinctness < o.min_yaw_distinctness) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "ambiguous heading: distinctness %.2f < %.2f against a turn %.0f deg away",
+                    report_.yaw_distinctness, o.min_yaw_distinctness, RadToDeg(std::abs(other_yaw - chosen.yaw)));
+      yaw_reject = buf;
+    }
+    // Finer turns around the best (a third of a step apart, over one step
+    // each side), then the parabola through the best of them and its
+    // neighbours, matched once more (kept when it scores no lower).
+    const double fine = step / 3;
+    std::vector<Trial> near;
+    for (int k = -3; k <= 3; ++k) near.push_back(k == 0 ? std::move(chosen) : trial(trials[best].yaw + k * fine));
+    int nb = 3;
+    for (int k = 0; k < 7; ++k)
+      if (near[k].found && near[k].match.analysis.peak_score > near[nb].match.analysis.peak_score) nb = k;
+    if (nb > 0 && nb < 6 && near[nb - 1].found && near[nb + 1].found) {
+      const double sm = near[nb - 1].match.analysis.peak_score, s0 = near[nb].match.analysis.peak_score,
+                   sp = near[nb + 1].match.analysis.peak_score;
+      const double curv = sm - 2 * s0 + sp;
+      if (curv < 0) {
+        const double off = std::clamp(0.5 * (sm - sp) / curv, -0.5, 0.5) * fine;
+        Trial refined = trial(near[nb].yaw + off);
+        if (refined.found && refined.match.analysis.peak_score >= s0) near[nb] = std::move(refined);
+      }
+    }
+    chosen = std::move(near[nb]);
+    yaw_sigma = fine;
+  }
+  mosaic_ = std::move(chosen.mosaic);
+  report_.match = chosen.match;
+  report_.yaw_offset_deg = RadToDeg(chosen.yaw);
+  report_.mosaic_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  report_.mosaic_valid_px = mosaic_.valid_count;
 
   const ScoreAnalysis& a = report_.match.analysis;
   report_.position = report_.input_position + report_.match.shift_m;
-  est.world_from_rover = {report_.position.x(), report_.position.y(), in.world_from_rover.yaw};
+  est.world_from_rover = {report_.position.x(), report_.position.y(),
+                          WrapAngle(in.world_from_rover.yaw + chosen.yaw)};
+  est.has_yaw = half > 0;
   est.covariance.setZero();
   est.covariance.topLeftCorner<2, 2>() = a.covariance;
-  est.covariance(2, 2) = in.covariance(2, 2);  // yaw is not estimated: the input's
+  // Without a heading search the yaw is the input's.
+  est.covariance(2, 2) = half > 0 ? yaw_sigma * yaw_sigma : in.covariance(2, 2);
   est.score = a.peak_score;
   est.inliers = report_.match.fine_samples;
-  std::string reject = a.reject_reason;
+  std::string reject = a.reject_reason.empty() ? yaw_reject : a.reject_reason;
   if (reject.empty() && o.confirmations > 0) {
     // Confirmation: a spurious optimum rarely comes back at the same shift
     // once the mosaic has a new layer; the true one does.

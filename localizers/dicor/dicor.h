@@ -30,12 +30,26 @@ struct DicorOptions {
   int confirmations = 1;         // accepted estimates must be confirmed by this many later ones
                                  // (each after a new buffer entry) whose shift agrees
   double confirm_tolerance_m = 1.0;  // m, agreement of the shifts (estimate - input)
+  // Heading search: the mosaic is laid out turned about the rover by every
+  // multiple of yaw_step_deg within +-yaw_search_sigmas input heading stds
+  // (at most +-max_yaw_search_deg) and matched at each; the best turn,
+  // refined by a parabola through its neighbours' peaks, gives the heading.
+  // A turn more than 3 steps away whose peak comes within
+  // min_yaw_distinctness of the best's (as a share of the best's height
+  // above the median of its map) makes it ambiguous: among many turns, one
+  // of a poor mosaic peaks by chance. When the range holds no
+  // step (a heading std below yaw_step_deg / yaw_search_sigmas), the input
+  // heading is kept and not estimated (0 sigmas: never searched).
+  double yaw_search_sigmas = 3.0;
+  double yaw_step_deg = 3.0;
+  double max_yaw_search_deg = 45.0;
+  double min_yaw_distinctness = 0.3;
   // deg: no estimate while the input heading's std exceeds this (0: no
-  // limit). DICOR does not estimate the yaw; the mosaic is laid out with the
-  // input heading, turned by its error (alper regress --level full: at 10 deg
-  // 4-9 % of the estimates were > 10 m off, at 20 deg 8 of 9; at 5 deg none
-  // in 1700 runs).
-  double max_heading_sigma_deg = 7.5;
+  // limit). Without the heading search the mosaic is laid out with the input
+  // heading, turned by its error (alper regress --level full: at 10 deg 4-9 %
+  // of the estimates were > 10 m off, at 20 deg 8 of 9; at 5 deg none in
+  // 1700 runs).
+  double max_heading_sigma_deg = 25.0;
   bool reject_uncertain = true;  // false: estimates the analysis rejects are returned `degraded`
   double local_noise_dn = 1.5;   // DN, noise std of the local orthoimages (contrast floor)
 
@@ -52,6 +66,9 @@ struct DicorReport {
   Eigen::Vector2d input_position = Eigen::Vector2d::Zero();  // m
   Eigen::Vector2d position = Eigen::Vector2d::Zero();        // m, estimate (also when rejected)
   MatchReport match;
+  int yaw_trials = 0;           // headings matched (1: no heading search)
+  double yaw_offset_deg = 0;    // estimated heading - input heading
+  double yaw_distinctness = 0;  // of the best turn against the best distinct one (inf: none)
   int confirmations = 0;        // agreeing estimates so far (DicorOptions::confirmations)
   double mosaic_s = 0;          // s, wall time of the mosaic
   std::string BriefReport() const;

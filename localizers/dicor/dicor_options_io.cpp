@@ -91,6 +91,10 @@ struct Binders {
     top.Bind("min_window_m", &o.min_window_m);
     top.Bind("max_window_m", &o.max_window_m);
     top.Bind("max_heading_sigma_deg", &o.max_heading_sigma_deg);
+    top.Bind("yaw_search_sigmas", &o.yaw_search_sigmas);
+    top.Bind("yaw_step_deg", &o.yaw_step_deg);
+    top.Bind("max_yaw_search_deg", &o.max_yaw_search_deg);
+    top.Bind("min_yaw_distinctness", &o.min_yaw_distinctness);
     top.Bind("reject_uncertain", &o.reject_uncertain);
     top.Bind("confirmations", &o.confirmations);
     top.Bind("confirm_tolerance_m", &o.confirm_tolerance_m);

@@ -123,11 +123,15 @@ TEST(DicorLocalizer, AnOptimumIsReturnedOnlyOnceConfirmed) {
   EXPECT_NE(reasons.back().find("unconfirmed optimum"), std::string::npos) << reasons.back();
 }
 
-// DICOR keeps the input heading: past max_heading_sigma_deg it says so
-// instead of matching a turned mosaic; within it, it estimates.
-TEST(DicorLocalizer, AnUncertainHeadingGivesNoEstimate) {
+// DICOR searches the heading within 3 input heading stds: with dead
+// reckoning from a start 10 or 20 deg off it finds the position within
+// 0.5 m and the heading within 1.5 deg (a mosaic laid out with the input
+// heading gave fixes metres off there); past max_heading_sigma_deg it says
+// so. With a heading std below a search step it keeps the input heading.
+TEST(DicorLocalizer, EstimatesTheHeadingWhenItIsUncertain) {
   const auto frames = synth::MakeLocalOrthos(Scene(), {45, 135}, {}, 1000);
-  auto first_estimate = [&](double heading_error_deg, double heading_sigma_deg, std::string* last_reason) {
+  auto first_estimate = [&](double heading_error_deg, double heading_sigma_deg, loc::LocalizerEstimate* out,
+                            Pose2* truth) {
     DicorOptions o;
     const DicorFactory f(Scene().orbital.image, Scene().orbital.georef, Scene().orbital.noise_sigma_dn, frames, o);
     auto run = f.NewDicorRun(0);
@@ -137,21 +141,33 @@ TEST(DicorLocalizer, AnUncertainHeadingGivesNoEstimate) {
       if (i > 0) distance += (t.translation() - Scene().trajectory[i - 1].translation()).norm();
       loc::LocalizerInput in;
       in.frame = i;
-      in.world_from_rover = Pose2(t.x + 3.0, t.y - 2.0, t.yaw + DegToRad(heading_error_deg));
-      in.covariance = Eigen::Vector3d(16, 16, std::pow(DegToRad(heading_sigma_deg), 2)).asDiagonal();
+      // Dead reckoning from a start pose 3.6 m and heading_error_deg off:
+      // the whole path turned about the start.
+      const Pose2 start = Scene().trajectory[0];
+      const Pose2 drift = Pose2(3.0, -2.0, 0) * start * Pose2(0, 0, DegToRad(heading_error_deg)) * start.Inverse();
+      in.world_from_rover = drift * t;
+      in.covariance = Eigen::Vector3d(25, 25, std::pow(DegToRad(heading_sigma_deg), 2)).asDiagonal();
       in.distance_m = distance;
-      const loc::LocalizerEstimate e = run->Process(in);
-      if (e.estimated) return (e.world_from_rover.translation() - t.translation()).norm();
-      *last_reason = e.reason;
+      *out = run->Process(in);
+      *truth = t;
+      if (out->estimated) return true;
     }
-    return -1.0;
+    return false;
   };
-  std::string reason;
-  EXPECT_EQ(first_estimate(10, 10, &reason), -1.0);
-  EXPECT_NE(reason.find("heading too uncertain: std 10.0 deg > 7.5 deg"), std::string::npos) << reason;
-  const double error = first_estimate(2, 2, &reason);
-  ASSERT_GE(error, 0) << reason;
-  EXPECT_LT(error, 0.5);
+  loc::LocalizerEstimate e;
+  Pose2 t;
+  for (const double heading : {10.0, -20.0}) {
+    ASSERT_TRUE(first_estimate(heading, std::abs(heading), &e, &t)) << heading << ": " << e.reason;
+    EXPECT_TRUE(e.has_yaw);
+    EXPECT_LT((e.world_from_rover.translation() - t.translation()).norm(), 0.5) << heading;
+    EXPECT_LT(std::abs(RadToDeg(WrapAngle(e.world_from_rover.yaw - t.yaw))), 1.5) << heading;
+    EXPECT_GT(e.covariance(2, 2), 0);
+  }
+  EXPECT_FALSE(first_estimate(30, 30, &e, &t));
+  EXPECT_NE(e.reason.find("heading too uncertain: std 30.0 deg > 25.0 deg"), std::string::npos) << e.reason;
+  ASSERT_TRUE(first_estimate(0.5, 0.5, &e, &t)) << e.reason;
+  EXPECT_FALSE(e.has_yaw);
+  EXPECT_LT((e.world_from_rover.translation() - t.translation()).norm(), 0.5);
 }
 
 TEST(DicorLocalizer, AFrameWithoutOrthoimageGivesNoEstimate) {
