@@ -33,6 +33,7 @@ double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 struct BenchDicorArgs {
   int repeat = 10;
   double window_m = 20.0;
+  double heading_deg = 0;  // timed estimates: the input path turned by this about its start, its std this
   std::vector<double> sun_deg{45.0};
   bool peer = true;
   double site_m = 84.0;
@@ -101,12 +102,16 @@ void RunTiming(const BenchDicorArgs& a) {
   for (size_t i = 0; i < truth.size(); ++i) {
     if (i > 0) distance += (truth[i].translation() - truth[i - 1].translation()).norm();
     in.frame = static_cast<int>(i);
-    in.world_from_rover = Pose2(truth[i].x + offset.x(), truth[i].y + offset.y(), truth[i].yaw);
+    // Dead reckoning from a start offset and heading_deg off.
+    const Pose2 drift = Pose2(offset.x(), offset.y(), 0) * truth[0] * Pose2(0, 0, DegToRad(a.heading_deg)) *
+                        truth[0].Inverse();
+    in.world_from_rover = drift * truth[i];
     in.covariance = Eigen::Vector3d(0.01, 0.01, 1e-4).asDiagonal();
     in.distance_m = distance;
     if (i + 1 < truth.size()) run->Process(in);
   }
-  in.covariance = Eigen::Vector3d(a.window_m * a.window_m, a.window_m * a.window_m, 1e-4).asDiagonal();
+  const double sigma_yaw = std::max(DegToRad(a.heading_deg), 0.01);
+  in.covariance = Eigen::Vector3d(a.window_m * a.window_m, a.window_m * a.window_m, sigma_yaw * sigma_yaw).asDiagonal();
   double mosaic_s = 0, coarse_s = 0, refine_s = 0, analysis_s = 0;
   loc::LocalizerEstimate e;
   const auto t_est = Clock::now();
@@ -129,7 +134,9 @@ void RunTiming(const BenchDicorArgs& a) {
               "shifts scored\n", r.mosaic_layers, r.mosaic_valid_px, r.match.fine_samples,
               r.match.coarse_samples, r.match.coarse_shifts, r.match.fine_shifts);
   std::printf("  %s\n", r.BriefReport().c_str());
-  std::printf("  error %.3f m (%s)\n", error, e.estimated ? (e.degraded ? "flagged" : "accepted") : e.reason.c_str());
+  std::printf("  error %.3f m, heading %.2f deg over %d turn(s) (%s)\n", error,
+              e.estimated ? RadToDeg(WrapAngle(e.world_from_rover.yaw - truth.back().yaw)) : NAN, r.yaw_trials,
+              e.estimated ? (e.degraded ? "flagged" : "accepted") : e.reason.c_str());
   std::printf("  scene build (not part of DICOR)        %9.1f ms\n", 1e3 * scene_s);
   std::printf("  orthorectification, synthetic stand-in %9.3f ms / frame\n", 1e3 * ortho_s);
   std::printf("  factory: orbital + %zu frames prepared  %9.1f ms (once per dataset)\n", frames.size(), 1e3 * factory_s);
@@ -262,6 +269,9 @@ void AddDicorBenchCommand(CLI::App& app) {
   cmd->add_option("--repeat", a->repeat, "estimates timed (instruction counts by difference)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--window-m", a->window_m, "half-size of the search window, m")->check(CLI::PositiveNumber);
+  cmd->add_option("--heading-deg", a->heading_deg,
+                  "timed estimates: the input heading this far off and this uncertain (std), deg")
+      ->check(CLI::Range(0.0, 45.0));
   cmd->add_option("--sun-elevation", a->sun_deg, "rover sun elevation(s), deg (orbital: 45)")
       ->delimiter(',');
   cmd->add_flag("!--no-peer", a->peer, "skip the cv::matchTemplate peer");

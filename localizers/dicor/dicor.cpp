@@ -134,7 +134,6 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
       std::clamp(o.window_sigmas * sy + o.window_margin_m, o.min_window_m, o.max_window_m);
 
   // The mosaic turned by `yaw` about the rover, matched.
-  const auto t0 = std::chrono::steady_clock::now();
   const Pose2 about(in.world_from_rover.x, in.world_from_rover.y, 0);
   struct Trial {
     double yaw = 0;
@@ -150,7 +149,9 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
       const Pose2 turn = about * Pose2(0, 0, yaw) * about.Inverse();
       for (auto& l : turned) l.world_from_level = turn * l.world_from_level;
     }
+    const auto m0 = std::chrono::steady_clock::now();
     t.mosaic = BuildMosaic(turned, factory_.orbital().georef(), o.search.coarse_factor);
+    report_.mosaic_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - m0).count();
     t.found = MatchMosaic(o.search, o.analysis, factory_.orbital(), t.mosaic, wx, wy, &t.match);
     return t;
   };
@@ -216,7 +217,6 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
   mosaic_ = std::move(chosen.mosaic);
   report_.match = chosen.match;
   report_.yaw_offset_deg = RadToDeg(chosen.yaw);
-  report_.mosaic_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   report_.mosaic_valid_px = mosaic_.valid_count;
 
   const ScoreAnalysis& a = report_.match.analysis;

@@ -70,7 +70,7 @@ struct DicorReport {
   double yaw_offset_deg = 0;    // estimated heading - input heading
   double yaw_distinctness = 0;  // of the best turn against the best distinct one (inf: none)
   int confirmations = 0;        // agreeing estimates so far (DicorOptions::confirmations)
-  double mosaic_s = 0;          // s, wall time of the mosaic
+  double mosaic_s = 0;          // s, wall time of the mosaics (one per turn searched)
   std::string BriefReport() const;
 };
 
