@@ -170,6 +170,46 @@ def build_scene(spec: Dict[str, Any], plan: Plan) -> Dict[str, Any]:
     return {"sun": sun, "cam": cam, "ortho_cam": ortho_cam, "mesh_stats": mstats, "mesh_numpy_s": round(t_mesh, 3)}
 
 
+# The caches under derived/ that are computed from the dataset's images,
+# keyed by their options only: stale once the images change.
+IMAGE_CACHES = ("stereo", "cm", "dicor")
+
+
+def remove_previous(root: str, prev: Dict[str, Any]) -> None:
+    """Removes an older dataset at root before it is regenerated in place:
+    the files its manifest lists, the image caches under derived/ and the
+    frame folders left empty. Every listed path is checked first: one that
+    leaves the dataset (absolute, '..', a symlink out), names derived/ (the
+    user's products) or is not a file raises ValueError and nothing is
+    removed."""
+    real_root = os.path.realpath(root)
+    files = prev.get("files", {})
+    if not isinstance(files, dict):
+        raise ValueError("%s: 'files' must be an object of relative paths" % os.path.join(root, "manifest.json"))
+    doomed = []
+    for rel in files:
+        full = os.path.realpath(os.path.join(root, rel))
+        inside = os.path.commonpath([real_root, full]) == real_root and full != real_root
+        first = os.path.relpath(full, real_root).split(os.sep)[0] if inside else ""
+        if os.path.isabs(rel) or not inside or first == "derived" or first == "manifest.json":
+            raise ValueError("%s lists %r, outside the dataset's own files: nothing removed; fix the manifest "
+                             "or choose another --out" % (os.path.join(root, "manifest.json"), rel))
+        if os.path.isfile(full):
+            doomed.append(full)
+    for full in doomed:
+        os.remove(full)
+    os.remove(os.path.join(root, "manifest.json"))
+    for name in IMAGE_CACHES:
+        cache = os.path.join(root, "derived", name)
+        if os.path.isdir(cache) and not os.path.islink(cache):
+            shutil.rmtree(cache)
+    frames_dir = os.path.join(root, "rover", "frames")
+    if os.path.isdir(frames_dir):
+        for d in os.listdir(frames_dir):
+            if os.path.isdir(os.path.join(frames_dir, d)) and not os.listdir(os.path.join(frames_dir, d)):
+                os.rmdir(os.path.join(frames_dir, d))
+
+
 def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
     """Generate (or resume) the dataset at root. Runs inside Blender."""
     import bpy
@@ -185,21 +225,7 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
         if why:
             # another scene or generator version: nothing to resume, regenerate in place
             log("%s: %s holds an older dataset (%s): regenerating it" % (spec["name"], root, why))
-            for rel in prev.get("files", {}):
-                full = os.path.join(root, rel)
-                if os.path.isfile(full):
-                    os.remove(full)
-            os.remove(os.path.join(root, "manifest.json"))
-            # products derived from the old images (stereo, CM, DICOR caches)
-            # are keyed by their parameters, not by the images: drop them
-            derived = os.path.join(root, "derived")
-            if os.path.isdir(derived):
-                shutil.rmtree(derived)
-            frames_dir = os.path.join(root, "rover", "frames")
-            if os.path.isdir(frames_dir):
-                for d in os.listdir(frames_dir):
-                    if os.path.isdir(os.path.join(frames_dir, d)) and not os.listdir(os.path.join(frames_dir, d)):
-                        os.rmdir(os.path.join(frames_dir, d))
+            remove_previous(root, prev)
             prev = None
         if prev is not None and prev.get("complete") is True:
             log("%s: already complete (%d frames), nothing to do" % (spec["name"], prev.get("frame_count", 0)))

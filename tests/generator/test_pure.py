@@ -87,6 +87,49 @@ class SameSceneTest(unittest.TestCase):
         self.assertIn("eased", pipeline.same_scene(self.manifest(old), cratered))
 
 
+class RemovePreviousTest(unittest.TestCase):
+    """Regenerating an older dataset in place removes only its own files."""
+
+    def make(self, tmp):
+        root = os.path.join(tmp, "ds")
+        for rel in ("rover/frames/000000/left.png", "orbital/ortho.png", "derived/stereo/k/x.exr",
+                    "derived/localize/trajectories.png"):
+            os.makedirs(os.path.dirname(os.path.join(root, rel)), exist_ok=True)
+            open(os.path.join(root, rel), "w").close()
+        open(os.path.join(root, "manifest.json"), "w").close()
+        outside = os.path.join(tmp, "precious.txt")
+        open(outside, "w").close()
+        return root, outside
+
+    def test_own_files_and_image_caches_go_the_rest_stays(self):
+        from alper_gen import pipeline
+        with tempfile.TemporaryDirectory() as tmp:
+            root, outside = self.make(tmp)
+            pipeline.remove_previous(root, {"files": {"rover/frames/000000/left.png": "h", "orbital/ortho.png": "h"}})
+            self.assertFalse(os.path.exists(os.path.join(root, "orbital/ortho.png")))
+            self.assertFalse(os.path.exists(os.path.join(root, "rover/frames/000000")))
+            self.assertFalse(os.path.exists(os.path.join(root, "derived/stereo")))
+            self.assertFalse(os.path.exists(os.path.join(root, "manifest.json")))
+            # the user's products and everything outside stay
+            self.assertTrue(os.path.exists(os.path.join(root, "derived/localize/trajectories.png")))
+            self.assertTrue(os.path.exists(outside))
+
+    def test_a_path_out_of_the_dataset_removes_nothing(self):
+        from alper_gen import pipeline
+        with tempfile.TemporaryDirectory() as tmp:
+            root, outside = self.make(tmp)
+            os.symlink(tmp, os.path.join(root, "up"))
+            for bad in ("../precious.txt", outside, "up/precious.txt", "derived/localize/trajectories.png",
+                        "rover/../../precious.txt"):
+                with self.assertRaises(ValueError) as cm:
+                    pipeline.remove_previous(root, {"files": {"orbital/ortho.png": "h", bad: "h"}})
+                self.assertIn(repr(bad), str(cm.exception))
+                self.assertIn("manifest.json", str(cm.exception))
+                self.assertTrue(os.path.exists(outside), bad)
+                self.assertTrue(os.path.exists(os.path.join(root, "orbital/ortho.png")), bad)
+                self.assertTrue(os.path.exists(os.path.join(root, "manifest.json")), bad)
+
+
 class CameraTest(unittest.TestCase):
     def test_blender_flip(self):
         m = np.eye(4)
