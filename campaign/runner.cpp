@@ -278,17 +278,36 @@ CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& 
   std::set<size_t> done;
   std::vector<RunRecord> previous;
   if (opt.resume && fs::exists(runs_path)) {
-    if (fs::exists(config_path) && LoadJsonFile(config_path) != config_json)
+    if (!fs::exists(config_path))
+      throw Error(runs_path + ": no config.json beside it, so nothing tells which campaign its rows "
+                  "belong to; use another --out");
+    if (LoadJsonFile(config_path) != config_json)
       throw Error(config_path + ": the campaign in this folder differs from the one asked to "
                   "resume (config or shard); use another --out");
     bool legacy = false;
     previous = ReadRuns(runs_path, &result.recovered_cut_line, &legacy);
-    for (const auto& r : previous) done.insert(r.run_id);
+    // Every row must be one of this shard's runs, once.
+    for (const auto& r : previous) {
+      if (r.run_id >= config.TotalRuns() ||
+          r.run_id % static_cast<size_t>(opt.shard_count) != static_cast<size_t>(opt.shard_index))
+        throw Error(runs_path + ": run_id " + std::to_string(r.run_id) + " is not a run of this campaign" +
+                    (opt.shard_count > 1 ? "'s shard " + std::to_string(opt.shard_index) + "/" +
+                                               std::to_string(opt.shard_count)
+                                         : std::string()) +
+                    " (0.." + std::to_string(config.TotalRuns() - 1) + "); use another --out");
+      if (!done.insert(r.run_id).second)
+        throw Error(runs_path + ": run_id " + std::to_string(r.run_id) + " appears twice; use another --out");
+    }
     // Rewrite without the cut line (or in today's columns), so appending
     // continues on a clean file.
     if (result.recovered_cut_line || legacy) WriteRunsSorted(runs_path, previous);
-  } else if (fs::exists(runs_path) && !opt.resume) {
-    fs::remove(runs_path);
+  } else if (!opt.resume) {
+    // Finished or started results are never replaced silently.
+    for (const char* name : {"runs.csv", "summary.json", "summary.md"})
+      if (fs::exists(fs::path(opt.out_dir) / name))
+        throw Error((fs::path(opt.out_dir) / name).string() +
+                    ": this folder holds a campaign's results already; --resume continues it, or choose "
+                    "another --out (nothing was written)");
   }
   SaveJsonFileAtomic(config_path, config_json);
 

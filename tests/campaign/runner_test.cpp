@@ -163,6 +163,41 @@ TEST(Campaign, ResumeRecoversACutLineAndRedoesOnlyMissingRuns) {
   EXPECT_THROW(RunCampaign(other, opt), Error);
 }
 
+// A folder with results is never replaced silently: without --resume the
+// campaign refuses and writes nothing; a resume takes only rows that are
+// this campaign's runs, each once, beside the config.json that says so.
+TEST(Campaign, ResultsAreNeverReplacedSilently) {
+  const CampaignConfig config = SmallConfig(FreshDir("data"));
+  CampaignOptions opt = RunToEnd(config);
+  const std::string path = opt.out_dir + "/runs.csv";
+  const std::string rows = ReadTextFile(path);
+  auto message = [&] {
+    try {
+      RunCampaign(config, opt);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message().find("runs.csv: this folder holds a campaign's results already; --resume"), std::string::npos);
+  EXPECT_EQ(ReadTextFile(path), rows);
+  opt.resume = true;
+  const std::string header = rows.substr(0, rows.find('\n') + 1);
+  const std::string first = rows.substr(header.size(), rows.find('\n', header.size()) + 1 - header.size());
+  std::string other_id = first;
+  other_id.replace(0, first.find(','), std::to_string(config.TotalRuns()));
+  for (const auto& [text, why] : std::vector<std::pair<std::string, std::string>>{
+           {rows + first, "run_id 0 appears twice"},
+           {rows + other_id, "run_id " + std::to_string(config.TotalRuns()) + " is not a run of this campaign"}}) {
+    std::ofstream(path, std::ios::trunc) << text;
+    EXPECT_NE(message().find(why), std::string::npos) << why << ": " << message();
+  }
+  std::ofstream(path, std::ios::trunc) << rows;
+  fs::remove(opt.out_dir + "/config.json");
+  EXPECT_NE(message().find("no config.json beside it"), std::string::npos) << message();
+  EXPECT_EQ(ReadTextFile(path), rows);
+}
+
 // A runs.csv written before the drift columns existed resumes as a campaign
 // without drift: its rows kept, the file rewritten in today's columns.
 TEST(Campaign, ResumeReadsARunsFileWithoutTheDriftColumns) {
