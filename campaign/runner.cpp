@@ -268,7 +268,7 @@ CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& 
     datasets.push_back(Dataset::Open(config.DatasetPath(i)));
     terrains.push_back(TerrainLabel(datasets.back(), config.characteristics));
   }
-  fs::create_directories(opt.out_dir);
+  const FolderLock lock(opt.out_dir, "campaign");
   const std::string runs_path = (fs::path(opt.out_dir) / "runs.csv").string();
   const std::string config_path = (fs::path(opt.out_dir) / "config.json").string();
   nlohmann::json config_json = config.ToJson();
@@ -392,7 +392,7 @@ void MergeCampaigns(const std::vector<std::string>& shard_dirs, const std::strin
   if (all.size() != config.TotalRuns())
     throw Error("campaign merge: " + std::to_string(all.size()) + " runs of " +
                 std::to_string(config.TotalRuns()) + " (missing shards or unfinished runs)");
-  fs::create_directories(out_dir);
+  const FolderLock lock(out_dir, "campaign");
   nlohmann::json merged = reference;
   merged["shard"] = {{"index", 0}, {"count", 1}};
   SaveJsonFileAtomic((fs::path(out_dir) / "config.json").string(), merged);

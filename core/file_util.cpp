@@ -1,5 +1,7 @@
 #include "core/file_util.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -49,6 +51,32 @@ void WriteFileAtomic(const std::string& path, const std::string& content) {
     fs::remove(tmp);
     throw Error(path + ": cannot replace: " + ec.message());
   }
+}
+
+FolderLock::FolderLock(const std::string& dir, const std::string& what) {
+  std::filesystem::create_directories(dir);
+  const std::string path = (std::filesystem::path(dir) / ".alper.lock").string();
+  fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw Error(path + ": cannot open the folder's lock: " + std::strerror(errno));
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    char pid[32] = {0};
+    const ssize_t n = ::pread(fd_, pid, sizeof pid - 1, 0);
+    ::close(fd_);
+    fd_ = -1;
+    if (err == EWOULDBLOCK)
+      throw Error(dir + ": in use by another " + what + (n > 0 ? " (pid " + std::string(pid, n) + ")" : "") +
+                  "; wait for it to end or choose another folder");
+    throw Error(path + ": cannot lock: " + std::strerror(err));
+  }
+  const std::string me = std::to_string(::getpid());
+  if (::ftruncate(fd_, 0) == 0 && ::pwrite(fd_, me.data(), me.size(), 0) < 0) {
+    // The pid is only a hint for the message of a second writer.
+  }
+}
+
+FolderLock::~FolderLock() {
+  if (fd_ >= 0) ::close(fd_);  // releases the lock
 }
 
 }  // namespace alper

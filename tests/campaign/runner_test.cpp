@@ -165,7 +165,8 @@ TEST(Campaign, ResumeRecoversACutLineAndRedoesOnlyMissingRuns) {
 
 // A folder with results is never replaced silently: without --resume the
 // campaign refuses and writes nothing; a resume takes only rows that are
-// this campaign's runs, each once, beside the config.json that says so.
+// this campaign's runs, each once, beside the config.json that says so;
+// a folder another campaign is writing is refused.
 TEST(Campaign, ResultsAreNeverReplacedSilently) {
   const CampaignConfig config = SmallConfig(FreshDir("data"));
   CampaignOptions opt = RunToEnd(config);
@@ -193,6 +194,12 @@ TEST(Campaign, ResultsAreNeverReplacedSilently) {
     EXPECT_NE(message().find(why), std::string::npos) << why << ": " << message();
   }
   std::ofstream(path, std::ios::trunc) << rows;
+  {
+    // Another writer in the folder (here this process through a second lock).
+    const FolderLock other(opt.out_dir, "campaign");
+    EXPECT_NE(message().find(": in use by another campaign (pid "), std::string::npos) << message();
+  }
+  EXPECT_EQ(message(), "");  // the lock went with its holder: the resume runs
   fs::remove(opt.out_dir + "/config.json");
   EXPECT_NE(message().find("no config.json beside it"), std::string::npos) << message();
   EXPECT_EQ(ReadTextFile(path), rows);
