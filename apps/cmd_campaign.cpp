@@ -2,7 +2,9 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <memory>
+#include <regex>
 #include <string>
 #include <vector>
 
@@ -82,15 +84,13 @@ campaign::CampaignConfig ResolveConfig(const CampaignArgs& a) {
 }
 
 void ParseShard(const std::string& s, int* k, int* n) {
-  const auto slash = s.find('/');
-  try {
-    if (slash == std::string::npos) throw std::invalid_argument(s);
-    *k = std::stoi(s.substr(0, slash));
-    *n = std::stoi(s.substr(slash + 1));
-  } catch (const std::exception&) {
-    throw Error("--shard '" + s + "': expected K/N, e.g. 0/4");
-  }
-  if (*n < 1 || *k < 0 || *k >= *n) throw Error("--shard '" + s + "': expected 0 <= K < N");
+  // Decimal digits only, whole: "1/2x", "0x1/2" and "0/4/8" are no shards.
+  std::smatch m;
+  if (!std::regex_match(s, m, std::regex("([0-9]{1,9})/([0-9]{1,9})")))
+    throw Error("--shard '" + s + "': expected K/N with decimal integers, e.g. 0/4");
+  *k = std::stoi(m[1].str());
+  *n = std::stoi(m[2].str());
+  if (*n < 1 || *k >= *n) throw Error("--shard '" + s + "': expected 0 <= K < N");
 }
 
 }  // namespace
@@ -105,8 +105,10 @@ void AddCampaignCommands(CLI::App& app) {
   cmd->add_option("--threads", a->threads, "worker threads (default: all cores)");
   AddListOption(cmd, "--datasets", a->datasets, "dataset folders (override)");
   AddListOption(cmd, "--methods", a->methods, "localisers: dr, cm, dicor, tpt (override)");
-  cmd->add_option("--runs", a->runs, "runs per configuration (override)");
-  cmd->add_option("--seed", a->seed, "master seed (override)");
+  cmd->add_option("--runs", a->runs, "runs per configuration (override)")
+      ->check(CLI::Range(1, std::numeric_limits<int>::max()));
+  cmd->add_option("--seed", a->seed, "master seed (override)")
+      ->check(CLI::Range(0LL, std::numeric_limits<long long>::max()));
   cmd->add_option("--trace-run", a->trace_run,
                   "run this run id alone, printing each acquisition; writes no folder")
       ->check(CLI::NonNegativeNumber);

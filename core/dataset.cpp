@@ -138,10 +138,11 @@ std::vector<FramePose> ReadPoses(const std::string& path) {
   std::vector<FramePose> poses;
   for (size_t r = 0; r < t.num_rows(); ++r) {
     FramePose p;
-    p.frame = static_cast<int>(t.GetInt(r, 0));
-    if (p.frame != static_cast<int>(r))
-      throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": frame " + std::to_string(p.frame) +
+    const long long frame = t.GetInt(r, 0);  // compared whole: 4294967296 is no frame 0
+    if (frame != static_cast<long long>(r))
+      throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": frame " + std::to_string(frame) +
                   ", expected " + std::to_string(r) + " (frames 0..N-1 in order)");
+    p.frame = static_cast<int>(frame);
     double v[10];
     for (int c = 1; c <= 10; ++c) {
       v[c - 1] = t.GetDouble(r, c);

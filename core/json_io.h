@@ -1,5 +1,7 @@
 #pragma once
 
+#include <cstdint>
+#include <limits>
 #include <string>
 #include <type_traits>
 
@@ -46,6 +48,19 @@ T JsonGet(const nlohmann::json& j, const std::string& key_path, const std::strin
   if (!detail::JsonHasType<T>(*v))
     throw Error(source + ": key '" + key_path + "' must be " + detail::JsonTypeName<T>() +
                 ", got " + v->type_name() + " (" + v->dump() + ")");
+  if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+    // An integer outside T's range would wrap (4294967297 read as 1).
+    using L = std::numeric_limits<T>;
+    const bool fits =
+        v->is_number_unsigned()
+            ? v->get<std::uint64_t>() <= static_cast<std::uint64_t>(L::max())
+            : v->get<std::int64_t>() >= static_cast<std::int64_t>(L::min()) &&
+                  (!std::is_unsigned_v<T> || v->get<std::int64_t>() >= 0) &&
+                  (sizeof(T) >= sizeof(std::int64_t) || v->get<std::int64_t>() <= static_cast<std::int64_t>(L::max()));
+    if (!fits)
+      throw Error(source + ": key '" + key_path + "' = " + v->dump() + " is out of range (" +
+                  std::to_string(L::min()) + " to " + std::to_string(L::max()) + ")");
+  }
   try {
     return v->get<T>();
   } catch (const nlohmann::json::exception& e) {

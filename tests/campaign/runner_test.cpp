@@ -339,6 +339,26 @@ void Report(const std::string& dir) {
   ASSERT_EQ(alper::testing::RunAlper("report " + dir, &log), 0) << log;
 }
 
+// Command-line values are checked, never ignored or half read: negative
+// or zero run counts, a negative seed, shards with trailing text, three
+// parts or hexadecimal digits. Nothing is written.
+TEST(CampaignCommand, RefusesBadNumbers) {
+  const std::string out = alper::testing::FreshDir("cli") + "/out";
+  for (const auto& [args, expected] : std::vector<std::pair<std::string, std::string>>{
+           {"--runs -5", "--runs: Value -5 not in range 1 to"},
+           {"--runs 0", "--runs: Value 0 not in range 1 to"},
+           {"--seed -7", "--seed: Value -7 not in range 0 to"},
+           {"--shard 0/4/8", "--shard '0/4/8': expected K/N with decimal integers"},
+           {"--shard 1/2x", "--shard '1/2x': expected K/N with decimal integers"},
+           {"--shard 0x1/2", "--shard '0x1/2': expected K/N with decimal integers"}}) {
+    std::string log;
+    EXPECT_NE(alper::testing::RunAlper("campaign --datasets a --methods dr --out " + out + " " + args, &log), 0)
+        << args;
+    EXPECT_NE(log.find(expected), std::string::npos) << args << ": " << log;
+    EXPECT_FALSE(fs::exists(out)) << args;
+  }
+}
+
 TEST(Report, WritesTablesAndFiguresFromACampaign) {
   const CampaignOptions opt = RunToEnd(SmallConfig(alper::testing::FreshDir("data")));
   ASSERT_NO_FATAL_FAILURE(Report(opt.out_dir));

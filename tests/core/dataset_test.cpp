@@ -117,6 +117,8 @@ TEST(Dataset, CheckFindsContractViolationsInValidFiles) {
   };
   const std::vector<Case> cases = {
       {"rover/poses.csv", "2,2,0.6", "3,2,0.6", "rover/poses.csv: line 4: frame 3, expected 2"},
+      // Not frame 0 by wrapping around.
+      {"rover/poses.csv", "0,0,0", "4294967296,0,0", "rover/poses.csv: line 2: frame 4294967296, expected 0"},
       {"rover/calib.json", "\"baseline_m\": 0.2", "\"baseline_m\": \"20cm\"",
        "rover/calib.json: key 'baseline_m' must be a number, got string"},
       {"orbital/rocks.csv", "2,-3", "1,-3", "orbital/rocks.csv: line 3: duplicate rock id 1"},

@@ -120,6 +120,21 @@ TEST(Json, ParseErrorsAndWrongTypesNameFileAndKey) {
   EXPECT_DOUBLE_EQ(JsonGetOr<double>(j, "gain", "o.json", 2.5), 2.5);
 }
 
+// An integer outside the type it is read as is an error, never wrapped
+// (calib width 4294967936 read as 640, runs_per_config 4294967297 as 1).
+TEST(Json, IntegersOutOfTheirTypesRangeAreErrors) {
+  const nlohmann::json j = nlohmann::json::parse(
+      R"({"w": 4294967936, "runs": 4294967297, "neg": -1, "big": 18446744073709551615, "ok": 640})");
+  EXPECT_EQ(ErrorOf([&] { JsonGet<int>(j, "w", "calib.json"); }),
+            "calib.json: key 'w' = 4294967936 is out of range (-2147483648 to 2147483647)");
+  EXPECT_NE(ErrorOf([&] { JsonGet<int>(j, "runs", "c.json"); }).find("out of range"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { JsonGet<unsigned>(j, "neg", "c.json"); }).find("out of range"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { JsonGet<long long>(j, "big", "c.json"); }).find("out of range"), std::string::npos);
+  EXPECT_EQ(JsonGet<int>(j, "ok", "calib.json"), 640);
+  EXPECT_EQ(JsonGet<long long>(j, "w", "calib.json"), 4294967936LL);
+  EXPECT_EQ(JsonGet<std::uint64_t>(j, "big", "c.json"), 18446744073709551615ULL);
+}
+
 TEST(Csv, ColumnsCellsAndLinesInErrors) {
   const CsvTable t = CsvTable::Parse("id,x\n1,2.5\n2,abc\n", "rocks.csv");
   EXPECT_DOUBLE_EQ(t.GetDouble(0, t.Column("x")), 2.5);
