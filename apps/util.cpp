@@ -1,7 +1,9 @@
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <string>
@@ -28,9 +30,14 @@ int RunProgram(const std::vector<std::string>& args, std::string* output) {
   int pipe_fd[2] = {-1, -1};
   if (output && ::pipe(pipe_fd) != 0) throw Error(std::string("pipe failed: ") + std::strerror(errno));
   std::fflush(nullptr);  // our output first, then the child's
+  const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid < 0) throw Error(std::string("fork failed: ") + std::strerror(errno));
   if (pid == 0) {
+    // The child dies with alper, however alper ends (kill -9 included): a
+    // generator left running would write into a folder nobody watches.
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (::getppid() != parent) std::_Exit(143);
     if (output) {
       ::dup2(pipe_fd[1], STDOUT_FILENO);
       ::close(pipe_fd[0]);

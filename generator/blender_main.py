@@ -9,6 +9,7 @@ an "Error: ..." line.
 """
 import argparse
 import os
+import signal
 import sys
 import traceback
 
@@ -24,13 +25,20 @@ def main(argv):
     ap.add_argument("--seed", type=int)
     ap.add_argument("--frames")
     ap.add_argument("--samples", type=int)
+    ap.add_argument("--tmp", help="folder for the renders, removed by the caller")
     a = ap.parse_args(argv)
     frames = tuple(int(v) for v in a.frames.split(":")) if a.frames else None
     spec = spec_mod.apply_samples(spec_mod.load(a.scene, seed=a.seed, frames=frames), a.samples)
-    pipeline.generate(spec, os.path.abspath(a.out))
+    pipeline.generate(spec, os.path.abspath(a.out), a.tmp)
+
+
+def _stop(signum, frame):
+    # Blender then exits as after an error, removing its own temporary files.
+    raise SystemExit(128 + signum)
 
 
 if __name__ == "__main__":
+    signal.signal(signal.SIGTERM, _stop)
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
     try:
         main(argv)

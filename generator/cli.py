@@ -16,6 +16,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -71,24 +72,50 @@ def resolve(scene: str, seed=None, frames=None, samples=None):
     return spec
 
 
+def _die_with_parent() -> None:
+    """In a child between fork and exec: SIGTERM when this process dies
+    (Linux prctl PR_SET_PDEATHSIG), so that Blender never outlives alper."""
+    import ctypes
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+
+
+def _terminate(p: subprocess.Popen) -> None:
+    if p.poll() is None:
+        p.terminate()
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
 def run_blender(args: List[str], prefix: str = "") -> None:
     """Run blender_main.py in Blender; print its progress lines, raise CliError with its error line."""
     exe = find_blender()
-    cmd = [exe, "-b", "--factory-startup", "--python-exit-code", "1", "-P", os.path.join(HERE, "blender_main.py"), "--"] + args
+    # The renders' temporary folder is this process's: removed here however
+    # Blender ends (on SIGTERM Blender exits without unwinding its Python).
+    tmp = tempfile.mkdtemp(prefix="alper_render_")
+    cmd = [exe, "-b", "--factory-startup", "--python-exit-code", "1", "-P", os.path.join(HERE, "blender_main.py"),
+           "--"] + args + ["--tmp", tmp]
     env = dict(os.environ)
     tail: deque = deque(maxlen=40)
     errors: List[str] = []
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1, env=env)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1, env=env,
+                         preexec_fn=_die_with_parent)
     assert p.stdout is not None
-    for line in p.stdout:
-        line = line.rstrip("\n")
-        if line.startswith("ALPER: "):
-            print(prefix + line[7:], flush=True)
-            continue
-        tail.append(line)
-        if re.match(r"^\s*(\w*Error|ERROR)\b:?", line):
-            errors.append(line.strip())
-    rc = p.wait()
+    try:
+        for line in p.stdout:
+            line = line.rstrip("\n")
+            if line.startswith("ALPER: "):
+                print(prefix + line[7:], flush=True)
+                continue
+            tail.append(line)
+            if re.match(r"^\s*(\w*Error|ERROR)\b:?", line):
+                errors.append(line.strip())
+        rc = p.wait()
+    finally:
+        _terminate(p)  # interrupted: Blender goes too
+        shutil.rmtree(tmp, ignore_errors=True)
     if rc != 0:
         if os.environ.get("ALPER_VERBOSE"):
             sys.stderr.write("\n".join(tail) + "\n")
@@ -177,21 +204,25 @@ def cmd_datasets(a) -> None:
     queue = list(todo)
     cores = os.cpu_count() or 1
     threads = max(1, cores // max(1, a.jobs))
-    while queue or running:
-        while queue and len(running) < a.jobs:
-            s, out, name = queue.pop(0)
-            cmd = [sys.executable, os.path.abspath(__file__), "generate", "--scene", s, "--out", out]
-            env = dict(os.environ)
-            if a.jobs > 1:
-                env["ALPER_THREADS"] = str(threads)
-            running.append((subprocess.Popen(cmd, env=env), name))
-        time.sleep(0.5)
-        for item in list(running):
-            p, name = item
-            if p.poll() is not None:
-                running.remove(item)
-                if p.returncode != 0:
-                    failures.append(name)
+    try:
+        while queue or running:
+            while queue and len(running) < a.jobs:
+                s, out, name = queue.pop(0)
+                cmd = [sys.executable, os.path.abspath(__file__), "generate", "--scene", s, "--out", out]
+                env = dict(os.environ)
+                if a.jobs > 1:
+                    env["ALPER_THREADS"] = str(threads)
+                running.append((subprocess.Popen(cmd, env=env, preexec_fn=_die_with_parent), name))
+            time.sleep(0.5)
+            for item in list(running):
+                p, name = item
+                if p.poll() is not None:
+                    running.remove(item)
+                    if p.returncode != 0:
+                        failures.append(name)
+    finally:
+        for p, _ in running:  # interrupted: the generators go too
+            _terminate(p)
     if failures:
         raise CliError("%d of %d datasets failed: %s" % (len(failures), len(todo), ", ".join(failures)))
     print("set %s: all %d datasets complete" % (a.set, len(scenes)), flush=True)
@@ -289,5 +320,10 @@ def main(argv=None) -> int:
     return 0
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 if __name__ == "__main__":
+    signal.signal(signal.SIGTERM, _interrupt)  # as Ctrl-C: children stopped, temporary folders removed
     sys.exit(main())

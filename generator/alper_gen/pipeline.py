@@ -210,8 +210,10 @@ def remove_previous(root: str, prev: Dict[str, Any]) -> None:
                 os.rmdir(os.path.join(frames_dir, d))
 
 
-def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
-    """Generate (or resume) the dataset at root. Runs inside Blender."""
+def generate(spec: Dict[str, Any], root: str, tmp_dir: Optional[str] = None) -> Dict[str, Any]:
+    """Generate (or resume) the dataset at root. Runs inside Blender.
+    Renders go through tmp_dir (a folder the caller removes), or through a
+    temporary folder of its own."""
     import bpy
     from . import render, scene_build
 
@@ -271,11 +273,13 @@ def generate(spec: Dict[str, Any], root: str) -> Dict[str, Any]:
                                                                      mstats["vertices"], mstats["quads"]))
 
     import tempfile
-    tmp_dir = tempfile.mkdtemp(prefix="alper_render_")
+    own = tmp_dir is None
+    tmp_dir = tempfile.mkdtemp(prefix="alper_render_") if own else tmp_dir
     try:
         _render_all(spec, plan, root, man, prev, scene, tmp_dir, timings, t_start)
     finally:
-        shutil.rmtree(tmp_dir, ignore_errors=True)
+        if own:
+            shutil.rmtree(tmp_dir, ignore_errors=True)
     return man.data
 
 

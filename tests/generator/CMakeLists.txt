@@ -10,7 +10,7 @@ add_test(NAME generator/pure
          WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 set_tests_properties(generator/pure PROPERTIES TIMEOUT 240)
 
-foreach(case CliErrorsTest PlaneDepthTest RockPositionTest DeterminismResumeTest)
+foreach(case CliErrorsTest PlaneDepthTest RockPositionTest DeterminismResumeTest KillTest)
   add_test(NAME generator/blender_${case}
            COMMAND ${ALPER_SYSTEM_PYTHON3} -m unittest -v tests.generator.test_blender.${case}
            WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})

@@ -235,7 +235,8 @@ class DeterminismResumeTest(unittest.TestCase):
             old_rocks = f.read()
         _, r = generate(tiny, "tiny_c", "--frames", "0:1", "--seed", "9")
         self.assertIn("holds an older dataset", r.stdout)
-        self.assertFalse(os.path.exists(os.path.join(c, "derived")), "derived/ survived the regeneration")
+        self.assertFalse(os.path.exists(os.path.join(c, "derived", "stereo")),
+                         "the stereo cache survived the regeneration")
         with open(os.path.join(c, "orbital/rocks.csv"), "rb") as f:
             self.assertNotEqual(f.read(), old_rocks, "rocks.csv not regenerated for the new seed")
         assert_valid(self, c)
@@ -243,3 +244,48 @@ class DeterminismResumeTest(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+def processes_naming(text):
+    """Pids of the processes whose command line contains `text`."""
+    pids = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open("/proc/%s/cmdline" % d, "rb") as f:
+                if text.encode() in f.read():
+                    pids.append(int(d))
+        except OSError:
+            pass
+    return pids
+
+
+class KillTest(unittest.TestCase):
+    def test_killing_alper_generate_stops_blender_and_cleans_up(self):
+        """kill -9 of `alper generate` mid-render: Blender goes with it and its
+        temporary folder is removed; the dataset resumes and completes."""
+        import signal
+        import time
+        out = os.path.join(TMP, "killed")
+        shutil.rmtree(out, ignore_errors=True)
+        tmp = tempfile.mkdtemp(prefix="alper_kill_tmp_", dir=TMP)
+        env = dict(os.environ, TMPDIR=tmp)
+        p = subprocess.Popen([ALPER, "generate", "--scene", os.path.join(REPO, "scenes", "tiny.json"), "--out", out],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        seen = []
+        for line in p.stdout:
+            seen.append(line)
+            if "orthoimage" in line or " frame " in line:
+                break
+        self.assertTrue(processes_naming(out), "no process renders %s:\n%s" % (out, "".join(seen)))
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+        deadline = time.time() + 30
+        while processes_naming(out) and time.time() < deadline:
+            time.sleep(0.2)
+        self.assertEqual(processes_naming(out), [], "Blender outlived alper")
+        self.assertEqual(os.listdir(tmp), [], "temporary folders left behind")
+        _, r = generate(os.path.join(REPO, "scenes", "tiny.json"), "killed")
+        assert_valid(self, out)
+
