@@ -293,6 +293,7 @@ Dataset Dataset::Open(const std::string& dir) {
   d.manifest_ = LoadJsonFile(manifest_path);
   const ManifestInfo info = ParseManifest(d.manifest_, manifest_path);
   d.name_ = info.name;
+  d.inputs_key_ = Sha256(d.manifest_["files"].dump()).substr(0, 12);
   d.calib_ = ReadCalibration(d.Path(DatasetPaths::Calib()));
   d.poses_ = ReadPoses(d.Path(DatasetPaths::Poses()));
   d.odometry_ = ReadPoses(d.Path(DatasetPaths::Odometry()));

@@ -127,9 +127,13 @@ class Dataset {
   cv::Mat1f LoadDepth(int frame) const;
   // DIR/derived/<sub>, created on demand.
   std::string DerivedDir(const std::string& sub) const;
+  // 12 hex digits of a digest of every input file's SHA-256 (the manifest's
+  // `files`): part of every cache key, so that a cache computed from other
+  // images, calibration or poses is never read for these.
+  const std::string& InputsKey() const { return inputs_key_; }
 
  private:
-  std::string dir_, name_;
+  std::string dir_, name_, inputs_key_;
   nlohmann::json manifest_;
   Calibration calib_;
   std::vector<FramePose> poses_, odometry_;

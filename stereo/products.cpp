@@ -128,7 +128,7 @@ FrameProducts ComputeFrame(const Dataset& dataset, int frame, const StereoOption
 }
 
 std::string CacheDir(const Dataset& dataset, const StereoOptions& options) {
-  return (fs::path(dataset.dir()) / "derived" / "stereo" / options.Key()).string();
+  return (fs::path(dataset.dir()) / "derived" / "stereo" / (options.Key() + "-" + dataset.InputsKey())).string();
 }
 
 std::string FrameCacheDir(const Dataset& dataset, const StereoOptions& options, int frame) {
@@ -145,7 +145,8 @@ namespace {
 
 void WriteFrameCache(const Dataset& dataset, const StereoOptions& options,
                      const FrameProducts& p) {
-  const std::string root = dataset.DerivedDir("stereo/" + options.Key());
+  const std::string root = CacheDir(dataset, options);
+  fs::create_directories(root);
   const fs::path options_file = fs::path(root) / "options.json";
   // One writer per process: the atomic write's temporary name is per process.
   static std::mutex options_mutex;

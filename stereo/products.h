@@ -77,7 +77,8 @@ inline GroundProducts ComputeWorld(const FrameProducts& products, const Pose3& w
   return ComputeInFrame(products, world_from_rover, "W", options);
 }
 
-// DIR/derived/stereo/<key>, and the folder of one frame in it.
+// DIR/derived/stereo/<key>-<inputs> (options key, Dataset::InputsKey), and
+// the folder of one frame in it.
 std::string CacheDir(const Dataset& dataset, const StereoOptions& options);
 std::string FrameCacheDir(const Dataset& dataset, const StereoOptions& options, int frame);
 bool IsCached(const Dataset& dataset, const StereoOptions& options, int frame);

@@ -189,7 +189,8 @@ std::shared_ptr<const FrameCandidates> LoadOrExtractCandidates(const Dataset& ds
   options.Check();
   // version: of the extraction's code (2: the opening no longer shifts the
   // mask by a pixel), so that candidates extracted before are not reused.
-  const nlohmann::json key_json = {{"dem", dem_key}, {"extraction", ToJson(options)}, {"version", 2}};
+  const nlohmann::json key_json = {
+      {"dem", dem_key}, {"extraction", ToJson(options)}, {"inputs", ds.InputsKey()}, {"version", 2}};
   const std::string key = Sha256(key_json.dump()).substr(0, 16);
   const std::string dir = ds.DerivedDir("cm/" + key);
   const std::string path = dir + "/candidates.csv";

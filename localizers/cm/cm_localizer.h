@@ -19,7 +19,7 @@ namespace alper::cm {
 
 // Where the local DEMs of a dataset come from (MakeCmFactory).
 enum class DemSource {
-  kStereo,  // stereo/ products (DIR/derived/stereo/<key>/), computed when missing
+  kStereo,  // stereo/ products (DIR/derived/stereo/<key>-<inputs>/), computed when missing
   kDepth,   // the rendered depth maps gridded in L (DemFromDepth): stereo without its errors
 };
 

@@ -43,7 +43,7 @@ std::string OrthoSourceOptions::Key() const {
 }
 
 std::string DicorCacheDir(const Dataset& dataset, const OrthoSourceOptions& options) {
-  return (fs::path(dataset.dir()) / "derived" / "dicor" / options.Key()).string();
+  return (fs::path(dataset.dir()) / "derived" / "dicor" / (options.Key() + "-" + dataset.InputsKey())).string();
 }
 
 namespace {

@@ -4,7 +4,7 @@
 // products (stereo/products.h): the stereo DEM in the level rover frame L
 // and the left image, orthorectified at the orbital resolution, with a
 // flat-ground fallback where the DEM has no height at all. They depend only
-// on the images, so they are cached under DIR/derived/dicor/<key>/.
+// on the images, so they are cached under DIR/derived/dicor/<key>-<inputs>/ (Dataset::InputsKey).
 
 #include <string>
 #include <vector>
@@ -40,7 +40,7 @@ constexpr const char* kDicorOrthoVersion = "dicor-ortho-1";
 LocalOrtho MakeDatasetOrtho(const Dataset& dataset, int frame, const OrthoSourceOptions& options,
                             double* seconds = nullptr);
 
-// Every frame's orthoimage: read from DIR/derived/dicor/<key>/NNNNNN.{exr,json}
+// Every frame's orthoimage: read from DIR/derived/dicor/<key>-<inputs>/NNNNNN.{exr,json}
 // when there, else computed (stereo products first, on `threads`) and written.
 std::vector<LocalOrtho> LoadOrMakeDatasetOrthos(const Dataset& dataset,
                                                 const OrthoSourceOptions& options);

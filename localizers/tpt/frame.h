@@ -28,7 +28,7 @@ struct TptFrame {
 std::vector<cv::Mat1b> BuildPyramid(const cv::Mat1b& image, int levels);
 
 // The disparity source of TPT, the one place to swap it: the stereo module's
-// per-frame cache (DIR/derived/stereo/<key>/NNNNNN/disparity.exr), computed
+// per-frame cache (DIR/derived/stereo/<key>-<inputs>/NNNNNN/disparity.exr), computed
 // and cached by stereo::LoadOrCompute when missing.
 TptFrame LoadTptFrame(const Dataset& dataset, int frame, const TptOptions& options);
 

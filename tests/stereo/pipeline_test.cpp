@@ -12,6 +12,8 @@
 #include "core/dataset.h"
 #include "core/error.h"
 #include "core/exr_io.h"
+#include "core/image_io.h"
+#include "core/json_io.h"
 #include "stereo/evaluate.h"
 #include "stereo/products.h"
 #include "tests/core/test_dataset.h"
@@ -89,7 +91,7 @@ TEST(Pipeline, FrameProductsAreInTheLevelFrameAndCached) {
   for (const char* f : {"disparity.exr", "dem_L.exr", "dem_L.json", "dem_L_orbital.exr",
                         "ortho_L.exr", "ortho_L_orbital.json", "meta.json"})
     EXPECT_TRUE(fs::is_regular_file(dir / f)) << f;
-  EXPECT_EQ(dir.parent_path().filename().string(), options.Key());
+  EXPECT_EQ(dir.parent_path().filename().string(), options.Key() + "-" + d.InputsKey());
   EXPECT_TRUE(fs::is_regular_file(dir.parent_path() / "options.json"));
 }
 
@@ -104,6 +106,27 @@ TEST(Pipeline, AChangeOfParametersNeverReusesProducts) {
   const FrameProducts pb = LoadOrCompute(d, 0, b);
   EXPECT_FALSE(pb.from_cache);
   EXPECT_EQ(pb.level.dem.georef.resolution_m, 0.125);
+}
+
+// Products computed from other images are never read for these: a frame's
+// images replaced (by black ones, the manifest rehashed) make every cached
+// frame a miss, and the products are those of the new images.
+TEST(Pipeline, AChangeOfInputsNeverReusesProducts) {
+  const std::string dir = WriteSyntheticDataset("ds");
+  const StereoOptions options;
+  const Dataset before = Dataset::Open(dir);
+  const FrameProducts p = LoadOrCompute(before, 0, options);
+  ASSERT_TRUE(IsCached(before, options, 0));
+  const cv::Mat1b black(before.LoadLeft(0).size(), uint8_t{0});
+  for (const char* side : {"left.png", "right.png"})
+    WritePng(before.Path(DatasetPaths::FrameDir(0)) + "/" + side, black);
+  WriteManifest(dir, LoadJsonFile(dir + "/manifest.json"), before.frame_count());
+  const Dataset after = Dataset::Open(dir);
+  EXPECT_NE(after.InputsKey(), before.InputsKey());
+  EXPECT_FALSE(IsCached(after, options, 0));
+  const FrameProducts q = LoadOrCompute(after, 0, options);
+  EXPECT_FALSE(q.from_cache);
+  EXPECT_LT(cv::countNonZero(q.disparity > 0), cv::countNonZero(p.disparity > 0) / 10);
 }
 
 TEST(Pipeline, WorldProductsPlaceTheLevelProductsWithThePose) {
