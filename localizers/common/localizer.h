@@ -47,7 +47,7 @@ struct LocalizerEstimate {
   std::string reason;              // why not, when !estimated ("too few landmarks: 2 < 3")
   bool degraded = false;           // an estimate flagged as weak (e.g. TPT with 2 tie-points)
   Pose2 world_from_rover;          // the estimate
-  bool has_yaw = true;             // false for DICOR (position only)
+  bool has_yaw = true;             // false: the yaw is the input's (DICOR with a certain input heading)
   Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  // of (x, y, yaw)
   int inliers = 0;                 // matched landmarks / valid samples
   double score = 0;                // method-specific quality (ZNCC, inlier ratio)

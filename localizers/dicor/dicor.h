@@ -1,7 +1,8 @@
 #pragma once
 
 // DICOR: dense image co-registration of a local orthomosaic with the orbital
-// orthoimage (paper section 3.3; docs/dicor.md). Position only (x, y).
+// orthoimage (paper section 3.3; docs/dicor.md): the position (x, y), and the
+// heading when the input's is uncertain (a search over turns of the mosaic).
 
 #include <memory>
 #include <string>
