@@ -60,7 +60,24 @@ void AddLocalizeCommand(CLI::App& app) {
     noise.step_error_m = a->step_m;
     noise.step_heading_deg = a->step_heading_deg;
     noise.feature_noise_px = a->feature_px;
-    std::filesystem::create_directories(a->out);
+    // An earlier localisation of this dataset is replaced; anything else in
+    // the folder is the user's and is never overwritten.
+    namespace fs = std::filesystem;
+    if (fs::exists(a->out) && !fs::is_empty(a->out)) {
+      const fs::path previous = fs::path(a->out) / "summary.json";
+      bool ours = false;
+      if (fs::is_regular_file(previous)) {
+        try {
+          const nlohmann::json p = LoadJsonFile(previous.string());
+          ours = p.value("dataset", std::string()) == dataset.name() && p.contains("methods");
+        } catch (const Error&) {
+        }
+      }
+      if (!ours)
+        throw Error(a->out + ": not empty and holds no earlier `alper localize` of " + dataset.name() +
+                    " (summary.json); choose an empty or new folder (nothing was written)");
+    }
+    fs::create_directories(a->out);
     nlohmann::json summary = {{"dataset", dataset.name()}, {"noise", noise.ToJson()},
                               {"input", a->input}, {"seed", a->seed}, {"methods", nlohmann::json::object()}};
     std::printf("%s: %d frames, input = %s + initial error %.1f m / %.1f deg\n",

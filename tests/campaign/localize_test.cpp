@@ -1,10 +1,13 @@
 #include "campaign/localize.h"
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 
 #include <gtest/gtest.h>
 
 #include "core/csv.h"
+#include "core/file_util.h"
 #include "tests/core/test_dataset.h"
 
 namespace alper::campaign {
@@ -47,6 +50,25 @@ TEST(Localize, DeadReckoningFollowsTheDatasetOdometryDrift) {
   // With the truth's increments there is no drift.
   LocalizeAlong(d, "dr", nlohmann::json::object(), noise, 1, 1.25, &s, /*use_odometry=*/false);
   EXPECT_NEAR(s.final_input_error_m, 0.0, 1e-9);
+}
+
+// `alper localize --out O` writes into an empty or new folder, or replaces
+// an earlier localisation of the same dataset there; a folder holding
+// anything else is refused and left as it was.
+TEST(LocalizeCommand, NeverOverwritesAnUnrelatedFolder) {
+  const std::string data = WriteDriftingTraverse();
+  const std::string out = alper::testing::FreshDir("loc") + "/out";
+  std::string log;
+  ASSERT_EQ(alper::testing::RunAlper("localize --method dr --no-plot " + data + " --out " + out, &log), 0) << log;
+  ASSERT_EQ(alper::testing::RunAlper("localize --method dr --no-plot " + data + " --out " + out, &log), 0)
+      << "a rerun replaces its own results: " << log;
+  const std::string mine = alper::testing::FreshDir("mine");
+  std::ofstream(mine + "/notes.txt") << "my notes";
+  std::ofstream(mine + "/dr.csv") << "my table";
+  EXPECT_NE(alper::testing::RunAlper("localize --method dr --no-plot " + data + " --out " + mine, &log), 0);
+  EXPECT_NE(log.find(mine + ": not empty and holds no earlier `alper localize`"), std::string::npos) << log;
+  EXPECT_EQ(ReadTextFile(mine + "/dr.csv"), "my table");
+  EXPECT_FALSE(std::filesystem::exists(mine + "/summary.json"));
 }
 
 TEST(Localize, InitialErrorIsTheSameRollForEveryMethodAndSeed) {
