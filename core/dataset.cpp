@@ -541,7 +541,9 @@ std::vector<DatasetProblem> CheckDataset(const std::string& dir) {
   for (int f = 0; f < frames; ++f) {
     for (const std::string& rel : {DatasetPaths::Left(f), DatasetPaths::Right(f)}) {
       attempt(rel, [&] {
-        const cv::Size s = PngSize(path(rel));
+        // Decoded whole, as the pipeline reads it: an RGB, 16-bit or corrupt
+        // image is a problem here too, not only when a localiser reads it.
+        const cv::Size s = ReadPngGray8(path(rel)).size();
         if (calib_ok && (s.width != calib.camera.width || s.height != calib.camera.height))
           throw Error(path(rel) + ": " + std::to_string(s.width) + "x" + std::to_string(s.height) +
                       " px, calib.json says " + std::to_string(calib.camera.width) + "x" +

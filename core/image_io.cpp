@@ -56,16 +56,6 @@ cv::Mat1w ReadPngGray16(const std::string& path) {
   return m;
 }
 
-cv::Size PngSize(const std::string& path) {
-  const std::string bytes = ReadPngBytes(path);
-  auto be32 = [&](size_t off) {
-    const auto* p = reinterpret_cast<const unsigned char*>(bytes.data() + off);
-    return (int(p[0]) << 24) | (int(p[1]) << 16) | (int(p[2]) << 8) | int(p[3]);
-  };
-  if (bytes.compare(12, 4, "IHDR") != 0) throw Error(path + ": PNG without IHDR chunk");
-  return {be32(16), be32(20)};
-}
-
 void WritePng(const std::string& path, const cv::Mat& image) {
   if (image.empty()) throw Error(path + ": cannot write an empty image");
   if (image.depth() != CV_8U && image.depth() != CV_16U)

@@ -10,8 +10,6 @@ namespace alper {
 // of another depth or channel count than asked throws alper::Error naming it.
 cv::Mat1b ReadPngGray8(const std::string& path);
 cv::Mat1w ReadPngGray16(const std::string& path);
-// Width and height of a PNG from its header, without decoding it.
-cv::Size PngSize(const std::string& path);
 // Writes an 8- or 16-bit, 1- or 3-channel image atomically.
 void WritePng(const std::string& path, const cv::Mat& image);
 

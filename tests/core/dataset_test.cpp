@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/image_io.h"
 #include "core/json_io.h"
 #include "tests/core/test_dataset.h"
 
@@ -133,6 +134,29 @@ TEST(Dataset, CheckFindsContractViolationsInValidFiles) {
     const std::string p = Problems(dir);
     EXPECT_NE(p.find(c.expected), std::string::npos) << "case " << i << ":\n" << p;
     EXPECT_THROW(Dataset::Open(dir), Error);
+  }
+  // Frame images the pipeline cannot read: colour, 16-bit (each of the
+  // frame's size, so that only the decoding can tell), corrupt data.
+  for (const int type : {CV_8UC3, CV_16UC1}) {
+    const std::string d = WriteTiny("badpng" + std::to_string(type));
+    const cv::Mat1b left = ReadPngGray8(d + "/" + DatasetPaths::Left(1));
+    cv::Mat bad(left.size(), type, cv::Scalar::all(100));
+    WritePng(d + "/" + DatasetPaths::Left(1), bad);
+    nlohmann::json m = LoadJsonFile(d + "/manifest.json");
+    WriteManifest(d, m, m["frame_count"].get<int>());
+    EXPECT_NE(Problems(d).find("rover/frames/000001/left.png"), std::string::npos) << type << ":\n" << Problems(d);
+  }
+  {
+    // Compressed data flipped in the middle, the chunks' framing intact.
+    const std::string d = WriteTiny("corruptidat");
+    const std::string p = d + "/" + DatasetPaths::Left(1);
+    std::string bytes = ReadTextFile(p);
+    for (size_t i = bytes.size() / 3; i < bytes.size() / 3 + 40; ++i) bytes[i] = static_cast<char>(~bytes[i]);
+    std::ofstream(p, std::ios::binary | std::ios::trunc) << bytes;
+    nlohmann::json m = LoadJsonFile(d + "/manifest.json");
+    WriteManifest(d, m, m["frame_count"].get<int>());
+    EXPECT_NE(Problems(d).find("rover/frames/000001/left.png: cannot decode PNG (corrupt data)"), std::string::npos)
+        << Problems(d);
   }
   // A depth map with a negative value.
   const std::string dir = WriteTiny("negdepth");

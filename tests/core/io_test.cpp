@@ -89,7 +89,6 @@ TEST(Png, RoundTripsAreBitExact) {
   WritePng(dir + "/b.png", g16);
   EXPECT_EQ(cv::norm(ReadPngGray8(dir + "/a.png"), g8, cv::NORM_INF), 0.0);
   EXPECT_EQ(cv::norm(ReadPngGray16(dir + "/b.png"), g16, cv::NORM_INF), 0.0);
-  EXPECT_EQ(PngSize(dir + "/b.png"), cv::Size(20, 30));
   const std::string e = ErrorOf([&] { ReadPngGray16(dir + "/a.png"); });
   EXPECT_EQ(e, dir + "/a.png: expected a 16-bit grey PNG, got 1 channel(s), 8-bit");
 }
