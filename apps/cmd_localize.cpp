@@ -41,11 +41,28 @@ void AddLocalizeCommand(CLI::App& app) {
   cmd->add_option("--out", a->out, "output folder: <method>.csv per method, summary.json, trajectories.png")->required();
   cmd->add_option("--input", a->input, "input poses: 'odometry' (the dataset's drift model) or 'truth' (ground-truth increments)")
       ->check(CLI::IsMember({"odometry", "truth"}));
-  cmd->add_option("--initial-offset-m", a->offset_m, "initial position error, m")->capture_default_str();
-  cmd->add_option("--initial-heading-deg", a->heading_deg, "initial heading error, deg")->capture_default_str();
-  cmd->add_option("--step-error-m", a->step_m, "extra position error per step, m (RMS)")->capture_default_str();
-  cmd->add_option("--step-heading-deg", a->step_heading_deg, "extra heading error per step, deg")->capture_default_str();
-  cmd->add_option("--feature-noise-px", a->feature_px, "operator click error on rover images (TPT), px")->capture_default_str();
+  // Finite ranges: an infinite error reached the localisers' fits as a
+  // non-finite correspondence instead of a named argument (NaN passes a
+  // range, hence the finiteness check).
+  const CLI::Validator finite(
+      [](std::string& text) {
+        try {
+          return std::isfinite(std::stod(text)) ? std::string() : "Value " + text + " is not a finite number";
+        } catch (const std::exception&) {
+          return "Value " + text + " is not a number";
+        }
+      },
+      "FINITE");
+  cmd->add_option("--initial-offset-m", a->offset_m, "initial position error, m")
+      ->capture_default_str()->check(finite)->check(CLI::Range(0.0, 1e4));
+  cmd->add_option("--initial-heading-deg", a->heading_deg, "initial heading error, deg")
+      ->capture_default_str()->check(finite)->check(CLI::Range(0.0, 180.0));
+  cmd->add_option("--step-error-m", a->step_m, "extra position error per step, m (RMS)")
+      ->capture_default_str()->check(finite)->check(CLI::Range(0.0, 100.0));
+  cmd->add_option("--step-heading-deg", a->step_heading_deg, "extra heading error per step, deg")
+      ->capture_default_str()->check(finite)->check(CLI::Range(0.0, 180.0));
+  cmd->add_option("--feature-noise-px", a->feature_px, "operator click error on rover images (TPT), px")
+      ->capture_default_str()->check(finite)->check(CLI::Range(0.0, 1e4));
   cmd->add_option("--options", a->options_path, "JSON file {\"<method>\": {options}}")->check(CLI::ExistingFile);
   cmd->add_option("--seed", a->seed, "seed of the noise roll")->capture_default_str();
   cmd->add_flag("!--no-plot", a->plot, "skip the trajectory plot");

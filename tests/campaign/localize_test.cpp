@@ -71,6 +71,20 @@ TEST(LocalizeCommand, NeverOverwritesAnUnrelatedFolder) {
   EXPECT_FALSE(std::filesystem::exists(mine + "/summary.json"));
 }
 
+// Errors that no rover has (infinite, negative, NaN) are named arguments,
+// not a fit that fails on a non-finite correspondence.
+TEST(LocalizeCommand, RefusesNonFiniteOrNegativeErrors) {
+  const std::string data = WriteDriftingTraverse();
+  const std::string out = alper::testing::FreshDir("loc") + "/out";
+  std::string log;
+  for (const char* bad : {"--initial-heading-deg inf", "--initial-offset-m -1", "--step-error-m nan"}) {
+    EXPECT_NE(alper::testing::RunAlper(std::string("localize --method dr --no-plot ") + data + " --out " + out +
+                                           " " + bad, &log), 0) << bad;
+    EXPECT_NE(log.find(std::string(bad).substr(0, std::string(bad).find(' ')) + ": Value"), std::string::npos)
+        << bad << ": " << log;
+  }
+}
+
 TEST(Localize, InitialErrorIsTheSameRollForEveryMethodAndSeed) {
   const Dataset d = Dataset::Open(WriteDriftingTraverse());
   NoiseConfig noise;
