@@ -117,7 +117,11 @@ double CsvTable::GetDouble(size_t row, int column) const {
   char* end = nullptr;
   errno = 0;
   const double v = std::strtod(begin, &end);
-  if (s.empty() || end != begin + s.size() || errno == ERANGE)
+  // Decimal numbers, or the "nan", "inf", "-inf" CsvWriter::Format writes:
+  // strtod also takes hexadecimal ("0x1p3"), which no writer produces.
+  const bool decimal = s.find_first_not_of("0123456789+-.eE") == std::string::npos || s == "nan" ||
+                       s == "inf" || s == "-inf";
+  if (s.empty() || !decimal || end != begin + s.size() || errno == ERANGE)
     throw Error(source_ + ":" + std::to_string(lines_[row]) + ": column '" + header_[column] +
                 "': '" + s + "' is not a number");
   return v;

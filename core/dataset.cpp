@@ -81,6 +81,9 @@ Calibration ReadCalibration(const std::string& path) {
   if (m.width <= 0 || m.height <= 0) throw Error(path + ": width and height must be positive");
   if (!(m.fx > 0) || !(m.fy > 0)) throw Error(path + ": fx and fy must be positive");
   if (!(m.baseline_m > 0)) throw Error(path + ": key 'baseline_m' must be positive");
+  // Stereo reads the pairs as rectified; an unrectified pair would be
+  // matched along the wrong lines.
+  if (!m.rectified) throw Error(path + ": key 'rectified' is false; the stereo pipeline needs rectified pairs");
   const nlohmann::json* ptu = JsonFind(j, "ptu");
   if (ptu == nullptr || !ptu->is_array() || ptu->empty())
     throw Error(path + ": key 'ptu' must be a non-empty array of PTU settings");
@@ -229,6 +232,10 @@ OrthoInfo ReadOrthoInfo(const std::string& path) {
                 Fmt(o.sun.azimuth_deg));
   o.gsd_blur_px = JsonGetOr<double>(j, "gsd_blur_px", path, 0.0);
   o.noise_sigma_dn = JsonGetOr<double>(j, "noise_sigma_dn", path, 0.0);
+  if (!(o.gsd_blur_px >= 0) || !std::isfinite(o.gsd_blur_px))
+    throw Error(path + ": key 'gsd_blur_px' must be a finite number >= 0, got " + Fmt(o.gsd_blur_px));
+  if (!(o.noise_sigma_dn >= 0) || !std::isfinite(o.noise_sigma_dn))
+    throw Error(path + ": key 'noise_sigma_dn' must be a finite number >= 0, got " + Fmt(o.noise_sigma_dn));
   return o;
 }
 

@@ -118,6 +118,10 @@ TEST(Dataset, CheckFindsContractViolationsInValidFiles) {
   };
   const std::vector<Case> cases = {
       {"rover/poses.csv", "2,2,0.6", "3,2,0.6", "rover/poses.csv: line 4: frame 3, expected 2"},
+      {"rover/calib.json", "\"rectified\": true", "\"rectified\": false",
+       "rover/calib.json: key 'rectified' is false; the stereo pipeline needs rectified pairs"},
+      {"orbital/ortho.json", "\"gsd_blur_px\": 0.0", "\"gsd_blur_px\": -1.0",
+       "orbital/ortho.json: key 'gsd_blur_px' must be a finite number >= 0, got -1"},
       // Not frame 0 by wrapping around.
       {"rover/poses.csv", "0,0,0", "4294967296,0,0", "rover/poses.csv: line 2: frame 4294967296, expected 0"},
       {"rover/calib.json", "\"baseline_m\": 0.2", "\"baseline_m\": \"20cm\"",

@@ -145,6 +145,12 @@ TEST(Csv, ColumnsCellsAndLinesInErrors) {
             "p.csv:2: 1 cells, expected 2 (one per column of the header)");
   EXPECT_EQ(ErrorOf([&] { CsvTable::Parse("", "e.csv"); }), "e.csv: empty CSV file (no header line)");
   EXPECT_EQ(ErrorOf([&] { t.GetInt(0, 1); }), "rocks.csv:2: column 'x': '2.5' is not an integer");
+  // Decimal only, but for the non-finite values CsvWriter writes.
+  const CsvTable h = CsvTable::Parse("x\n0x1p3\nnan\n-inf\n1e-3\n", "h.csv");
+  EXPECT_EQ(ErrorOf([&] { h.GetDouble(0, 0); }), "h.csv:2: column 'x': '0x1p3' is not a number");
+  EXPECT_TRUE(std::isnan(h.GetDouble(1, 0)));
+  EXPECT_EQ(h.GetDouble(2, 0), -INFINITY);
+  EXPECT_DOUBLE_EQ(h.GetDouble(3, 0), 1e-3);
 }
 
 TEST(Csv, WriterQuotesAndTheReaderDropsACutLastLine) {
