@@ -42,6 +42,19 @@ double SystematicVariance(double per_m, double scale, double heading_rate, doubl
   return shift * shift + turn * turn * lever2;
 }
 
+// The variance (m^2 per axis) of landmark `l` relative to a rover at `rover`
+// whose clocks read (clock_var, clock_heading_var) at `odometer_m`: its
+// measurement, the random walks since it was seen, and the systematic
+// drift over the distance driven since (SystematicVariance).
+double RoverVarianceOf(const LocalLandmark& l, const Eigen::Vector2d& rover, double clock_var,
+                       double clock_heading_var, double odometer_m, double per_m, double scale,
+                       double heading_rate) {
+  const double lever2 = (l.point_in_odom - rover).squaredNorm();
+  return l.measurement_var + (clock_var - l.clock_var) +
+         SystematicVariance(per_m, scale, heading_rate, odometer_m - l.odometer_m, lever2) +
+         (clock_heading_var - l.clock_heading_var) * lever2;
+}
+
 }  // namespace
 
 double LocalConstellation::PairVariance(int i, int j) const {
@@ -55,19 +68,13 @@ double LocalConstellation::PairVariance(int i, int j) const {
 }
 
 double LocalConstellation::RoverVariance(int i) const {
-  const LocalLandmark& l = landmarks[i];
-  const double lever2 = (l.point_in_odom - odom_from_rover.translation()).squaredNorm();
-  return l.measurement_var + (clock_var - l.clock_var) +
-         SystematicVariance(systematic_per_m, scale_sigma, heading_rate_sigma, odometer_m - l.odometer_m, lever2) +
-         (clock_heading_var - l.clock_heading_var) * lever2;
+  return RoverVarianceOf(landmarks[i], odom_from_rover.translation(), clock_var, clock_heading_var, odometer_m,
+                         systematic_per_m, scale_sigma, heading_rate_sigma);
 }
 
 double LocalConstellation::RoverVarianceWithoutDrift(int i) const {
-  const LocalLandmark& l = landmarks[i];
-  const double lever2 = (l.point_in_odom - odom_from_rover.translation()).squaredNorm();
-  return l.measurement_var + (clock_var - l.clock_var) +
-         SystematicVariance(systematic_per_m, 0, 0, odometer_m - l.odometer_m, lever2) +
-         (clock_heading_var - l.clock_heading_var) * lever2;
+  return RoverVarianceOf(landmarks[i], odom_from_rover.translation(), clock_var, clock_heading_var, odometer_m,
+                         systematic_per_m, 0, 0);
 }
 
 LocalNetwork::LocalNetwork(const LocalNetworkOptions& options) : options_(options) { options_.Check(); }
@@ -81,11 +88,9 @@ void LocalNetwork::Clear() {
 }
 
 double LocalNetwork::RoverVariance(const LocalLandmark& l) const {
-  const double lever2 = (l.point_in_odom - odom_from_rover_.translation()).squaredNorm();
-  return l.measurement_var + (clock_var_ - l.clock_var) +
-         SystematicVariance(options_.drift.systematic_per_m, last_odometry_.scale_sigma,
-                            last_odometry_.heading_rate_sigma, odometer_m_ - l.odometer_m, lever2) +
-         (clock_heading_var_ - l.clock_heading_var) * lever2;
+  return RoverVarianceOf(l, odom_from_rover_.translation(), clock_var_, clock_heading_var_, odometer_m_,
+                         options_.drift.systematic_per_m, last_odometry_.scale_sigma,
+                         last_odometry_.heading_rate_sigma);
 }
 
 namespace {
@@ -341,41 +346,47 @@ void LocalNetwork::CorrectStep(const std::vector<RockCandidate>& candidates, con
   // squares of the re-observations' offsets, under the step's predicted
   // growth as its prior; twice, the second time without the pairs beyond
   // 3 sigmas of the first solution (a wrong association).
+  // A re-observation's variance: the landmark's relative to the previous
+  // pose (without this step's growth, which the prior carries) and the
+  // candidate's.
+  auto variance = [&](const Pair& p) {
+    const LocalLandmark& l = landmarks_[p.lm];
+    return std::max(l.measurement_var, RoverVariance(l) - step_var_) +
+           candidates[p.cand].sigma_m * candidates[p.cand].sigma_m;
+  };
+  auto lever = [&](const Pair& p) { return Eigen::Vector2d(cand_pts[p.cand] - rover); };
   auto solve = [&](const std::vector<Pair>& use, Eigen::Vector3d* x, Eigen::Matrix3d* cov) {
     Eigen::Matrix3d a = Eigen::Vector3d(1 / step_var_, 1 / step_var_, 1 / std::max(step_heading_var_, 1e-12))
                             .asDiagonal();
     Eigen::Vector3d b = Eigen::Vector3d::Zero();
     for (const auto& p : use) {
-      const LocalLandmark& l = landmarks_[p.lm];
-      const double var = std::max(l.measurement_var, RoverVariance(l) - step_var_) +
-                         candidates[p.cand].sigma_m * candidates[p.cand].sigma_m;
-      const Eigen::Vector2d e = cand_pts[p.cand] - rover;
+      const double var = variance(p);
+      const Eigen::Vector2d e = lever(p);
       Eigen::Matrix<double, 2, 3> j;
       j << 1, 0, -e.y(), 0, 1, e.x();
       a += j.transpose() * j / var;
-      b += j.transpose() * (l.point_in_odom - cand_pts[p.cand]) / var;
+      b += j.transpose() * (landmarks_[p.lm].point_in_odom - cand_pts[p.cand]) / var;
     }
     *cov = a.inverse();
     *x = *cov * b;
-  };
-  auto residual2 = [&](const Pair& p, const Eigen::Vector3d& x) {
-    const LocalLandmark& l = landmarks_[p.lm];
-    const double var = std::max(l.measurement_var, RoverVariance(l) - step_var_) +
-                       candidates[p.cand].sigma_m * candidates[p.cand].sigma_m;
-    const Eigen::Vector2d e = cand_pts[p.cand] - rover;
-    const Eigen::Vector2d moved = cand_pts[p.cand] + x.head<2>() + x.z() * Eigen::Vector2d(-e.y(), e.x());
-    return (moved - l.point_in_odom).squaredNorm() / var;
   };
   Eigen::Vector3d x;
   Eigen::Matrix3d cov;
   solve(*chosen, &x, &cov);
   std::vector<Pair> kept;
-  for (const auto& p : *chosen)
-    if (residual2(p, x) <= 2 * 9.0) kept.push_back(p);  // 3 sigmas per axis
-  if (static_cast<int>(kept.size()) < options_.correction_min_pairs) return;
+  for (const auto& p : *chosen) {
+    const Eigen::Vector2d e = lever(p);
+    const Eigen::Vector2d moved = cand_pts[p.cand] + x.head<2>() + x.z() * Eigen::Vector2d(-e.y(), e.x());
+    if ((moved - landmarks_[p.lm].point_in_odom).squaredNorm() / variance(p) <= 2 * 9.0)  // 3 sigmas per axis
+      kept.push_back(p);
+    else
+      (*cand_used)[p.cand] = 0;  // a new landmark, then
+  }
+  if (static_cast<int>(kept.size()) < options_.correction_min_pairs) {
+    for (const auto& p : *chosen) (*cand_used)[p.cand] = 1;  // uncorrected: every association stands
+    return;
+  }
   if (kept.size() < chosen->size()) {
-    for (const auto& p : *chosen)
-      if (residual2(p, x) > 2 * 9.0) (*cand_used)[p.cand] = 0;  // a new landmark, then
     *chosen = kept;
     solve(*chosen, &x, &cov);
   }

@@ -193,11 +193,19 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
       yaw_reject = buf;
     }
     // Finer turns around the best (a third of a step apart, over one step
-    // each side), then the parabola through the best of them and its
-    // neighbours, matched once more (kept when it scores no lower).
+    // each side: the coarse neighbours end it), then the parabola through
+    // the best of them and its neighbours, matched once more (kept when it
+    // scores no lower).
     const double fine = step / 3;
+    const double best_yaw = chosen.yaw;
     std::vector<Trial> near;
-    for (int k = -3; k <= 3; ++k) near.push_back(k == 0 ? std::move(chosen) : trial(trials[best].yaw + k * fine));
+    for (int k = -3; k <= 3; ++k) {
+      const int coarse = best + k / 3;
+      if (k == 0) near.push_back(std::move(chosen));
+      else if (std::abs(k) == 3 && coarse >= 0 && coarse < static_cast<int>(trials.size()))
+        near.push_back(std::move(trials[coarse]));
+      else near.push_back(trial(best_yaw + k * fine));
+    }
     int nb = 3;
     for (int k = 0; k < 7; ++k)
       if (near[k].found && near[k].match.analysis.peak_score > near[nb].match.analysis.peak_score) nb = k;
