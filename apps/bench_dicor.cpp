@@ -33,7 +33,8 @@ double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 struct BenchDicorArgs {
   int repeat = 10;
   double window_m = 20.0;
-  double heading_deg = 0;  // timed estimates: the input path turned by this about its start, its std this
+  double heading_deg = 0;  // timed estimates: the input path turned by this about its start
+  double heading_std_deg = -1;  // its std (< 0: heading_deg); the search covers yaw_search_sigmas of it
   std::vector<double> sun_deg{45.0};
   bool peer = true;
   double site_m = 84.0;
@@ -110,7 +111,7 @@ void RunTiming(const BenchDicorArgs& a) {
     in.distance_m = distance;
     if (i + 1 < truth.size()) run->Process(in);
   }
-  const double sigma_yaw = std::max(DegToRad(a.heading_deg), 0.01);
+  const double sigma_yaw = std::max(DegToRad(a.heading_std_deg >= 0 ? a.heading_std_deg : a.heading_deg), 0.01);
   in.covariance = Eigen::Vector3d(a.window_m * a.window_m, a.window_m * a.window_m, sigma_yaw * sigma_yaw).asDiagonal();
   double mosaic_s = 0, coarse_s = 0, refine_s = 0, analysis_s = 0;
   loc::LocalizerEstimate e;
@@ -134,6 +135,10 @@ void RunTiming(const BenchDicorArgs& a) {
               "shifts scored\n", r.mosaic_layers, r.mosaic_valid_px, r.match.fine_samples,
               r.match.coarse_samples, r.match.coarse_shifts, r.match.fine_shifts);
   std::printf("  %s\n", r.BriefReport().c_str());
+  const int half = static_cast<int>(std::floor(
+      std::min(o.yaw_search_sigmas * RadToDeg(sigma_yaw), o.max_yaw_search_deg) / o.yaw_step_deg));
+  std::printf("  heading window +-%.1f deg: %d turn(s) %.1f deg apart\n", half * o.yaw_step_deg, 2 * half + 1,
+              o.yaw_step_deg);
   std::printf("  error %.3f m, heading %.2f deg over %d turn(s) (%s)\n", error,
               e.estimated ? RadToDeg(WrapAngle(e.world_from_rover.yaw - truth.back().yaw)) : NAN, r.yaw_trials,
               e.estimated ? (e.degraded ? "flagged" : "accepted") : e.reason.c_str());
@@ -151,33 +156,68 @@ void RunTiming(const BenchDicorArgs& a) {
   if (!a.peer) return;
   // The peer: exhaustive full-resolution cv::matchTemplate (TM_CCOEFF_NORMED,
   // masked) of the same mosaic over the same window of the same
-  // pre-processed orbital image.
+  // pre-processed orbital image, at each turn DICOR screens (the mosaic
+  // turned about the rover by cv::warpAffine, bilinear), the best turn
+  // winning.
   const dicor::Mosaic& m = run->last_mosaic();
   const cv::Mat1f& orb = factory.orbital().fine().image;
+  const int pad = static_cast<int>(std::ceil(0.5 * std::hypot(m.image.cols, m.image.rows))) -
+                  std::min(m.image.cols, m.image.rows) / 2 + 1;
+  cv::Mat1f img;
+  cv::Mat1b valid;
+  cv::copyMakeBorder(m.image, img, pad, pad, pad, pad, cv::BORDER_CONSTANT, 0);
+  cv::copyMakeBorder(m.valid, valid, pad, pad, pad, pad, cv::BORDER_CONSTANT, 0);
+  const int col0 = m.col0 - pad, row0 = m.row0 - pad;
   const int wc = static_cast<int>(std::ceil(a.window_m / 0.25)), wr = wc;
-  const int c0 = std::max(0, m.col0 - wc), r0 = std::max(0, m.row0 - wr);
-  const int c1 = std::min(orb.cols, m.col0 + m.image.cols + wc);
-  const int r1 = std::min(orb.rows, m.row0 + m.image.rows + wr);
-  if (c1 - c0 < m.image.cols || r1 - r0 < m.image.rows) {
+  const int c0 = std::max(0, col0 - wc), r0 = std::max(0, row0 - wr);
+  const int c1 = std::min(orb.cols, col0 + img.cols + wc);
+  const int r1 = std::min(orb.rows, row0 + img.rows + wr);
+  if (c1 - c0 < img.cols || r1 - r0 < img.rows) {
     std::printf("  peer: window leaves the map\n");
     return;
   }
   const cv::Mat1f region = orb(cv::Rect(c0, r0, c1 - c0, r1 - r0));
-  cv::Mat1f result;
+  // The rover's pixel in the padded mosaic: the turns are about it.
+  const Eigen::Vector2d rover_px =
+      factory.orbital().georef().WorldToPixel(in.world_from_rover.x, in.world_from_rover.y) -
+      Eigen::Vector2d(col0, row0);
+  double best = -2, best_turn = 0;
+  Eigen::Vector2d best_shift = Eigen::Vector2d::Zero();
+  int shifts = 0;
   const auto t_peer = Clock::now();
-  const int peer_repeat = std::max(1, std::min(a.repeat, 3));
-  for (int i = 0; i < peer_repeat; ++i)
-    cv::matchTemplate(region, m.image, result, cv::TM_CCOEFF_NORMED, m.valid);
-  const double peer_s = Since(t_peer) / peer_repeat;
-  cv::patchNaNs(result, -2.0);
-  double best = 0;
-  cv::Point loc;
-  cv::minMaxLoc(result, nullptr, &best, nullptr, &loc);
-  const Eigen::Vector2d shift((c0 + loc.x - m.col0) * 0.25, -(r0 + loc.y - m.row0) * 0.25);
-  const double peer_error = (in.world_from_rover.translation() + shift - truth.back().translation()).norm();
-  std::printf("  peer cv::matchTemplate TM_CCOEFF_NORMED (masked, %d x %d shifts): error %.3f m, "
-              "score %.3f, %.1f ms (%.1fx DICOR's total)\n", result.cols, result.rows, peer_error,
-              best, 1e3 * peer_s, peer_s / estimate_s);
+  for (int k = -half; k <= half; ++k) {
+    // Relative to the mosaic DICOR kept (turned by its heading offset).
+    const double turn_deg = k * o.yaw_step_deg - r.mosaic_turn_deg;
+    cv::Mat1f ti = img;  // shares img's pixels: warpAffine gives it new ones
+    cv::Mat1b tv = valid;
+    if (turn_deg != 0) {
+      ti = cv::Mat1f();
+      tv = cv::Mat1b();
+      // Positive angles turn the image counter-clockwise as displayed
+      // (north up): counter-clockwise in the world.
+      const cv::Mat rot = cv::getRotationMatrix2D(cv::Point2f(rover_px.x(), rover_px.y()), turn_deg, 1.0);
+      cv::warpAffine(img, ti, rot, img.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+      cv::warpAffine(valid, tv, rot, valid.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
+    }
+    cv::Mat1f result;
+    cv::matchTemplate(region, ti, result, cv::TM_CCOEFF_NORMED, tv);
+    cv::patchNaNs(result, -2.0);
+    double v = 0;
+    cv::Point loc;
+    cv::minMaxLoc(result, nullptr, &v, nullptr, &loc);
+    shifts += result.cols * result.rows;
+    if (v > best) {
+      best = v;
+      best_turn = k * o.yaw_step_deg;
+      best_shift = {(c0 + loc.x - col0) * 0.25, -(r0 + loc.y - row0) * 0.25};
+    }
+  }
+  const double peer_s = Since(t_peer);
+  const double peer_error = (in.world_from_rover.translation() + best_shift - truth.back().translation()).norm();
+  std::printf("  peer cv::matchTemplate TM_CCOEFF_NORMED (masked, %d turn(s), %d shifts): error %.3f m, "
+              "heading %.2f deg, score %.3f, %.1f ms (%.1fx DICOR's total)\n", 2 * half + 1, shifts, peer_error,
+              RadToDeg(WrapAngle(in.world_from_rover.yaw + DegToRad(best_turn) - truth.back().yaw)), best,
+              1e3 * peer_s, peer_s / estimate_s);
 }
 
 // Monte-Carlo runs of one factory over the noise configurations, the way
@@ -270,7 +310,11 @@ void AddDicorBenchCommand(CLI::App& app) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--window-m", a->window_m, "half-size of the search window, m")->check(CLI::PositiveNumber);
   cmd->add_option("--heading-deg", a->heading_deg,
-                  "timed estimates: the input heading this far off and this uncertain (std), deg")
+                  "timed estimates: the input heading this far off, deg")
+      ->check(CLI::Range(0.0, 45.0));
+  cmd->add_option("--heading-std-deg", a->heading_std_deg,
+                  "timed estimates: the input heading's std, deg (default: --heading-deg); the search "
+                  "covers yaw_search_sigmas of it")
       ->check(CLI::Range(0.0, 45.0));
   cmd->add_option("--sun-elevation", a->sun_deg, "rover sun elevation(s), deg (orbital: 45)")
       ->delimiter(',');

@@ -26,6 +26,10 @@ std::string DicorOptions::Check() const {
   if (!(yaw_step_deg > 0)) return "yaw_step_deg must be > 0";
   if (!(max_yaw_search_deg >= 0)) return "max_yaw_search_deg must be >= 0";
   if (!(min_yaw_distinctness >= 0)) return "min_yaw_distinctness must be >= 0";
+  if (!(yaw_refine_window_m > 0)) return "yaw_refine_window_m must be > 0";
+  if (!(yaw_refine_step_deg > 0)) return "yaw_refine_step_deg must be > 0";
+  if (!(yaw_sigma_floor_deg > 0)) return "yaw_sigma_floor_deg must be > 0";
+  if (!(yaw_distortion_scale >= 0)) return "yaw_distortion_scale must be >= 0";
   return "";
 }
 
@@ -133,7 +137,8 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
   const double wy =
       std::clamp(o.window_sigmas * sy + o.window_margin_m, o.min_window_m, o.max_window_m);
 
-  // The mosaic turned by `yaw` about the rover, matched.
+  // The mosaic turned by `yaw` about the rover (and moved by `moved`),
+  // matched within +-(mx, my).
   const Pose2 about(in.world_from_rover.x, in.world_from_rover.y, 0);
   struct Trial {
     double yaw = 0;
@@ -141,89 +146,145 @@ loc::LocalizerEstimate DicorLocalizer::Process(const loc::LocalizerInput& in) {
     MatchReport match;
     Mosaic mosaic;
   };
-  auto trial = [&](double yaw) {
+  auto trial = [&](double yaw, const Eigen::Vector2d& moved, double mx, double my) {
     Trial t;
     t.yaw = yaw;
     std::vector<MosaicLayer> turned = layers;
-    if (yaw != 0) {
-      const Pose2 turn = about * Pose2(0, 0, yaw) * about.Inverse();
-      for (auto& l : turned) l.world_from_level = turn * l.world_from_level;
-    }
+    const Pose2 turn = Pose2(moved.x(), moved.y(), 0) * about * Pose2(0, 0, yaw) * about.Inverse();
+    for (auto& l : turned) l.world_from_level = turn * l.world_from_level;
     const auto m0 = std::chrono::steady_clock::now();
     t.mosaic = BuildMosaic(turned, factory_.orbital().georef(), o.search.coarse_factor);
     report_.mosaic_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - m0).count();
-    t.found = MatchMosaic(o.search, o.analysis, factory_.orbital(), t.mosaic, wx, wy, &t.match);
+    t.found = MatchMosaic(o.search, o.analysis, factory_.orbital(), t.mosaic, mx, my, &t.match);
     return t;
   };
+  const Eigen::Vector2d kNone = Eigen::Vector2d::Zero();
   const double step = DegToRad(o.yaw_step_deg);
   const double range = std::min(o.yaw_search_sigmas * DegToRad(sigma_yaw_deg), DegToRad(o.max_yaw_search_deg));
   const int half = static_cast<int>(std::floor(range / step));
-  std::vector<Trial> trials;
-  for (int k = -half; k <= half; ++k) trials.push_back(trial(k * step));
-  int best = -1;
-  for (int k = 0; k < static_cast<int>(trials.size()); ++k)
-    if (trials[k].found && (best < 0 || trials[k].match.analysis.peak_score > trials[best].match.analysis.peak_score))
-      best = k;
-  report_.yaw_trials = static_cast<int>(trials.size());
-  if (best < 0) {
-    mosaic_ = std::move(trials[half].mosaic);
-    report_.mosaic_valid_px = mosaic_.valid_count;
-    report_.match = trials[half].match;
-    return fail(report_.match.reason);
-  }
   std::string yaw_reject;
   double yaw_sigma = 0;
-  Trial chosen = std::move(trials[best]);
-  if (half > 0) {
-    // A distinct heading as distinct as the best: ambiguous.
-    const ScoreAnalysis& ba = chosen.match.analysis;
-    double other = -std::numeric_limits<double>::infinity(), other_yaw = 0;
-    for (int k = 0; k < static_cast<int>(trials.size()); ++k)
-      if (std::abs(k - best) > 3 && trials[k].found && trials[k].match.analysis.peak_score > other) {
-        other = trials[k].match.analysis.peak_score;
-        other_yaw = trials[k].yaw;
-      }
+  Trial chosen;
+  Eigen::Vector2d shift = Eigen::Vector2d::Zero();
+  if (half == 0) {
+    chosen = trial(0, kNone, wx, wy);
+    report_.yaw_trials = 1;
+    if (!chosen.found) {
+      mosaic_ = std::move(chosen.mosaic);
+      report_.mosaic_valid_px = mosaic_.valid_count;
+      report_.match = chosen.match;
+      return fail(report_.match.reason);
+    }
+    shift = chosen.match.shift_m;
+  } else {
+    // Screening: the coarse level of the unturned mosaic, turned by every
+    // step and searched over the whole window.
+    const auto m0 = std::chrono::steady_clock::now();
+    const CoarseMosaic base =
+        MakeCoarseMosaic(BuildMosaic(layers, factory_.orbital().georef(), o.search.coarse_factor),
+                         o.search.coarse_factor);
+    std::vector<CoarseScreen> screens(2 * half + 1);
+    int sb = -1;
+    for (int k = -half; k <= half; ++k) {
+      CoarseScreen& sc = screens[k + half];
+      ScreenMosaic(o.search, factory_.orbital(),
+                   TurnCoarseMosaic(base, factory_.orbital(), about.translation(), k * step), wx, wy, &sc);
+      if (sc.found && (sb < 0 || sc.peak > screens[sb].peak)) sb = k + half;
+    }
+    report_.mosaic_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - m0).count();
+    report_.yaw_trials = 2 * half + 1;
+    // The best screened turn at full resolution (the unturned mosaic when
+    // none scored: its report says why).
+    Trial best = trial(sb < 0 ? 0 : (sb - half) * step, kNone, wx, wy);
+    if (!best.found || sb < 0) {
+      mosaic_ = std::move(best.mosaic);
+      report_.mosaic_valid_px = mosaic_.valid_count;
+      report_.match = best.match;
+      return fail(best.found ? "no turn of the mosaic scores on the orbital map" : best.match.reason);
+    }
+    // A distinct heading as distinct as the best: ambiguous. The best
+    // screened turn more than 3 steps away, matched at full resolution.
+    const ScoreAnalysis& ba = best.match.analysis;
+    int sf = -1;
+    for (int k = 0; k < static_cast<int>(screens.size()); ++k)
+      if (std::abs(k - sb) > 3 && screens[k].found && (sf < 0 || screens[k].peak > screens[sf].peak)) sf = k;
+    double other = -std::numeric_limits<double>::infinity();
+    if (sf >= 0) {
+      const Trial far = trial((sf - half) * step, kNone, wx, wy);
+      if (far.found) other = far.match.analysis.peak_score;
+    }
     report_.yaw_distinctness = std::isfinite(other) && ba.peak_score > ba.median
                                    ? (ba.peak_score - other) / (ba.peak_score - ba.median)
                                    : std::numeric_limits<double>::infinity();
     if (report_.yaw_distinctness < o.min_yaw_distinctness) {
       char buf[160];
       std::snprintf(buf, sizeof buf, "ambiguous heading: distinctness %.2f < %.2f against a turn %.0f deg away",
-                    report_.yaw_distinctness, o.min_yaw_distinctness, RadToDeg(std::abs(other_yaw - chosen.yaw)));
+                    report_.yaw_distinctness, o.min_yaw_distinctness, std::abs(sf - sb) * o.yaw_step_deg);
       yaw_reject = buf;
     }
-    // Finer turns around the best (a third of a step apart, over one step
-    // each side: the coarse neighbours end it), then the parabola through
-    // the best of them and its neighbours, matched once more (kept when it
-    // scores no lower).
-    const double fine = step / 3;
-    const double best_yaw = chosen.yaw;
-    std::vector<Trial> near;
-    for (int k = -3; k <= 3; ++k) {
-      const int coarse = best + k / 3;
-      if (k == 0) near.push_back(std::move(chosen));
-      else if (std::abs(k) == 3 && coarse >= 0 && coarse < static_cast<int>(trials.size()))
-        near.push_back(std::move(trials[coarse]));
-      else near.push_back(trial(best_yaw + k * fine));
-    }
-    int nb = 3;
-    for (int k = 0; k < 7; ++k)
-      if (near[k].found && near[k].match.analysis.peak_score > near[nb].match.analysis.peak_score) nb = k;
-    if (nb > 0 && nb < 6 && near[nb - 1].found && near[nb + 1].found) {
-      const double sm = near[nb - 1].match.analysis.peak_score, s0 = near[nb].match.analysis.peak_score,
-                   sp = near[nb + 1].match.analysis.peak_score;
-      const double curv = sm - 2 * s0 + sp;
-      if (curv < 0) {
-        const double off = std::clamp(0.5 * (sm - sp) / curv, -0.5, 0.5) * fine;
-        Trial refined = trial(near[nb].yaw + off);
-        if (refined.found && refined.match.analysis.peak_score >= s0) near[nb] = std::move(refined);
+    // Refinement: turns yaw_refine_step_deg apart around the best, each
+    // matched within +-yaw_refine_window_m of its shift (extended past +-2
+    // steps while the best is at the end), then the vertex of the parabola
+    // through the best and its neighbours (their sub-pixel peaks), matched
+    // once more for its shift.
+    const double fine_step = DegToRad(o.yaw_refine_step_deg);
+    const double r = o.yaw_refine_window_m;
+    const Eigen::Vector2d s0 = best.match.shift_m;
+    std::vector<Trial> near;  // near[j + lo]: turn best + j fine_steps
+    int lo = 2;
+    for (int j = -2; j <= 2; ++j) near.push_back(trial(best.yaw + j * fine_step, s0, r, r));
+    auto peak = [](const Trial& t) {  // sub-pixel: free of the grid's phase
+      return t.found ? t.match.analysis.interpolated_peak : -std::numeric_limits<double>::infinity();
+    };
+    auto argmax = [&] {
+      int m = 0;
+      for (int k = 1; k < static_cast<int>(near.size()); ++k)
+        if (peak(near[k]) > peak(near[m])) m = k;
+      return m;
+    };
+    for (int nb = argmax(); (nb == 0 || nb + 1 == static_cast<int>(near.size())) && near.size() < 9; nb = argmax()) {
+      if (nb == 0) {
+        near.insert(near.begin(), trial(best.yaw - (lo + 1) * fine_step, s0, r, r));
+        ++lo;
+      } else {
+        near.push_back(trial(best.yaw + (static_cast<int>(near.size()) - lo) * fine_step, s0, r, r));
       }
     }
-    chosen = std::move(near[nb]);
-    yaw_sigma = fine;
+    const int nb = argmax();
+    shift = s0;
+    double refined_yaw = best.yaw;
+    if (near[nb].found) {  // else no local score: the full match stands
+      if (nb > 0 && nb + 1 < static_cast<int>(near.size()) && near[nb - 1].found && near[nb + 1].found) {
+        const double sm = peak(near[nb - 1]), sc = peak(near[nb]), sp = peak(near[nb + 1]);
+        const double curv = sm - 2 * sc + sp;
+        if (curv < 0) {
+          const double off = std::clamp(0.5 * (sm - sp) / curv, -0.5, 0.5) * fine_step;
+          Trial refined = trial(near[nb].yaw + off, s0, r, r);
+          if (refined.found) near[nb] = std::move(refined);
+        }
+      }
+      shift = s0 + near[nb].match.shift_m;
+      refined_yaw = near[nb].yaw;
+    }
+    // The score-map analysis (distinctness, lobe, covariance) is the full
+    // match's at the best screened turn; the shift and heading are the
+    // refinement's.
+    report_.mosaic_turn_deg = RadToDeg(best.yaw);
+    chosen = std::move(best);
+    chosen.yaw = refined_yaw;
+    // The heading's std: a floor, plus the turn of the mosaic's far end by
+    // the odometry's random walk over the buffer (a span L with variance
+    // rate * L turns it by sqrt(rate L) / L rad), scaled (calibrated on the
+    // train set's heading errors: docs/dicor.md).
+    const double span =
+        std::max(1.0, buffer_.entries().empty() ? 0.0 : in.distance_m - buffer_.entries().front().distance_m);
+    const double rate = in.odometry.known && in.distance_m > 0 ? in.odometry.random_var_xy / in.distance_m : 0;
+    const double distortion = o.yaw_distortion_scale * std::sqrt(rate * span) / span;
+    yaw_sigma = std::hypot(DegToRad(o.yaw_sigma_floor_deg), distortion);
   }
   mosaic_ = std::move(chosen.mosaic);
   report_.match = chosen.match;
+  report_.match.shift_m = shift;
   report_.yaw_offset_deg = RadToDeg(chosen.yaw);
   report_.mosaic_valid_px = mosaic_.valid_count;
 

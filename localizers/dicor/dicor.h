@@ -31,25 +31,32 @@ struct DicorOptions {
   int confirmations = 1;         // accepted estimates must be confirmed by this many later ones
                                  // (each after a new buffer entry) whose shift agrees
   double confirm_tolerance_m = 1.0;  // m, agreement of the shifts (estimate - input)
-  // Heading search: the mosaic is laid out turned about the rover by every
-  // multiple of yaw_step_deg within +-yaw_search_sigmas input heading stds
-  // (at most +-max_yaw_search_deg) and matched at each; the best turn,
-  // refined by a parabola through its neighbours' peaks, gives the heading.
-  // A turn more than 3 steps away whose peak comes within
-  // min_yaw_distinctness of the best's (as a share of the best's height
-  // above the median of its map) makes it ambiguous: among many turns, one
-  // of a poor mosaic peaks by chance. When the range holds no
-  // step (a heading std below yaw_step_deg / yaw_search_sigmas), the input
-  // heading is kept and not estimated (0 sigmas: never searched).
+  // Heading search (docs/dicor.md): the coarse level of the mosaic is
+  // turned about the rover by every multiple of yaw_step_deg within
+  // +-yaw_search_sigmas input heading stds (at most +-max_yaw_search_deg)
+  // and searched over the window; the best turn is matched at full
+  // resolution, then refined by turns yaw_refine_step_deg apart, each matched
+  // within +-yaw_refine_window_m of its shift, and a parabola's vertex. The best
+  // screened turn more than 3 steps away, matched at full resolution, makes
+  // the estimate ambiguous when its peak comes within min_yaw_distinctness
+  // of the best's (as a share of the best's height above the median of its
+  // map): among many turns, one of a poor mosaic peaks by chance. When the
+  // range holds no step (a heading std below yaw_step_deg /
+  // yaw_search_sigmas), the input heading is kept and not estimated (0
+  // sigmas: never searched).
   double yaw_search_sigmas = 3.0;
   double yaw_step_deg = 3.0;
   double max_yaw_search_deg = 45.0;
   double min_yaw_distinctness = 0.3;
+  double yaw_refine_step_deg = 1.0;
+  double yaw_refine_window_m = 1.5;
+  // The estimated heading's std: hypot(yaw_sigma_floor_deg, yaw_distortion_scale
+  // x the turn of the buffer's far end by the odometry's random walk).
+  double yaw_sigma_floor_deg = 0.5;
+  double yaw_distortion_scale = 0.4;
   // deg: no estimate while the input heading's std exceeds this (0: no
-  // limit). Without the heading search the mosaic is laid out with the input
-  // heading, turned by its error (alper regress --level full: at 10 deg 4-9 %
-  // of the estimates were > 10 m off, at 20 deg 8 of 9; at 5 deg none in
-  // 1700 runs).
+  // limit): past 25 deg the +-max_yaw_search_deg turns cover less than 1.8
+  // of its stds, so the true heading may lie outside the search.
   double max_heading_sigma_deg = 25.0;
   bool reject_uncertain = true;  // false: estimates the analysis rejects are returned `degraded`
   double local_noise_dn = 1.5;   // DN, noise std of the local orthoimages (contrast floor)
@@ -69,6 +76,7 @@ struct DicorReport {
   MatchReport match;
   int yaw_trials = 0;           // headings matched (1: no heading search)
   double yaw_offset_deg = 0;    // estimated heading - input heading
+  double mosaic_turn_deg = 0;   // the turn last_mosaic() is laid out with (the best screened one)
   double yaw_distinctness = 0;  // of the best turn against the best distinct one (inf: none)
   int confirmations = 0;        // agreeing estimates so far (DicorOptions::confirmations)
   double mosaic_s = 0;          // s, wall time of the mosaics (one per turn searched)

@@ -95,6 +95,10 @@ struct Binders {
     top.Bind("yaw_step_deg", &o.yaw_step_deg);
     top.Bind("max_yaw_search_deg", &o.max_yaw_search_deg);
     top.Bind("min_yaw_distinctness", &o.min_yaw_distinctness);
+    top.Bind("yaw_refine_step_deg", &o.yaw_refine_step_deg);
+    top.Bind("yaw_refine_window_m", &o.yaw_refine_window_m);
+    top.Bind("yaw_sigma_floor_deg", &o.yaw_sigma_floor_deg);
+    top.Bind("yaw_distortion_scale", &o.yaw_distortion_scale);
     top.Bind("reject_uncertain", &o.reject_uncertain);
     top.Bind("confirmations", &o.confirmations);
     top.Bind("confirm_tolerance_m", &o.confirm_tolerance_m);

@@ -339,6 +339,48 @@ int MinCount(const SearchOptions& o, const SampleSet& s) {
   return std::max(o.min_samples, static_cast<int>(std::ceil(o.min_sample_fraction * s.count())));
 }
 
+// The coarse score of every shift of `cr` (NaN: too few samples scored).
+cv::Mat1f ScoreCoarse(const SearchOptions& so, const OrbitalReference& orb, const SampleSet& coarse,
+                      const ShiftRange& cr, int ccol0, int crow0) {
+  const Scorer coarse_scorer(orb.coarse(), coarse, ccol0, crow0, so.min_orbital_std,
+                             MinCount(so, coarse));
+  const int nc = cr.c_max - cr.c_min + 1, nr = cr.r_max - cr.r_min + 1;
+  cv::Mat1f cmap(nr, nc, kNaN);
+  const bool batch = coarse_scorer.Batchable();
+  for (int r = 0; r < nr; ++r) {
+    int c = 0;
+    if (batch && nc >= 8) {
+      for (; c + 8 <= nc; c += 8) coarse_scorer.Score8(cr.c_min + c, cr.r_min + r, &cmap(r, c));
+      // Two or more last shifts as the 8 that end the row (those already
+      // scored are written again with the same values); one is cheaper
+      // alone (callgrind: bench and campaign runs, thresholds 1, 2, 4).
+      if (nc - c >= 2) {
+        coarse_scorer.Score8(cr.c_min + nc - 8, cr.r_min + r, &cmap(r, nc - 8));
+        c = nc;
+      }
+    }
+    for (; c < nc; ++c) cmap(r, c) = coarse_scorer.Score(cr.c_min + c, cr.r_min + r);
+  }
+  return cmap;
+}
+
+int CountFinite(const cv::Mat1f& m) {
+  int n = 0;
+  for (int r = 0; r < m.rows; ++r)
+    for (int c = 0; c < m.cols; ++c) n += std::isfinite(m(r, c));
+  return n;
+}
+
+float MedianOfFinite(const cv::Mat1f& m) {
+  std::vector<float> vals;
+  for (int r = 0; r < m.rows; ++r)
+    for (int c = 0; c < m.cols; ++c)
+      if (std::isfinite(m(r, c))) vals.push_back(m(r, c));
+  if (vals.empty()) return kNaN;
+  std::nth_element(vals.begin(), vals.begin() + vals.size() / 2, vals.end());
+  return vals[vals.size() / 2];
+}
+
 }  // namespace
 
 OrbitalReference::OrbitalReference(const cv::Mat1f& preprocessed, const Georef& georef,
@@ -387,6 +429,127 @@ std::string AnalysisOptions::Check() const {
   if (!(lobe_covariance_scale >= 0)) return "analysis.lobe_covariance_scale must be >= 0";
   if (!(min_sigma_m >= 0)) return "analysis.min_sigma_m must be >= 0";
   return "";
+}
+
+CoarseMosaic MakeCoarseMosaic(const Mosaic& mosaic, int factor) {
+  if (factor < 1) throw Error("MakeCoarseMosaic: factor must be >= 1");
+  if (mosaic.col0 % factor != 0 || mosaic.row0 % factor != 0)
+    throw Error("MakeCoarseMosaic: the mosaic is not aligned on the coarse grid");
+  CoarseMosaic c;
+  c.col0 = mosaic.col0 / factor;
+  c.row0 = mosaic.row0 / factor;
+  if (!mosaic.image.empty()) Downsample(mosaic.image, mosaic.valid, factor, &c.image, &c.valid);
+  return c;
+}
+
+CoarseMosaic TurnCoarseMosaic(const CoarseMosaic& m, const OrbitalReference& orb,
+                              const Eigen::Vector2d& center, double yaw) {
+  CoarseMosaic t;
+  if (m.image.empty()) return t;
+  const Georef& g = orb.georef();
+  const double res = g.resolution_m * orb.coarse_factor();
+  // Coarse pixel (c, r) -> turned (sign +1) or turned back (-1) -> coarse
+  // pixel; pixel centres are at x0 + (c + 0.5) res, y0 - (r + 0.5) res.
+  const double cy = std::cos(yaw), sy = std::sin(yaw);
+  auto map = [&](double c, double r, double sign, double* oc, double* orow) {
+    const double dx = g.x0 + (c + 0.5) * res - center.x(), dy = g.y0 - (r + 0.5) * res - center.y();
+    const double x = center.x() + cy * dx - sign * sy * dy, y = center.y() + sign * sy * dx + cy * dy;
+    *oc = (x - g.x0) / res - 0.5;
+    *orow = (g.y0 - y) / res - 0.5;
+  };
+  double cmin = 1e30, cmax = -1e30, rmin = 1e30, rmax = -1e30;
+  for (int k = 0; k < 4; ++k) {
+    double pc, pr;
+    map(m.col0 + ((k & 1) ? m.image.cols - 0.5 : -0.5), m.row0 + ((k & 2) ? m.image.rows - 0.5 : -0.5),
+        1, &pc, &pr);
+    cmin = std::min(cmin, pc);
+    cmax = std::max(cmax, pc);
+    rmin = std::min(rmin, pr);
+    rmax = std::max(rmax, pr);
+  }
+  t.col0 = static_cast<int>(std::floor(cmin));
+  t.row0 = static_cast<int>(std::floor(rmin));
+  const int w = static_cast<int>(std::ceil(cmax)) - t.col0 + 1;
+  const int h = static_cast<int>(std::ceil(rmax)) - t.row0 + 1;
+  t.image = cv::Mat1f(h, w, 0.f);
+  t.valid = cv::Mat1b(h, w, uchar(0));
+  // Output pixel -> source pixel is affine: q = q00 + c dcol + r drow.
+  double q0c, q0r, q1c, q1r, q2c, q2r;
+  map(t.col0, t.row0, -1, &q0c, &q0r);
+  map(t.col0 + 1, t.row0, -1, &q1c, &q1r);
+  map(t.col0, t.row0 + 1, -1, &q2c, &q2r);
+  const double dcc = q1c - q0c, dcr = q1r - q0r, drc = q2c - q0c, drr = q2r - q0r;
+  q0c -= m.col0;
+  q0r -= m.row0;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const double qx = q0c + c * dcc + r * drc, qy = q0r + c * dcr + r * drr;
+      const int x0 = static_cast<int>(std::floor(qx)), y0 = static_cast<int>(std::floor(qy));
+      if (x0 < -1 || y0 < -1 || x0 >= m.image.cols || y0 >= m.image.rows) continue;
+      const double fx = qx - x0, fy = qy - y0;
+      double sw = 0, sv = 0;
+      for (int k = 0; k < 4; ++k) {
+        const int xx = x0 + (k & 1), yy = y0 + (k >> 1);
+        if (xx < 0 || yy < 0 || xx >= m.image.cols || yy >= m.image.rows || !m.valid(yy, xx)) continue;
+        const double wk = ((k & 1) ? fx : 1 - fx) * ((k >> 1) ? fy : 1 - fy);
+        sw += wk;
+        sv += wk * m.image(yy, xx);
+      }
+      if (sw < 0.5) continue;
+      t.image(r, c) = static_cast<float>(sv / sw);
+      t.valid(r, c) = 255;
+    }
+  return t;
+}
+
+bool ScreenMosaic(const SearchOptions& so, const OrbitalReference& orb, const CoarseMosaic& m,
+                  double window_x_m, double window_y_m, CoarseScreen* out) {
+  if (out == nullptr) throw Error("ScreenMosaic: screen must not be null");
+  if (so.coarse_factor != orb.coarse_factor())
+    throw Error("ScreenMosaic: the orbital reference was built with coarse factor " +
+                std::to_string(orb.coarse_factor()) + ", options say " +
+                std::to_string(so.coarse_factor));
+  *out = CoarseScreen();
+  if (m.image.empty()) {
+    out->reason = "the mosaic has no valid pixel";
+    return false;
+  }
+  const SampleSet coarse = MakeSamples(m.image, m.valid, so.coarse_sample_px, so);
+  out->samples = coarse.count();
+  if (coarse.count() < so.min_samples) {
+    out->reason = "too few textured coarse samples in the mosaic: " + std::to_string(coarse.count()) +
+                  " (need " + std::to_string(so.min_samples) + ")";
+    return false;
+  }
+  // The coarse shifts of MatchMosaic's window.
+  const int f = so.coarse_factor;
+  const double res = orb.georef().resolution_m, cres = res * f;
+  const int half_c = static_cast<int>(std::ceil(window_x_m / res - 1e-9));
+  const int half_r = static_cast<int>(std::ceil(window_y_m / res - 1e-9));
+  const ShiftRange cr = MakeRange(coarse, m.col0, m.row0, orb.coarse().image.cols,
+                                  orb.coarse().image.rows, (half_c + f - 1) / f, (half_r + f - 1) / f);
+  if (cr.empty()) {
+    out->reason = Fmt("the search window (+-%.1f m x +-%.1f m) leaves the orbital map", window_x_m,
+                      window_y_m);
+    return false;
+  }
+  const cv::Mat1f cmap = ScoreCoarse(so, orb, coarse, cr, m.col0, m.row0);
+  out->shifts = cmap.rows * cmap.cols;
+  float best = -std::numeric_limits<float>::infinity();
+  for (int r = 0; r < cmap.rows; ++r)
+    for (int c = 0; c < cmap.cols; ++c)
+      if (cmap(r, c) > best) {
+        best = cmap(r, c);
+        out->shift_m = {(cr.c_min + c) * cres, -(cr.r_min + r) * cres};
+      }
+  if (!std::isfinite(best)) {
+    out->reason = "the orbital orthoimage is textureless over the search window";
+    return false;
+  }
+  out->peak = best;
+  out->median = MedianOfFinite(cmap);
+  out->found = true;
+  return true;
 }
 
 bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const OrbitalReference& orb,
@@ -446,27 +609,9 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
                       window_y_m);
     return false;
   }
-  const Scorer coarse_scorer(orb.coarse(), coarse, ccol0, crow0, so.min_orbital_std,
-                             MinCount(so, coarse));
-  const int nc = cr.c_max - cr.c_min + 1, nr = cr.r_max - cr.r_min + 1;
-  cv::Mat1f cmap(nr, nc, kNaN);
-  int valid_cells = 0;
-  const bool batch = coarse_scorer.Batchable();
-  for (int r = 0; r < nr; ++r) {
-    int c = 0;
-    if (batch && nc >= 8) {
-      for (; c + 8 <= nc; c += 8) coarse_scorer.Score8(cr.c_min + c, cr.r_min + r, &cmap(r, c));
-      // Two or more last shifts as the 8 that end the row (those already
-      // scored are written again with the same values); one is cheaper
-      // alone (callgrind: bench and campaign runs, thresholds 1, 2, 4).
-      if (nc - c >= 2) {
-        coarse_scorer.Score8(cr.c_min + nc - 8, cr.r_min + r, &cmap(r, nc - 8));
-        c = nc;
-      }
-    }
-    for (; c < nc; ++c) cmap(r, c) = coarse_scorer.Score(cr.c_min + c, cr.r_min + r);
-    for (c = 0; c < nc; ++c) valid_cells += std::isfinite(cmap(r, c));
-  }
+  const cv::Mat1f cmap = ScoreCoarse(so, orb, coarse, cr, ccol0, crow0);
+  const int nc = cmap.cols, nr = cmap.rows;
+  const int valid_cells = CountFinite(cmap);
   rep->coarse_shifts = nc * nr;
   rep->coarse_map = cmap;
   rep->coarse_map_origin = {cr.c_min, cr.r_min};
@@ -593,6 +738,10 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
   }
   sub_c = std::clamp(sub_c, -0.5, 0.5);
   sub_r = std::clamp(sub_r, -0.5, 0.5);
+  const double interpolated =
+      s0 + gc * sub_c + gr * sub_r +
+      0.5 * ((have_c ? hcc : 0) * sub_c * sub_c + (have_r ? hrr : 0) * sub_r * sub_r) +
+      (have_c && have_r ? hcr * sub_c * sub_r : 0);
   rep->found = true;
   rep->shift_m = {(best_c + sub_c) * res, -(best_r + sub_r) * res};
   rep->refine_s = Seconds(t1);
@@ -601,15 +750,10 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
   const auto t2 = std::chrono::steady_clock::now();
   ScoreAnalysis& an = rep->analysis;
   an.peak_score = best;
+  an.interpolated_peak = std::max<double>(best, interpolated);
   an.at_border = best_c <= fr.c_min || best_c >= fr.c_max || best_r <= fr.r_min ||
                  best_r >= fr.r_max;
-  std::vector<float> vals;
-  vals.reserve(valid_cells);
-  for (int r = 0; r < nr; ++r)
-    for (int c = 0; c < nc; ++c)
-      if (std::isfinite(cmap(r, c))) vals.push_back(cmap(r, c));
-  std::nth_element(vals.begin(), vals.begin() + vals.size() / 2, vals.end());
-  an.median = vals[vals.size() / 2];
+  an.median = MedianOfFinite(cmap);
   // The winner's coarse cell: the best of the cells around best / f.
   const int wc = static_cast<int>(std::floor(double(best_c) / f + 0.5)) - cr.c_min;
   const int wr = static_cast<int>(std::floor(double(best_r) / f + 0.5)) - cr.r_min;

@@ -85,6 +85,7 @@ struct AnalysisOptions {
 
 struct ScoreAnalysis {
   double peak_score = 0;          // fine level, mean ZNCC
+  double interpolated_peak = 0;   // the 3 x 3 quadratic's value at the sub-pixel optimum
   double coarse_peak = 0;         // coarse level, at the winner
   double second_peak = 0;         // fine level, best other refined candidate (> candidate
                                   // separation away); the median when there is none
@@ -116,6 +117,33 @@ struct MatchReport {
   cv::Mat1f coarse_map;        // coarse scores over the window (NaN: none), for diagnostics
   Eigen::Vector2i coarse_map_origin = Eigen::Vector2i::Zero();  // coarse shift of element (0, 0)
 };
+
+// The coarse pyramid level of a mosaic: block means of its valid pixels (a
+// coarse pixel is valid when half its block is), on the orbital coarse grid.
+struct CoarseMosaic {
+  int col0 = 0, row0 = 0;  // coarse orbital pixel of pixel (0, 0)
+  cv::Mat1f image;         // 0 where invalid
+  cv::Mat1b valid;         // 255 = valid
+};
+CoarseMosaic MakeCoarseMosaic(const Mosaic& mosaic, int factor);
+// `mosaic` turned by `yaw` (rad, counter-clockwise) about the world point
+// `center`, resampled bilinearly (over valid neighbours) on the coarse grid.
+CoarseMosaic TurnCoarseMosaic(const CoarseMosaic& mosaic, const OrbitalReference& orbital,
+                              const Eigen::Vector2d& center, double yaw);
+
+// The coarse search alone, over the whole window: what the heading search
+// screens its turns with before matching the best at full resolution.
+struct CoarseScreen {
+  bool found = false;
+  std::string reason;  // why not found
+  double peak = 0;     // best coarse score
+  double median = 0;   // median of the coarse map
+  Eigen::Vector2d shift_m = Eigen::Vector2d::Zero();  // of the best coarse cell
+  int samples = 0, shifts = 0;
+};
+bool ScreenMosaic(const SearchOptions& search, const OrbitalReference& orbital,
+                  const CoarseMosaic& mosaic, double window_x_m, double window_y_m,
+                  CoarseScreen* screen);
 
 // Finds the translation of `mosaic` on the orbital map within +-window_x_m,
 // +-window_y_m of where it was placed: coarse grid search, several candidates

@@ -3,11 +3,13 @@
 // sub-segments, stop at the first estimate). Asserts the targets with
 // tolerances for the number of runs a test can afford; `alper bench dicor
 // --monte-carlo` measures them on more runs (docs/dicor.md).
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <memory>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include "campaign/noise.h"
 #include "localizers/dicor/monte_carlo.h"
@@ -163,11 +165,99 @@ TEST(DicorLocalizer, EstimatesTheHeadingWhenItIsUncertain) {
     EXPECT_LT(std::abs(RadToDeg(WrapAngle(e.world_from_rover.yaw - t.yaw))), 1.5) << heading;
     EXPECT_GT(e.covariance(2, 2), 0);
   }
+  // 12 deg, between two screening steps and off the refinement's grid: the
+  // heading within 0.5 deg (the input's error is 24 times that).
+  ASSERT_TRUE(first_estimate(12.0, 12.0, &e, &t)) << e.reason;
+  EXPECT_TRUE(e.has_yaw);
+  EXPECT_LT(std::abs(RadToDeg(WrapAngle(e.world_from_rover.yaw - t.yaw))), 0.5);
+  EXPECT_LT((e.world_from_rover.translation() - t.translation()).norm(), 0.25);
   EXPECT_FALSE(first_estimate(30, 30, &e, &t));
   EXPECT_NE(e.reason.find("heading too uncertain: std 30.0 deg > 25.0 deg"), std::string::npos) << e.reason;
   ASSERT_TRUE(first_estimate(0.5, 0.5, &e, &t)) << e.reason;
   EXPECT_FALSE(e.has_yaw);
   EXPECT_LT((e.world_from_rover.translation() - t.translation()).norm(), 0.5);
+}
+
+// Ground that looks the same turned by 30 deg about a point (a texture
+// averaged over 12 turns about it): each turn of the mosaic matches at its
+// own shift, so the heading is ambiguous and DICOR must say so instead of
+// picking one. A position-only search, or a heading search without the
+// distinct-turn test, returns a fix here.
+TEST(DicorLocalizer, ARotationallyAmbiguousGroundIsRefused) {
+  const Georef g{-40.0, 40.0, 0.25, 320, 320};
+  Rng rng(21);
+  cv::Mat1f noise(400, 400);
+  for (float& v : noise) v = static_cast<float>(rng.Normal(0, 1));
+  cv::Mat1f h;
+  cv::GaussianBlur(noise, h, cv::Size(0, 0), 2.0);  // a 0.5 m-grained texture on 0.25 m px
+  const Eigen::Vector2d centre(0, 0);
+  auto texture = [&](double x, double y) {  // h over a 100 m square at 0.25 m, bilinear
+    const double c = (x + 50) / 0.25 - 0.5, r = (50 - y) / 0.25 - 0.5;
+    const int c0 = std::clamp(static_cast<int>(std::floor(c)), 0, h.cols - 2);
+    const int r0 = std::clamp(static_cast<int>(std::floor(r)), 0, h.rows - 2);
+    const double fc = c - c0, fr = r - r0;
+    return (1 - fr) * ((1 - fc) * h(r0, c0) + fc * h(r0, c0 + 1)) + fr * ((1 - fc) * h(r0 + 1, c0) + fc * h(r0 + 1, c0 + 1));
+  };
+  auto ground = [&](const Eigen::Vector2d& p) {
+    const Eigen::Vector2d d = p - centre;
+    double v = 0;
+    for (int k = 0; k < 12; ++k) {
+      const double a = k * M_PI / 6, ca = std::cos(a), sa = std::sin(a);
+      v += texture(centre.x() + ca * d.x() - sa * d.y(), centre.y() + sa * d.x() + ca * d.y());
+    }
+    return 100.0 + 60.0 * v / std::sqrt(12.0);
+  };
+  cv::Mat1f orbital(g.height, g.width);
+  for (int r = 0; r < g.height; ++r)
+    for (int c = 0; c < g.width; ++c)
+      orbital(r, c) = static_cast<float>(ground(g.PixelToWorld(c, r)) + rng.Normal(0, 1.0));
+  // A straight 15 m drive passing 8-12 m from the centre; each frame sees
+  // 1-9 m ahead, 4 m to each side.
+  std::vector<Pose2> drive;
+  for (int i = 0; i < 50; ++i) drive.emplace_back(-7.0 + 0.3 * i, -10.0 + 0.06 * i, 0.2);
+  std::vector<LocalOrtho> frames(drive.size());
+  for (size_t i = 0; i < drive.size(); ++i) {
+    Raster& im = frames[i].image;
+    im.georef = Georef{1.0, 4.0, 0.25, 32, 32};
+    im.data = cv::Mat1f(32, 32);
+    for (int r = 0; r < 32; ++r)
+      for (int c = 0; c < 32; ++c) {
+        const Eigen::Vector2d p_l = im.georef.PixelToWorld(c, r);
+        im.data(r, c) = static_cast<float>(ground(drive[i] * p_l) + rng.Normal(0, 1.5));
+      }
+  }
+  DicorOptions o;
+  const DicorFactory f(orbital, g, 1.0, frames, o);
+  auto run = f.NewDicorRun(0);
+  double distance = 0;
+  int ambiguous = 0;
+  for (size_t i = 0; i < drive.size(); ++i) {
+    if (i > 0) distance += (drive[i].translation() - drive[i - 1].translation()).norm();
+    loc::LocalizerInput in;
+    in.frame = static_cast<int>(i);
+    in.world_from_rover = drive[i];  // exact: only the ground can mislead
+    in.covariance = Eigen::Vector3d(25, 25, std::pow(DegToRad(12.0), 2)).asDiagonal();
+    in.distance_m = distance;
+    const loc::LocalizerEstimate e = run->Process(in);
+    EXPECT_FALSE(e.estimated) << "frame " << i << ": a fix on ambiguous ground";
+    ambiguous += e.reason.find("ambiguous heading") != std::string::npos;
+  }
+  EXPECT_GE(ambiguous, 10) << run->last_report().reason;
+  // The same drive without the heading search (its std below a step) finds
+  // the position: the refusal above comes from the heading alone.
+  auto plain = f.NewDicorRun(0);
+  bool found = false;
+  distance = 0;
+  for (size_t i = 0; i < drive.size() && !found; ++i) {
+    if (i > 0) distance += (drive[i].translation() - drive[i - 1].translation()).norm();
+    loc::LocalizerInput in;
+    in.frame = static_cast<int>(i);
+    in.world_from_rover = drive[i];
+    in.covariance = Eigen::Vector3d(25, 25, std::pow(DegToRad(0.5), 2)).asDiagonal();
+    in.distance_m = distance;
+    found = plain->Process(in).estimated;
+  }
+  EXPECT_TRUE(found) << plain->last_report().reason;
 }
 
 TEST(DicorLocalizer, AFrameWithoutOrthoimageGivesNoEstimate) {

@@ -115,6 +115,44 @@ TEST(DicorMatch, TheBatchedCoarseSearchScoresAsTheShiftByShiftOne) {
       << "no window ends its rows on an overlapping batch";
 }
 
+// The heading search's screen: the unturned coarse mosaic screens exactly as
+// MatchMosaic's coarse search (same best score, median and cell), and a
+// mosaic turned by 10 deg about a point screens best where the turn puts it.
+TEST(DicorMatch, TheScreenIsTheCoarseSearchOfTheTurnedMosaic) {
+  const DicorOptions o;
+  const OrbitalReference orb = Orbital(o, o.search.coarse_sample_px);
+  const Mosaic m = DriveMosaic(45, {3.1, -2.3}, o);
+  MatchReport full;
+  ASSERT_TRUE(MatchMosaic(o.search, o.analysis, orb, m, 8, 8, &full)) << full.reason;
+  const CoarseMosaic coarse = MakeCoarseMosaic(m, o.search.coarse_factor);
+  CoarseScreen screen;
+  ASSERT_TRUE(ScreenMosaic(o.search, orb, coarse, 8, 8, &screen)) << screen.reason;
+  double best = -1;
+  for (const float v : full.coarse_map)
+    if (std::isfinite(v)) best = std::max(best, double(v));
+  EXPECT_EQ(screen.peak, best);
+  EXPECT_EQ(screen.median, full.analysis.median);
+  EXPECT_EQ(screen.shifts, static_cast<int>(full.coarse_map.total()));
+  EXPECT_LT((screen.shift_m - full.shift_m).norm(), 1.0);
+  // Placed 10 deg off about the drive's middle, then turned back by the screen.
+  const Site& s = TheSite();
+  const Eigen::Vector2d about = s.drive[20].translation();
+  const synth::LocalOrthoMaker maker(s.terrain, synth::Render(s.terrain, {45, 135}), {});
+  std::vector<PreparedFrame> frames;
+  for (size_t i = 0; i < s.drive.size(); i += 4)
+    frames.push_back(PrepareFrame(static_cast<int>(i), maker.Make(s.drive[i], 100 + i), o.preprocess, o.local_noise_dn));
+  const Pose2 turn = Pose2(about.x(), about.y(), 0) * Pose2(0, 0, DegToRad(10)) * Pose2(-about.x(), -about.y(), 0);
+  std::vector<MosaicLayer> layers;
+  for (size_t k = 0; k < frames.size(); ++k) layers.push_back({&frames[k], turn * s.drive[4 * k]});
+  const CoarseMosaic off = MakeCoarseMosaic(BuildMosaic(layers, s.orbital.georef, o.search.coarse_factor),
+                                            o.search.coarse_factor);
+  CoarseScreen back, wrong;
+  ASSERT_TRUE(ScreenMosaic(o.search, orb, TurnCoarseMosaic(off, orb, about, DegToRad(-10)), 4, 4, &back));
+  ASSERT_TRUE(ScreenMosaic(o.search, orb, off, 4, 4, &wrong));
+  EXPECT_LT(back.shift_m.norm(), 0.75) << back.shift_m.transpose();
+  EXPECT_GT(back.peak, wrong.peak + 0.1) << "turned back " << back.peak << ", as placed " << wrong.peak;
+}
+
 TEST(DicorMatch, RecoversTheInputOffsetUnderEverySunOfTable1) {
   for (double el : {20.0, 45.0, 90.0}) {
     for (const Eigen::Vector2d& offset : {Eigen::Vector2d(7.3, -12.1), Eigen::Vector2d(-15.6, 4.4)}) {
