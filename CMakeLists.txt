@@ -23,8 +23,10 @@ if(ALPER_WERROR)
   add_compile_options(-Werror)
 endif()
 if(ALPER_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  # Any undefined behaviour ends the test that hit it (no recovery).
+  add_compile_options(-fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=undefined)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

@@ -23,13 +23,16 @@ bool Georef::Contains(double x, double y) const {
 }
 
 void Georef::Validate(const std::string& what) const {
-  if (!(resolution_m > 0.0) || !std::isfinite(resolution_m))
-    throw Error(what + ": resolution_m must be a positive number, got " +
-                std::to_string(resolution_m));
-  if (width <= 0 || height <= 0)
-    throw Error(what + ": width and height must be positive, got " + std::to_string(width) +
-                " x " + std::to_string(height));
-  if (!std::isfinite(x0) || !std::isfinite(y0)) throw Error(what + ": x0/y0 must be finite");
+  // Physical ranges (docs/dataset-format.md): a site map, not a planet.
+  if (!(resolution_m >= kMinResolutionM && resolution_m <= kMaxResolutionM))
+    throw Error(what + ": resolution_m must be in [1e-4, 1e4] m, got " + std::to_string(resolution_m));
+  if (width <= 0 || height <= 0 || width > kMaxSidePx || height > kMaxSidePx ||
+      static_cast<int64_t>(width) * height > kMaxPixels)
+    throw Error(what + ": width and height must be in [1, 100000] px with at most 1e9 pixels, got " +
+                std::to_string(width) + " x " + std::to_string(height));
+  if (!(std::abs(x0) <= kMaxCoordinateM) || !(std::abs(y0) <= kMaxCoordinateM))
+    throw Error(what + ": x0 and y0 must be within +-1e7 m, got " + std::to_string(x0) + ", " +
+                std::to_string(y0));
 }
 
 bool Georef::operator==(const Georef& o) const {

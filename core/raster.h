@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 #include <Eigen/Core>
@@ -27,8 +28,13 @@ struct Georef {
   double x1() const { return x0 + width * resolution_m; }   // east edge
   double y1() const { return y0 - height * resolution_m; }  // south edge
 
-  // Throws alper::Error naming `what` when the georef is unusable.
+  // Throws alper::Error naming `what` when the georef is unusable or outside
+  // the physical ranges below.
   void Validate(const std::string& what) const;
+  static constexpr double kMinResolutionM = 1e-4, kMaxResolutionM = 1e4;
+  static constexpr int kMaxSidePx = 100000;
+  static constexpr int64_t kMaxPixels = 1000000000;
+  static constexpr double kMaxCoordinateM = 1e7;
   bool operator==(const Georef& o) const;
 };
 

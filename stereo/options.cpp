@@ -56,6 +56,10 @@ void DisparityOptions::Check() const {
 int DisparityOptions::NumDisparities(double fx_px, double baseline_m) const {
   if (num_disparities > 0) return num_disparities;
   const double d = fx_px * baseline_m / min_depth_m;
+  if (!(d > 0 && d <= kMaxDisparities))
+    throw Error("stereo: fx " + Str(fx_px) + " px x baseline " + Str(baseline_m) + " m / min_depth_m " +
+                Str(min_depth_m) + " m gives " + Str(d) + " px of disparity; expected (0, " +
+                Str(kMaxDisparities) + "] (check the calibration)");
   const int n = static_cast<int>(std::ceil(d / 16.0)) * 16;
   return std::max(16, n);
 }

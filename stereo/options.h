@@ -35,8 +35,10 @@ struct DisparityOptions {
                                  // less is not matched (a uniform sky takes arbitrary
                                  // disparities, walls at the camera's height); 0 disables
   void Check() const;
-  // The numDisparities used for a camera of focal fx_px and baseline_m.
+  // The numDisparities used for a camera of focal fx_px and baseline_m;
+  // throws alper::Error outside (0, kMaxDisparities].
   int NumDisparities(double fx_px, double baseline_m) const;
+  static constexpr double kMaxDisparities = 4096;
 };
 
 // Disparity to a point cloud.

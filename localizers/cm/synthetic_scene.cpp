@@ -100,7 +100,9 @@ class PointGrid {
   }
 
  private:
-  static int64_t Pack(int i, int j) { return (static_cast<int64_t>(i) << 32) ^ static_cast<uint32_t>(j); }
+  static int64_t Pack(int i, int j) {
+    return static_cast<int64_t>((static_cast<uint64_t>(static_cast<uint32_t>(i)) << 32) | static_cast<uint32_t>(j));
+  }
   int64_t Key(const Eigen::Vector2d& p) const {
     return Pack(static_cast<int>(std::floor(p.x() / cell_)), static_cast<int>(std::floor(p.y() / cell_)));
   }
@@ -135,7 +137,9 @@ class DiscGrid {
   }
 
  private:
-  static int64_t Pack(int i, int j) { return (static_cast<int64_t>(i) << 32) ^ static_cast<uint32_t>(j); }
+  static int64_t Pack(int i, int j) {
+    return static_cast<int64_t>((static_cast<uint64_t>(static_cast<uint32_t>(i)) << 32) | static_cast<uint32_t>(j));
+  }
   double cell_, rmax_ = 0;
   std::unordered_map<int64_t, std::vector<Eigen::Vector3d>> map_;
 };

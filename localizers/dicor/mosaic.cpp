@@ -96,6 +96,14 @@ Mosaic BuildMosaic(const std::vector<MosaicLayer>& layers, const Georef& orbital
     }
   }
   if (!any) return m;
+  // Only pixels within a map's size of the orbital map can ever be
+  // compared with it: a layer placed farther (an input pose far off) is cut.
+  const double mw = orbital.width, mh = orbital.height;
+  cmin = std::max(cmin, -mw);
+  cmax = std::min(cmax, 2 * mw);
+  rmin = std::max(rmin, -mh);
+  rmax = std::min(rmax, 2 * mh);
+  if (!(cmin <= cmax && rmin <= rmax)) return m;
   const int a = align_px;
   auto floor_to = [a](double v) { return static_cast<int>(std::floor(std::floor(v) / a)) * a; };
   m.col0 = floor_to(cmin);
@@ -130,10 +138,11 @@ Mosaic BuildMosaic(const std::vector<MosaicLayer>& layers, const Georef& orbital
       lr0 = std::min(lr0, px.y());
       lr1 = std::max(lr1, px.y());
     }
-    const int c_begin = std::max(0, static_cast<int>(std::floor(lc0)));
-    const int c_end = std::min(w - 1, static_cast<int>(std::ceil(lc1)));
-    const int r_begin = std::max(0, static_cast<int>(std::floor(lr0)));
-    const int r_end = std::min(h - 1, static_cast<int>(std::ceil(lr1)));
+    if (!(lc1 >= 0 && lc0 <= w - 1 && lr1 >= 0 && lr0 <= h - 1)) continue;  // off the mosaic
+    const int c_begin = static_cast<int>(std::floor(std::max(lc0, 0.0)));
+    const int c_end = static_cast<int>(std::ceil(std::min(lc1, w - 1.0)));
+    const int r_begin = static_cast<int>(std::floor(std::max(lr0, 0.0)));
+    const int r_end = static_cast<int>(std::ceil(std::min(lr1, h - 1.0)));
     // Affine map mosaic pixel -> layer pixel.
     const Eigen::Vector2d o_w = m.georef.PixelToWorld(0, 0);
     auto to_layer = [&](const Eigen::Vector2d& p_w) {

@@ -45,6 +45,31 @@ TEST(Georef, ContainsMatchesTheEdges) {
   EXPECT_TRUE(g.Contains(39.99, -39.99));
 }
 
+TEST(Georef, PhysicalRangesAreEnforced) {
+  const Georef ok = OrthoLike();
+  EXPECT_NO_THROW(ok.Validate("ortho.json"));
+  auto message = [](Georef g) {
+    try {
+      g.Validate("ortho.json");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  Georef g = ok;
+  g.x0 = 1e308;  // overflowed the mosaic's pixel indices
+  EXPECT_NE(message(g).find("ortho.json: x0 and y0 must be within +-1e7 m"), std::string::npos) << message(g);
+  g = ok;
+  g.resolution_m = 1e-9;
+  EXPECT_NE(message(g).find("resolution_m must be in [1e-4, 1e4] m"), std::string::npos) << message(g);
+  g = ok;
+  g.width = 200000;
+  EXPECT_NE(message(g).find("width and height must be in [1, 100000] px"), std::string::npos) << message(g);
+  g = ok;
+  g.width = g.height = 50000;  // 2.5e9 pixels
+  EXPECT_NE(message(g).find("at most 1e9 pixels"), std::string::npos) << message(g);
+}
+
 TEST(Georef, JsonRoundTripAndBadValues) {
   const Georef g = OrthoLike();
   EXPECT_TRUE(GeorefFromJson(GeorefToJson(g), "x.json") == g);

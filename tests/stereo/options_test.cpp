@@ -1,4 +1,6 @@
+#include <cmath>
 #include <string>
+#include <utility>
 
 #include <gtest/gtest.h>
 
@@ -91,6 +93,16 @@ TEST(StereoOptions, JsonRoundTripAndUnknownKeys) {
 TEST(StereoOptions, DerivedRanges) {
   DisparityOptions d;  // num_disparities 0: from min_depth_m 1.2
   EXPECT_EQ(d.NumDisparities(554.26, 0.2), 96);  // 92.4 px rounded up to 16
+  // A calibration no camera has: named, not an integer overflow.
+  for (const auto& [fx, b] : {std::pair{1e300, 0.2}, std::pair{554.26, 1e300}, std::pair{554.26, -0.2},
+                              std::pair{std::nan(""), 0.2}}) {
+    try {
+      d.NumDisparities(fx, b);
+      ADD_FAILURE() << fx << " " << b;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("px of disparity; expected (0, 4096]"), std::string::npos) << e.what();
+    }
+  }
   CloudOptions c;  // σZ <= 0.2 m with σd = 0.25 px: Z <= sqrt(0.2 · 110.85 / 0.25)
   EXPECT_NEAR(c.MaxDepth(554.26, 0.2), 9.417, 1e-3);
 }

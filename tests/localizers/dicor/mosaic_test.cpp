@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include "localizers/dicor/local_ortho.h"
 #include "localizers/dicor/mosaic.h"
+#include "localizers/dicor/preprocess.h"
 
 namespace alper::dicor {
 namespace {
@@ -134,6 +136,24 @@ TEST(DicorMosaic, TheMostRecentLayerIsOnTop) {
 TEST(DicorMosaic, NoLayerNoPixel) {
   const Mosaic m = BuildMosaic({}, Georef{-50.0, 50.0, 0.25, 400, 400}, 2);
   EXPECT_TRUE(m.empty());
+}
+
+// A layer placed far beyond the orbital map (an input pose 1e12 m off) is
+// cut, not turned into out-of-range pixel indices.
+TEST(DicorMosaic, ALayerFarOffTheMapIsCut) {
+  LocalOrtho lo;
+  lo.image.georef = Georef{1.0, 4.0, 0.25, 32, 32};
+  lo.image.data = cv::Mat1f(32, 32, 1.f);
+  const PreparedFrame f = PrepareFrame(0, lo, PreprocessOptions(), 1.5);
+  for (const double x : {1e12, -1e12, 1e300}) {
+    const Mosaic m = BuildMosaic({{&f, Pose2(x, 0, 0)}}, Georef{-50.0, 50.0, 0.25, 400, 400}, 2);
+    EXPECT_TRUE(m.empty()) << x;
+  }
+  // Beside a layer on the map, the far one adds nothing.
+  const Mosaic near = BuildMosaic({{&f, Pose2(0, 0, 0)}}, Georef{-50.0, 50.0, 0.25, 400, 400}, 2);
+  const Mosaic both = BuildMosaic({{&f, Pose2(1e300, 0, 0)}, {&f, Pose2(0, 0, 0)}}, Georef{-50.0, 50.0, 0.25, 400, 400}, 2);
+  EXPECT_GT(near.valid_count, 0);
+  EXPECT_EQ(both.valid_count, near.valid_count);
 }
 
 }  // namespace
