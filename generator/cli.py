@@ -124,9 +124,32 @@ def run_blender(args: List[str], prefix: str = "") -> None:
         raise CliError("Blender failed (exit %d): %s" % (rc, msg))
 
 
+# What a dataset folder holds at its top level, also before its manifest is
+# first written (an interrupted run).
+DATASET_ENTRIES = {"manifest.json", "orbital", "rover", "derived"}
+
+
+def check_out_folder(out: str) -> None:
+    """Refuse an --out that is a file, or a folder holding anything but an
+    ALPER dataset: generate writes and replaces files by their names there."""
+    if os.path.lexists(out) and not os.path.isdir(out):
+        raise CliError("--out %s is a file, not a folder: choose a new or empty folder" % out)
+    if not os.path.isdir(out):
+        return
+    entries = sorted(os.listdir(out))
+    if "manifest.json" in entries:
+        return  # a dataset: the generator removes and replaces only the files its manifest lists
+    foreign = [e for e in entries if e not in DATASET_ENTRIES]
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+        raise CliError("--out %s is not empty and holds no ALPER dataset (%s): choose a new or empty folder; "
+                       "nothing was written" % (out, shown))
+
+
 def cmd_generate(a) -> None:
     frames = parse_frames(a.frames)
     spec = resolve(a.scene, a.seed, frames, a.samples)
+    check_out_folder(a.out)
     os.makedirs(a.out, exist_ok=True)
     args = ["--scene", os.path.abspath(a.scene), "--out", os.path.abspath(a.out)]
     if a.seed is not None:

@@ -76,6 +76,28 @@ class CliErrorsTest(unittest.TestCase):
         self.assertIn("rocks.mean_distance_m: 0.1 is out of range, allowed [0.5, 50] m", r.stderr)
         self.assertEqual(len(r.stderr.strip().splitlines()), 1)
 
+    def test_out_with_foreign_files_or_a_file_is_refused(self):
+        out = os.path.join(TMP, "foreign")
+        os.makedirs(os.path.join(out, "orbital"), exist_ok=True)
+        with open(os.path.join(out, "notes.txt"), "w") as f:
+            f.write("mine")
+        with open(os.path.join(out, "orbital", "ortho.png"), "w") as f:
+            f.write("also mine")
+        r = run_cli("generate", "--scene", os.path.join(SCENES, "plane.json"), "--out", out,
+                    env={"ALPER_BLENDER": "/nonexistent"})
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("is not empty and holds no ALPER dataset (notes.txt)", r.stderr)
+        with open(os.path.join(out, "orbital", "ortho.png")) as f:
+            self.assertEqual(f.read(), "also mine")
+        a_file = os.path.join(TMP, "a_file")
+        with open(a_file, "w") as f:
+            f.write("x")
+        r = run_cli("generate", "--scene", os.path.join(SCENES, "plane.json"), "--out", a_file,
+                    env={"ALPER_BLENDER": "/nonexistent"})
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("is a file, not a folder", r.stderr)
+        self.assertNotIn("Traceback", r.stderr)
+
     def test_missing_blender_names_install_command(self):
         r = run_cli("generate", "--scene", os.path.join(SCENES, "plane.json"), "--out", os.path.join(TMP, "nob"),
                     env={"ALPER_BLENDER": "/nonexistent/blender"})
