@@ -11,7 +11,7 @@ add_test(NAME fixture/tiny_dataset_check
 set_tests_properties(fixture/tiny_dataset_check PROPERTIES FIXTURES_REQUIRED tiny_dataset)
 
 # Test suites mirror the modules; a suite is added once its module exists.
-foreach(module core generator stereo localizers campaign apps e2e regress slurm)
+foreach(module core generator stereo localizers campaign apps e2e regress slurm fuzz)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt")
     add_subdirectory(${module})
   endif()
