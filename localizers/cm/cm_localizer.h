@@ -45,7 +45,7 @@ struct CmOptions {
   int min_new_landmarks = 1;
   // After a success, wait for this many new confirmed landmarks before the
   // next estimate.
-  int min_new_landmarks_after_estimate = 3;
+  int min_new_landmarks_after_estimate = 1;
   void Check() const;
 };
 
