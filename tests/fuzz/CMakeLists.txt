@@ -8,4 +8,5 @@ add_test(NAME fuzz/inputs
          COMMAND ${ALPER_SYSTEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_inputs.py
                  --alper $<TARGET_FILE:alper> --tiny ${CMAKE_BINARY_DIR}/test-data/tiny
                  --work ${CMAKE_BINARY_DIR}/fuzz-work --count 500 --seed 1 --timeout 120)
-set_tests_properties(fuzz/inputs PROPERTIES FIXTURES_REQUIRED tiny_dataset TIMEOUT 900)
+# COST: started early, beside the other suites, not alone at the end.
+set_tests_properties(fuzz/inputs PROPERTIES FIXTURES_REQUIRED tiny_dataset TIMEOUT 900 COST 1000)
