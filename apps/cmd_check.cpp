@@ -12,7 +12,11 @@ void AddCheckCommand(CLI::App& app) {
   cmd->add_option("DIR", *dir, "dataset folder")->required();
   cmd->callback([dir] {
     const auto problems = CheckDataset(*dir);
-    for (const auto& p : problems) std::printf("%s: %s\n", p.file.c_str(), p.reason.c_str());
+    // The first 200 problems; a dataset missing every frame lists thousands.
+    constexpr size_t kShown = 200;
+    for (size_t i = 0; i < problems.size() && i < kShown; ++i)
+      std::printf("%s: %s\n", problems[i].file.c_str(), problems[i].reason.c_str());
+    if (problems.size() > kShown) std::printf("... and %zu more\n", problems.size() - kShown);
     if (!problems.empty()) {
       std::printf("%s: %zu problem(s)\n", dir->c_str(), problems.size());
       throw CLI::RuntimeError(1);

@@ -262,6 +262,9 @@ struct ManifestInfo {
   int frame_count = 0;
 };
 
+// A traverse of 300 km at 0.3 m steps: beyond it a manifest is not a rover's.
+constexpr int kMaxFrames = 1000000;
+
 ManifestInfo ParseManifest(const nlohmann::json& m, const std::string& path) {
   const std::string format = JsonGet<std::string>(m, "format", path);
   if (format != "alper-dataset")
@@ -278,7 +281,9 @@ ManifestInfo ParseManifest(const nlohmann::json& m, const std::string& path) {
   JsonGet<std::string>(m, "generator.version", path);
   JsonGet<std::string>(m, "generator.blender", path);
   info.frame_count = JsonGet<int>(m, "frame_count", path);
-  if (info.frame_count < 0) throw Error(path + ": key 'frame_count' must be >= 0");
+  if (info.frame_count < 0 || info.frame_count > kMaxFrames)
+    throw Error(path + ": key 'frame_count' must be in [0, " + std::to_string(kMaxFrames) + "], got " +
+                std::to_string(info.frame_count));
   if (!JsonFind(m, "files") || !JsonFind(m, "files")->is_object())
     throw Error(path + ": key 'files' must be an object");
   if (!JsonFind(m, "timings") || !JsonFind(m, "timings")->is_object())
@@ -544,7 +549,13 @@ std::vector<DatasetProblem> CheckDataset(const std::string& dir) {
     }
   }
 
-  const int frames = manifest_ok ? info.frame_count : poses_ok ? static_cast<int>(poses.size()) : 0;
+  // Frames whose files are looked for: those both the manifest and the poses
+  // know when both are readable (a mismatch is reported above), so that the
+  // work is bounded by the files a dataset really has.
+  const int frames = manifest_ok && poses_ok ? std::min(info.frame_count, static_cast<int>(poses.size()))
+                     : manifest_ok           ? info.frame_count
+                     : poses_ok              ? static_cast<int>(poses.size())
+                                             : 0;
   for (int f = 0; f < frames; ++f) {
     for (const std::string& rel : {DatasetPaths::Left(f), DatasetPaths::Right(f)}) {
       attempt(rel, [&] {

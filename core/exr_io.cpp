@@ -59,9 +59,13 @@ cv::Mat1f ReadExr(const std::string& path, const std::string& channel) {
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i dw = file.header().dataWindow();
-    const int width = dw.max.x - dw.min.x + 1;
-    const int height = dw.max.y - dw.min.y + 1;
-    if (width <= 0 || height <= 0) throw Error(path + ": empty EXR data window");
+    const int64_t w64 = int64_t(dw.max.x) - dw.min.x + 1, h64 = int64_t(dw.max.y) - dw.min.y + 1;
+    if (w64 <= 0 || h64 <= 0) throw Error(path + ": empty EXR data window");
+    // Bounded before anything is allocated: a header may claim any size.
+    if (w64 > kMaxExrSidePx || h64 > kMaxExrSidePx || w64 * h64 > kMaxExrPixels)
+      throw Error(path + ": EXR data window " + std::to_string(w64) + " x " + std::to_string(h64) +
+                  " px, expected at most 100000 px a side and 4e8 pixels");
+    const int width = static_cast<int>(w64), height = static_cast<int>(h64);
     const std::string name = PickChannel(file.header().channels(), path, channel);
     cv::Mat1f image(height, width);
     Imf::FrameBuffer fb;

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <utility>
 #include <vector>
@@ -13,8 +14,11 @@ namespace alper {
 // alper::Error naming the file.
 
 // Reads one channel as float32. With `channel` empty: the only channel of the
-// file, else "Y", else "Z", else "R".
+// file, else "Y", else "Z", else "R". A data window beyond kMaxExrSidePx a
+// side or kMaxExrPixels is refused before any allocation.
 cv::Mat1f ReadExr(const std::string& path, const std::string& channel = "");
+constexpr int64_t kMaxExrSidePx = 100000;
+constexpr int64_t kMaxExrPixels = 400000000;
 // Names of the channels of an EXR file.
 std::vector<std::string> ExrChannelNames(const std::string& path);
 

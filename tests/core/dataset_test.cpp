@@ -93,6 +93,24 @@ TEST(Dataset, IncompleteManifestIsRefused) {
   EXPECT_NE(Problems(dir).find("manifest.json: file not found"), std::string::npos);
 }
 
+// A manifest claiming 2^31 - 1 frames is refused at once, and check looks
+// only for the frames the poses know (it ran 113 s into bad_alloc).
+TEST(Dataset, AnAbsurdFrameCountIsRefusedQuickly) {
+  const std::string dir = WriteTiny();
+  const std::string text = ReadTextFile(dir + "/manifest.json");
+  const std::string count = "\"frame_count\": " + std::to_string(TinyDatasetContent().poses.size());
+  ASSERT_NE(text.find(count), std::string::npos);
+  Replace(dir, "manifest.json", count, "\"frame_count\": 2147483647");
+  const std::string p = Problems(dir);
+  EXPECT_NE(p.find("manifest.json: key 'frame_count' must be in [0, 1000000], got 2147483647"), std::string::npos)
+      << p;
+  EXPECT_THROW(Dataset::Open(dir), Error);
+  Replace(dir, "manifest.json", "\"frame_count\": 2147483647", "\"frame_count\": 900000");
+  const auto problems = CheckDataset(dir);
+  EXPECT_LT(problems.size(), 10u) << "only the mismatch, not 900000 missing frames";
+  EXPECT_NE(Problems(dir).find("frame_count 900000"), std::string::npos) << Problems(dir);
+}
+
 TEST(Dataset, CheckNamesEveryCorruptedFile) {
   const std::string dir = WriteTiny();
   Replace(dir, "rover/poses.csv", "0,0,0,0,0,1,0,0,0,0,0", "0,0,0,zero,0,1,0,0,0,0,0");

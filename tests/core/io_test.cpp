@@ -1,6 +1,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 
 #include <gtest/gtest.h>
@@ -77,6 +78,30 @@ TEST(Exr, MissingAndTruncatedFilesNameTheFile) {
   EXPECT_EQ(e.rfind(dir + "/t.exr: not a readable EXR file", 0), 0u) << e;
   std::ofstream(dir + "/junk.exr") << "not an exr";
   EXPECT_EQ(ErrorOf([&] { ReadExr(dir + "/junk.exr"); }).rfind(dir + "/junk.exr: ", 0), 0u);
+}
+
+// A header may claim any data window: 50000 x 50000 floats (10 GB) are
+// refused before anything is allocated.
+TEST(Exr, AHugeDataWindowIsRefusedBeforeAllocation) {
+  const std::string dir = FreshDir("exr");
+  WriteExr(dir + "/h.exr", cv::Mat1f(4, 4, 1.f));
+  std::string bytes;
+  {
+    std::ifstream in(dir + "/h.exr", std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  // dataWindow: name, type "box2i", size 16, then xMin yMin xMax yMax.
+  const std::string key = std::string("dataWindow") + '\0' + "box2i" + '\0';
+  const size_t at = bytes.find(key);
+  ASSERT_NE(at, std::string::npos);
+  const int32_t max_xy[2] = {49999, 49999};
+  bytes.replace(at + key.size() + 4 + 8, 8, reinterpret_cast<const char*>(max_xy), 8);
+  bytes += std::string(1 << 20, '\0');  // room for the line offsets the header now implies
+  std::ofstream(dir + "/h.exr", std::ios::binary | std::ios::trunc) << bytes;
+  const std::string e = ErrorOf([&] { ReadExr(dir + "/h.exr"); });
+  EXPECT_NE(e.find("h.exr: EXR data window 50000 x 50000 px, expected at most 100000 px a side and 4e8 pixels"),
+            std::string::npos)
+      << e;
 }
 
 TEST(Png, RoundTripsAreBitExact) {
