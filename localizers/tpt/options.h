@@ -55,10 +55,11 @@ struct TrackerOptions {
 
 // A local landmark from the disparity around a feature's pixel. The points of
 // the (2w+1)² window are levelled by a robust ground plane; the connected
-// blobs of points standing above it are rocks; the blob with the best
-// (points × height × closeness to the pixel) gives the landmark: its
-// centroid pushed away from the camera towards the rock's centre. A window
-// without a rock gives its median point.
+// blobs of points standing above it are rocks; the blob closest to the pixel
+// in the image (or, when tracking, to where the landmark is expected on the
+// ground) gives the landmark: the centroid of its top, moved away from the
+// camera by centre_push (0: not moved). A window without a rock gives its
+// median point.
 struct MeasureOptions {
   int window_px = 20;                // half-side w of the window (px)
   double max_slope = 0.3;            // steepest ground plane accepted (dz per m)
