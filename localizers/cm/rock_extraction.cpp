@@ -535,9 +535,9 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
     // The opening: the union of the k x k squares inside the mask. OpenCV
     // places the kernel by its anchor in the erosion and in the dilation
     // alike (cv::morphologyEx too), so with an even k the dilation takes the
-    // reflected anchor: with the same one the mask came out a pixel up and
-    // left of the heights (until session 10: blobs read their neighbours'
-    // heights, NaN ones at the DEM's edges).
+    // reflected anchor: with the same one the mask comes out a pixel up and
+    // left of the heights, and blobs read their neighbours' heights (NaN
+    // ones at the DEM's edges).
     const int k = o.opening_size_px;
     const int a = k % 2 == 0 ? k / 2 - 1 : k / 2;
     const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k));

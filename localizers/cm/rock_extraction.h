@@ -79,7 +79,7 @@ struct RockExtractionOptions {
   // smallest rocks (a 20 cm rock may show only 5-6 cells at 5 m).
   int opening_size_px = 2;
   // Geometric requirements of a rock candidate (paper: the 30 cm - 1 m class).
-  double min_diameter_m = 0.15;      // lateral extent, seen across the line of sight (m; docs/cm.md, session 10)
+  double min_diameter_m = 0.15;      // lateral extent, seen across the line of sight (m; docs/cm.md)
   double max_diameter_m = 1.6;
   double min_height_m = 0.05;        // top above the ground plane (m)
   double max_height_m = 1.5;
