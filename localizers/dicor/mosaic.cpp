@@ -176,18 +176,7 @@ Mosaic BuildMosaic(const std::vector<MosaicLayer>& layers, const Georef& orbital
       for (int c = first; c <= last; ++c) {
         if (m.valid(r, c)) continue;
         const Eigen::Vector2d q = q00 + c * dcol + r * drow;
-        const int x0 = static_cast<int>(std::floor(q.x())), y0 = static_cast<int>(std::floor(q.y()));
-        const double fx = q.x() - x0, fy = q.y() - y0;
-        double sw = 0, sv = 0;
-        for (int k = 0; k < 4; ++k) {
-          const int xx = x0 + (k & 1), yy = y0 + (k >> 1);
-          if (xx < 0 || yy < 0 || xx >= g.width || yy >= g.height || !f.valid(yy, xx)) continue;
-          const double wk = ((k & 1) ? fx : 1 - fx) * ((k >> 1) ? fy : 1 - fy);
-          sw += wk;
-          sv += wk * f.image(yy, xx);
-        }
-        if (sw < 0.5) continue;
-        m.image(r, c) = static_cast<float>(sv / sw);
+        if (!SampleValid(f.image, f.valid, q.x(), q.y(), &m.image(r, c))) continue;
         m.valid(r, c) = 255;
         m.layer(r, c) = static_cast<uchar>(li);
       }

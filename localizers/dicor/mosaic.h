@@ -1,5 +1,7 @@
 #pragma once
 
+#include <cmath>
+
 #include <deque>
 #include <string>
 #include <vector>
@@ -86,6 +88,25 @@ struct Mosaic {
 
   bool empty() const { return valid_count == 0; }
 };
+
+// The bilinear value of `image` at (x, y) (pixel centres at integers) over
+// its valid neighbours, the weights renormalised: false where they weigh
+// less than 0.5. How mosaics and their turned coarse levels are resampled.
+inline bool SampleValid(const cv::Mat1f& image, const cv::Mat1b& valid, double x, double y, float* out) {
+  const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+  const double fx = x - x0, fy = y - y0;
+  double sw = 0, sv = 0;
+  for (int k = 0; k < 4; ++k) {
+    const int xx = x0 + (k & 1), yy = y0 + (k >> 1);
+    if (xx < 0 || yy < 0 || xx >= image.cols || yy >= image.rows || !valid(yy, xx)) continue;
+    const double wk = ((k & 1) ? fx : 1 - fx) * ((k >> 1) ? fy : 1 - fy);
+    sw += wk;
+    sv += wk * image(yy, xx);
+  }
+  if (sw < 0.5) return false;
+  *out = static_cast<float>(sv / sw);
+  return true;
+}
 
 // Builds the mosaic of `layers`, oldest first: a newer layer overwrites an
 // older one wherever it is valid (the paper's "most recent on top"). Values

@@ -484,20 +484,8 @@ CoarseMosaic TurnCoarseMosaic(const CoarseMosaic& m, const OrbitalReference& orb
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c) {
       const double qx = q0c + c * dcc + r * drc, qy = q0r + c * dcr + r * drr;
-      const int x0 = static_cast<int>(std::floor(qx)), y0 = static_cast<int>(std::floor(qy));
-      if (x0 < -1 || y0 < -1 || x0 >= m.image.cols || y0 >= m.image.rows) continue;
-      const double fx = qx - x0, fy = qy - y0;
-      double sw = 0, sv = 0;
-      for (int k = 0; k < 4; ++k) {
-        const int xx = x0 + (k & 1), yy = y0 + (k >> 1);
-        if (xx < 0 || yy < 0 || xx >= m.image.cols || yy >= m.image.rows || !m.valid(yy, xx)) continue;
-        const double wk = ((k & 1) ? fx : 1 - fx) * ((k >> 1) ? fy : 1 - fy);
-        sw += wk;
-        sv += wk * m.image(yy, xx);
-      }
-      if (sw < 0.5) continue;
-      t.image(r, c) = static_cast<float>(sv / sw);
-      t.valid(r, c) = 255;
+      if (!(qx >= -1 && qy >= -1 && qx < m.image.cols && qy < m.image.rows)) continue;
+      if (SampleValid(m.image, m.valid, qx, qy, &t.image(r, c))) t.valid(r, c) = 255;
     }
   return t;
 }
