@@ -132,6 +132,9 @@ def read_exr(path: str) -> Dict[str, np.ndarray]:
     with open(path, "rb") as f:
         buf = f.read()
     attrs, pos = _parse_header(buf)
+    for req in ("channels", "compression", "dataWindow"):
+        if req not in attrs:
+            raise ValueError("EXR: no %r attribute in the header" % req)
     chl = attrs["channels"][1]
     chans = []
     p = 0

@@ -81,15 +81,24 @@ def read_png(path: str) -> np.ndarray:
             idat.append(data)
         elif tag == b"IEND":
             break
+    if ihdr is None or len(ihdr) != 7:
+        raise ValueError("%s: no IHDR chunk" % path)
     w, h, depth, ctype, _, _, interlace = ihdr
+    if w == 0 or h == 0 or w * h > 400_000_000:
+        raise ValueError("%s: image of %d x %d pixels; expected 1 to 4e8 pixels" % (path, w, h))
     if interlace:
         raise ValueError("%s: interlaced PNG not supported" % path)
     if ctype == 3 or depth not in (8, 16):
         raise ValueError("%s: only 8/16-bit grey/RGB(A) PNG supported" % path)
+    if ctype not in (0, 2, 4, 6):
+        raise ValueError("%s: PNG colour type %d not supported" % (path, ctype))
     chans = {0: 1, 2: 3, 4: 2, 6: 4}[ctype]
     bpp = chans * depth // 8
     stride = w * bpp
-    raw = np.frombuffer(zlib.decompress(b"".join(idat)), dtype=np.uint8).reshape(h, stride + 1)
+    data = zlib.decompress(b"".join(idat))
+    if len(data) != h * (stride + 1):
+        raise ValueError("%s: image data of %d bytes; expected %d for %d x %d pixels" % (path, len(data), h * (stride + 1), w, h))
+    raw = np.frombuffer(data, dtype=np.uint8).reshape(h, stride + 1)
     out = np.zeros((h, stride), dtype=np.uint8)
     prev = np.zeros(stride, dtype=np.uint8)
     for r in range(h):
@@ -124,16 +133,37 @@ def read_png(path: str) -> np.ndarray:
 
 
 def read_heightmap(path: str) -> np.ndarray:
-    """A heightmap as float64 in [0, 1] (PNG) or raw values (EXR), row 0 = north."""
-    if path.lower().endswith(".exr"):
-        from .exr import read_exr
-        ch = read_exr(path)
-        for name in ("Y", "R", "V", "Z"):
-            if name in ch:
-                return ch[name].astype(np.float64)
-        return ch[sorted(ch)[0]].astype(np.float64)
-    a = read_png(path)
-    scale = 65535.0 if a.dtype == np.uint16 else 255.0
-    if a.ndim == 3:
-        a = a[:, :, 0]
-    return a.astype(np.float64) / scale
+    """A heightmap as float64 in [0, 1] (PNG) or raw values (EXR), row 0 = north.
+
+    Raises ValueError naming the file and what was expected when the file is not
+    a readable 8/16-bit PNG or scanline EXR, has fewer than 2 x 2 pixels or holds
+    a non-finite height."""
+    expected = "an 8/16-bit grey or RGB PNG or a scanline EXR with channel Y, R, V or Z"
+    try:
+        if path.lower().endswith(".exr"):
+            from .exr import read_exr
+            ch = read_exr(path)
+            if not ch:
+                raise ValueError("no channel")
+            name = next((n for n in ("Y", "R", "V", "Z") if n in ch), sorted(ch)[0])
+            a = ch[name].astype(np.float64)
+        else:
+            a = read_png(path)
+            scale = 65535.0 if a.dtype == np.uint16 else 255.0
+            if a.ndim == 3:
+                a = a[:, :, 0]
+            a = a.astype(np.float64) / scale
+    except OSError as e:
+        raise ValueError("%s: cannot read (%s)" % (path, e.strerror))
+    except (ValueError, KeyError, IndexError, struct.error, zlib.error, UnicodeDecodeError, TypeError) as e:
+        reason = str(e)
+        if reason.startswith(path + ": "):
+            reason = reason[len(path) + 2:]
+        raise ValueError("%s: not a readable heightmap (%s: %s); expected %s"
+                         % (path, type(e).__name__, reason, expected))
+    if a.ndim != 2 or a.shape[0] < 2 or a.shape[1] < 2:
+        raise ValueError("%s: heightmap of %s pixels; expected at least 2 x 2" % (path, " x ".join(map(str, a.shape))))
+    if not np.all(np.isfinite(a)):
+        r, c = np.argwhere(~np.isfinite(a))[0]
+        raise ValueError("%s: height %r at row %d column %d; expected finite heights" % (path, a[r, c], r, c))
+    return a

@@ -424,6 +424,12 @@ def load(path: str, seed: Optional[int] = None, frames: Optional[Tuple[int, int]
         spec["terrain"]["heightmap"]["path"] = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)), hp))
     if spec["terrain"]["relief"] == "heightmap" and not os.path.isfile(spec["terrain"]["heightmap"]["path"]):
         raise SpecError("terrain.heightmap.path: file %s does not exist" % spec["terrain"]["heightmap"]["path"])
+    if spec["terrain"]["relief"] == "heightmap":
+        from .images import read_heightmap
+        try:
+            read_heightmap(spec["terrain"]["heightmap"]["path"])
+        except ValueError as e:
+            raise SpecError("terrain.heightmap.path: %s" % e)
     return spec
 
 

@@ -363,6 +363,48 @@ class HeightmapTest(unittest.TestCase):
                 np.testing.assert_allclose(z, ref * 8.0 - 1.0, atol=1e-6)
 
 
+    def test_a_bad_heightmap_is_named_before_anything_is_built(self):
+        with tempfile.TemporaryDirectory() as d:
+            good = np.random.default_rng(5).uniform(0, 1, (8, 8))
+            images.write_png(os.path.join(d, "good.png"), np.rint(good * 255).astype(np.uint8))
+            exr.write_exr(os.path.join(d, "good.exr"), {"Y": good.astype(np.float32)})
+            with open(os.path.join(d, "good.png"), "rb") as f:
+                png = f.read()
+            with open(os.path.join(d, "good.exr"), "rb") as f:
+                exr_bytes = f.read()
+            idat = png.index(b"IDAT") + 4
+            nan = good.astype(np.float32)
+            nan[3, 5] = np.nan
+            exr.write_exr(os.path.join(d, "nan.exr"), {"Y": nan})
+            images.write_png(os.path.join(d, "one.png"), np.zeros((1, 1), dtype=np.uint8))
+            bad = {
+                "text.png": (b"not an image\n", "not a PNG"),
+                "truncated.png": (png[:30], "not a readable heightmap"),
+                "corrupt_idat.png": (png[:idat] + bytes(b ^ 0x5A for b in png[idat:idat + 12]) + png[idat + 12:],
+                                     "not a readable heightmap"),
+                "no_channels.exr": (exr_bytes.replace(b"channels", b"chonnels"), "no 'channels' attribute"),
+                "truncated.exr": (exr_bytes[:len(exr_bytes) // 2], "not a readable heightmap"),
+                "one.png": (None, "expected at least 2 x 2"),
+                "nan.exr": (None, "expected finite heights"),
+            }
+            for name, (data, words) in bad.items():
+                path = os.path.join(d, name)
+                if data is not None:
+                    with open(path, "wb") as f:
+                        f.write(data)
+                scene = os.path.join(d, "scene.json")
+                with open(scene, "w") as f:
+                    json.dump({"terrain": {"relief": "heightmap", "heightmap": {"path": path}}}, f)
+                with self.assertRaises(spec.SpecError, msg=name) as cm:
+                    spec.load(scene)
+                self.assertIn("terrain.heightmap.path: " + path, str(cm.exception), name)
+                self.assertIn(words, str(cm.exception), name)
+            for name in ("good.png", "good.exr"):
+                with open(scene, "w") as f:
+                    json.dump({"terrain": {"relief": "heightmap", "heightmap": {"path": os.path.join(d, name)}}}, f)
+                spec.load(scene)
+
+
 class MeshTest(unittest.TestCase):
     def test_no_cracks_and_close_to_surface(self):
         s = spec.resolve({"terrain": {"relief": "hilly", "size_x_m": 24, "size_y_m": 24,
