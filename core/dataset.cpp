@@ -153,6 +153,10 @@ std::vector<FramePose> ReadPoses(const std::string& path) {
         throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": column '" + kPoseColumns[c] +
                     "' must be finite");
     }
+    for (int c = 2; c <= 4; ++c)
+      if (!(std::abs(v[c - 1]) <= Georef::kMaxCoordinateM))
+        throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": column '" + kPoseColumns[c] +
+                    "' = " + Fmt(v[c - 1]) + ", expected within +-1e7 m");
     p.t = v[0];
     const Eigen::Quaterniond q(v[4], v[5], v[6], v[7]);
     if (std::abs(q.norm() - 1.0) > kUnitQuaternionTolerance)
@@ -201,6 +205,10 @@ std::vector<Rock> ReadRocks(const std::string& path) {
         throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": column '" + kRockColumns[c] +
                     "' must be finite");
     }
+    for (int c = 1; c <= 3; ++c)
+      if (!(std::abs(*fields[c - 1]) <= Georef::kMaxCoordinateM))
+        throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": column '" + kRockColumns[c] +
+                    "' = " + Fmt(*fields[c - 1]) + ", expected within +-1e7 m");
     if (!(k.diameter_m > 0))
       throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": diameter_m must be positive");
     rocks.push_back(k);

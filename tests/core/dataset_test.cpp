@@ -145,6 +145,9 @@ TEST(Dataset, CheckFindsContractViolationsInValidFiles) {
       {"rover/calib.json", "\"baseline_m\": 0.2", "\"baseline_m\": \"20cm\"",
        "rover/calib.json: key 'baseline_m' must be a number, got string"},
       {"orbital/rocks.csv", "2,-3", "1,-3", "orbital/rocks.csv: line 3: duplicate rock id 1"},
+      // Finite but beyond any planet: the fits downstream would lose every digit.
+      {"rover/poses.csv", "2,2,0.6", "2,2,1e300", "rover/poses.csv: line 4: column 'x' = 1e+300, expected within +-1e7 m"},
+      {"orbital/rocks.csv", "2,-3", "2,-3e300", "orbital/rocks.csv: line 3: column 'x' = -3e+300, expected within +-1e7 m"},
       {"rover/odometry.csv", "id,", "id,", ""},  // placeholder replaced below
   };
   for (size_t i = 0; i + 1 < cases.size(); ++i) {
