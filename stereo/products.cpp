@@ -2,9 +2,12 @@
 
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <mutex>
 #include <sstream>
@@ -235,9 +238,35 @@ GroundProducts ComputeInFrame(const FrameProducts& p, const Pose3& frame_from_ro
                        options);
 }
 
+namespace {
+
+// A frame's temporary folder `.tmp.<frame>.<pid>.<thread>` outlives its
+// writer only when the writer was killed; the folders of processes still
+// alive are another run's work in progress and stay.
+void RemoveDeadWritersFolders(const std::string& root) {
+  std::error_code ec;
+  if (!fs::is_directory(root, ec)) return;
+  for (const auto& entry : fs::directory_iterator(root, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(".tmp.", 0) != 0) continue;
+    const size_t a = name.find('.', 5);
+    if (a == std::string::npos) continue;
+    const size_t b = name.find('.', a + 1);
+    const std::string pid_text = name.substr(a + 1, b == std::string::npos ? std::string::npos : b - a - 1);
+    if (pid_text.empty() || pid_text.find_first_not_of("0123456789") != std::string::npos) continue;
+    const long pid = std::strtol(pid_text.c_str(), nullptr, 10);
+    if (pid == ::getpid() || pid <= 0) continue;
+    if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;
+    fs::remove_all(entry.path(), ec);
+  }
+}
+
+}  // namespace
+
 int ComputeDataset(const Dataset& dataset, int first, int last, const StereoOptions& options,
                    int threads, bool progress) {
   options.Check();
+  RemoveDeadWritersFolders(CacheDir(dataset, options));
   if (first < 0 || last > dataset.frame_count() || first > last)
     throw Error(dataset.dir() + ": frames " + std::to_string(first) + ":" + std::to_string(last) +
                 " not within 0:" + std::to_string(dataset.frame_count()));
