@@ -200,6 +200,7 @@ class TripletIndex {
     long long hits = 0, misses = 0;
   };
   const CacheStats& cache_stats() const { return cache_stats_; }
+  size_t cached_triplets() const { return cached_triplets_; }
 
   // Neighbour entries held (the lists built so far).
   size_t size() const { return entries_.size(); }
@@ -299,7 +300,10 @@ class TripletIndex {
   // Beyond either the cache starts afresh: entries of landmarks long gone
   // pile up along a traverse, and a wide window's triangle holds thousands
   // of triplets (2 M of them: 40 MB).
-  static constexpr size_t kMaxCachedQueries = 8192, kMaxCachedTriplets = 2000000;
+  // One query of a field far denser than any the matching budgets for (60 k
+  // rocks on 80 m x 80 m) holds 1e8 triplets: beyond kMaxQueryTriplets a
+  // query is not cached.
+  static constexpr size_t kMaxCachedQueries = 8192, kMaxCachedTriplets = 2000000, kMaxQueryTriplets = 500000;
   std::unordered_map<uint64_t, CachedQuery> cache_;
   size_t cached_triplets_ = 0;
   bool caching_ = true;
@@ -418,8 +422,17 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
     e.triplets.clear();
     first_.clear();
     network_->Near(e.window[0], e.window_r[0], &first_);
-    Enumerate(first_, e.s, e.window, e.window_r, e.cone,
-              [&](int p, int q, int r, float dq, float dr) { e.triplets.push_back({p, q, r, dq, dr}); });
+    bool overflow = false;
+    Enumerate(first_, e.s, e.window, e.window_r, e.cone, [&](int p, int q, int r, float dq, float dr) {
+      if (e.triplets.size() < kMaxQueryTriplets)
+        e.triplets.push_back({p, q, r, dq, dr});
+      else
+        overflow = true;
+    });
+    if (overflow) {  // too wide to keep: answered as Query answers it, nothing cached
+      cache_.erase(it);
+      return Query(a, b, c, ta, tb, tc, window, window_r, cone, visit);
+    }
     cached_triplets_ += e.triplets.size();
   }
   // The exact query's tests on the cached triplets (shape and orientation

@@ -304,6 +304,33 @@ TEST(TripletIndex, CachedQueriesVisitWhatQueryVisits) {
   EXPECT_GT(index.cache_stats().misses, 40);   // and enumerated again when it did not contain them
 }
 
+// A field far denser than the matching budgets for (12 landmarks per m^2):
+// one wide query holds millions of triplets. It is answered as Query answers
+// it, and the cache keeps none of it.
+TEST(TripletIndex, AQueryTooWideToCacheIsAnsweredUncached) {
+  Rng rng(5);
+  const OrbitalNetwork net(RandomNetwork(rng, 3000, 8));
+  TripletIndex index;
+  index.SetRegion(net, {0, 0}, 30, TripletIndexOptions());
+  const Eigen::Vector2d window[3] = {{0, 0}, {0, 0}, {0, 0}};
+  const double window_r[3] = {100, 100, 100};
+  size_t want = 0, got = 0;
+  uint64_t want_hash = 0, got_hash = 0;
+  auto mix = [](uint64_t h, int a, int b, int c) { return (h * 1000003u) ^ (uint64_t(a) << 40 ^ uint64_t(b) << 20 ^ c); };
+  index.Query(5, 5, 5, 0.25, 0.25, 0.25, window, window_r, SideCone(), [&](int a, int b, int c) {
+    ++want;
+    want_hash = mix(want_hash, a, b, c);
+  });
+  index.QueryCached(1, 5, 5, 5, 0.25, 0.25, 0.25, window, window_r, SideCone(), [&](int a, int b, int c) {
+    ++got;
+    got_hash = mix(got_hash, a, b, c);
+  });
+  EXPECT_GT(want, 500000u);  // the per-query cap of the cache
+  EXPECT_EQ(got, want);
+  EXPECT_EQ(got_hash, want_hash);
+  EXPECT_EQ(index.cached_triplets(), 0u);
+}
+
 // One rock per 4 m^2 over 80 m x 80 m: the table of every triangle within
 // 16 m would hold ~1600 x C(200, 2) entries; the neighbour lists hold each
 // landmark's ~200 neighbours, so the default cap is far away. A list is
