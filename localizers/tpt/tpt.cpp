@@ -493,7 +493,7 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
   // The residuals as a whole must be those of the stated covariances: a
   // constellation read on the wrong rocks can fit no better than metres.
   // Not with 2 tie-points: one degree of freedom, and the estimate is
-  // flagged degraded anyway (issue 7: 2 tie-points give a degraded estimate).
+  // flagged degraded anyway.
   std::string refusal;
   if (enough && fit.success && po.consistency_probability > 0 && n >= 3) {
     const double limit = loc::Chi2Quantile(2 * n - 3, po.consistency_probability);
@@ -511,7 +511,7 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
   // are the tail of the heading errors (tpt_initial.json, 10 px: of 728
   // fits, the 34 of sigma beyond 4 deg were 5.5 deg and 1.04 m off on
   // average, the others 0.95 deg). Not with 2 tie-points: flagged degraded
-  // already, and reported apart (issue 7).
+  // already, and reported apart.
   if (refusal.empty() && enough && fit.success && n >= 3 && po.max_heading_sigma_deg > 0) {
     const double sigma_deg = RadToDeg(std::sqrt(std::max(fit.covariance(2, 2), 0.0)));
     if (sigma_deg > po.max_heading_sigma_deg) {

@@ -1,4 +1,4 @@
-# Generator tests (issue 3). Pure-numpy maths, then real Blender on tiny scenes.
+# Generator tests. Pure-numpy maths, then real Blender on tiny scenes.
 # The top-level CMakeLists.txt adds this folder when it exists.
 find_program(ALPER_SYSTEM_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT ALPER_SYSTEM_PYTHON3)

@@ -1,4 +1,4 @@
-# The small closed-loop regression (issue 9): generate, localise in short
+# The small closed-loop regression: generate, localise in short
 # campaigns, compare with tests/baselines/small.json. Runs in CI.
 add_test(NAME regress/small
          COMMAND alper regress --level small --work ${CMAKE_BINARY_DIR}/regress-small)

@@ -23,7 +23,7 @@ struct Aloe {
   cv::Mat1f gt;  // half-size disparity, px; 0 = unknown
 };
 
-// Half size, as the issue asks: INTER_AREA images; the GT (full-size
+// Half size: INTER_AREA images; the GT (full-size
 // disparities, 0 = unknown) nearest-sampled and halved.
 Aloe HalfAloe() {
   Aloe a;

@@ -1,6 +1,6 @@
 // Monte-Carlo runs of the DICOR localiser on a synthetic study scene, fed the
 // way the campaign engine feeds it (campaign::MakeNoisyTrajectory on random
-// sub-segments, stop at the first estimate). Asserts the targets with
+// sub-segments, stop at the first estimate). Asserts DICOR's targets with
 // tolerances for the number of runs a test can afford; `alper bench dicor
 // --monte-carlo` measures them on more runs (docs/dicor.md).
 #include <algorithm>

@@ -1,6 +1,6 @@
 // Monte-Carlo measurement of TPT with the campaign engine's sub-segments and
 // streams (docs/tpt.md "Measured"): the initial-pose part (paper Figure 6)
-// and the trajectory part (Figure 7) of issue 7's targets.
+// and the trajectory part (Figure 7) of TPT's targets.
 //
 // By default it runs on the test fixture (a 3 m drive), where only the
 // initial-pose targets are meaningful. With ALPER_TPT_DATASET=DIR (e.g.

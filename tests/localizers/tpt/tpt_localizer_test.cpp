@@ -89,7 +89,7 @@ TEST(TptLocalizer, InitialPoseFromThreeToFiveTiePointsAtTenPixels) {
                 n, sum_xy / estimates, sum_yaw / estimates, degraded, runs, refused);
     EXPECT_LE(degraded, runs / 10) << "rejections are rare";
     EXPECT_LE(refused, runs / 8) << "refusals are rare (1/40 with 3 or 5 tie-points, measured)";
-    // Targets of issue 7 (the paper: < 0.5 m, 1.5 deg).
+    // TPT's targets (the paper: < 0.5 m, 1.5 deg).
     EXPECT_LE(sum_xy / estimates, 0.3) << n << " tie-points";
     EXPECT_LE(sum_yaw / estimates, 1.0) << n << " tie-points";
   }
