@@ -90,6 +90,7 @@ loc::LocalizerEstimate CmLocalizer::ProcessCandidates(const loc::LocalizerInput&
                  std::to_string(options_.matching.MinLandmarks());
   } else if (!force_ && fresh < needed) {
     est.reason = "waiting for new landmarks: " + std::to_string(fresh) + " new < " + std::to_string(needed);
+    if (!last_refusal_.empty()) est.reason += " (last attempt: " + last_refusal_ + ")";
   } else {
     force_ = false;
     report_.attempted = true;
@@ -99,6 +100,7 @@ loc::LocalizerEstimate CmLocalizer::ProcessCandidates(const loc::LocalizerInput&
     network_.MarkUsed();
     if (ok) {
       estimated_once_ = true;
+      last_refusal_.clear();
       est.estimated = true;
       est.world_from_rover = report_.matching.world_from_rover;
       est.covariance = report_.matching.covariance;
@@ -106,6 +108,7 @@ loc::LocalizerEstimate CmLocalizer::ProcessCandidates(const loc::LocalizerInput&
       est.score = report_.matching.best_score;
     } else {
       ++failed_attempts_;
+      last_refusal_ = report_.matching.message;
       est.reason = report_.matching.message;
       est.score = report_.matching.best_score;
     }

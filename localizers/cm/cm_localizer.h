@@ -92,6 +92,7 @@ class CmLocalizer : public loc::Localizer {
   CmCycleReport report_;
   bool estimated_once_ = false, force_ = false;
   int failed_attempts_ = 0;
+  std::string last_refusal_;  // the last attempt's reason, while no attempt since succeeded
 };
 
 // The factory campaigns and `alper localize --method cm` use: holds the

@@ -126,6 +126,7 @@ TEST(CmLocalizer, BadInputGivesReasons) {
   const auto& d = Scene();
   CmLocalizer empty(d.candidates, std::make_shared<OrbitalNetwork>(), Options());
   loc::LocalizerInput in;
+  int attempts = 0, waits = 0;
   for (size_t k = 0; k < d.scene.poses.size(); ++k) {
     in.frame = static_cast<int>(k);
     in.world_from_rover = d.scene.poses[k].ToPose2();
@@ -135,8 +136,15 @@ TEST(CmLocalizer, BadInputGivesReasons) {
     EXPECT_FALSE(e.estimated);
     if (empty.last_report().attempted) {
       EXPECT_EQ(e.reason, "empty orbital network");
+      ++attempts;
+    } else if (attempts > 0 && e.reason.rfind("waiting for new landmarks", 0) == 0) {
+      // Between attempts the wait says why the last one gave nothing.
+      EXPECT_NE(e.reason.find("(last attempt: empty orbital network)"), std::string::npos) << e.reason;
+      ++waits;
     }
   }
+  EXPECT_GT(attempts, 0);
+  EXPECT_GT(waits, 0);
   CmLocalizer nothing(nullptr, std::make_shared<OrbitalNetwork>(), Options());
   Raster nan_dem(Georef{0.5, 6, 0.05, 240, 240}, std::numeric_limits<float>::quiet_NaN());
   in.frame = 0;
