@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   app.add_subcommand("bench", "Standard benchmarks with a time breakdown")->require_subcommand(1);
   alper::apps::AddGeneratorCommands(app);
   alper::apps::AddCheckCommand(app);
+  alper::apps::AddDecoyCommand(app);
   alper::apps::AddDicorBenchCommand(app);
   alper::apps::AddCmBenchCommand(app);
   alper::apps::AddCmLandmarksCommand(app);

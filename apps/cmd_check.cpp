@@ -3,6 +3,7 @@
 
 #include "apps/commands.h"
 #include "core/dataset.h"
+#include "core/decoy.h"
 
 namespace alper::apps {
 
@@ -22,6 +23,22 @@ void AddCheckCommand(CLI::App& app) {
       throw CLI::RuntimeError(1);
     }
     std::printf("%s: valid dataset\n", dir->c_str());
+  });
+}
+
+void AddDecoyCommand(CLI::App& app) {
+  auto* cmd = app.add_subcommand(
+      "decoy", "A copy of a dataset whose orbital map is another place's (point-reflected through its centre): "
+               "every fix on it is a false alarm");
+  auto dir = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  cmd->add_option("DIR", *dir, "dataset folder")->required();
+  cmd->add_option("--out", *out, "the decoy's folder (new or empty)")->required();
+  cmd->callback([dir, out] {
+    const Dataset d = Dataset::Open(*dir);
+    WriteDecoyDataset(d, *out);
+    std::printf("%s: decoy of %s (%d frames, %zu rocks reflected through the map centre)\n", out->c_str(),
+                d.name().c_str(), d.frame_count(), d.rocks().size());
   });
 }
 

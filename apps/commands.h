@@ -13,6 +13,7 @@ namespace alper::apps {
 // callbacks. Callbacks report errors by throwing alper::Error; main() prints
 // them as one line and exits 1.
 void AddCheckCommand(CLI::App& app);
+void AddDecoyCommand(CLI::App& app);  // decoy (apps/cmd_check.cpp)
 void AddCmBenchCommand(CLI::App& app);  // bench cm (apps/bench_cm.cpp)
 void AddCmLandmarksCommand(CLI::App& app);  // cm-landmarks (apps/cmd_cm.cpp)
 void AddCmExtractCommand(CLI::App& app);    // cm-extract (apps/cmd_cm.cpp)

@@ -1,6 +1,7 @@
 add_library(alper_core STATIC
   csv.cpp
   dataset.cpp
+  decoy.cpp
   exr_io.cpp
   file_util.cpp
   image_io.cpp

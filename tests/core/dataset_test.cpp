@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/decoy.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/image_io.h"
@@ -207,6 +208,48 @@ TEST(Dataset, AlperCheckExitStatusAndListing) {
   EXPECT_NE(text.find("rover/frames/000000/left.png: listed in manifest.json but missing"),
             std::string::npos) << text;
   EXPECT_NE(text.find("2 problem(s)"), std::string::npos) << text;
+}
+
+// A decoy keeps the rover's data and reflects the orbital map through its
+// centre: each orbital pixel and rock is where its reflection was, the result
+// is a valid dataset, and a folder that holds anything is refused untouched.
+TEST(Decoy, ReflectsTheOrbitalMapAndKeepsTheRover) {
+  const std::string dir = WriteTiny("decoy_src");
+  const Dataset src = Dataset::Open(dir);
+  const std::string out = FreshDir("decoy_out") + "/decoy";
+  WriteDecoyDataset(src, out);
+  EXPECT_EQ(Problems(out), "");
+  const Dataset d = Dataset::Open(out);
+  EXPECT_EQ(d.name(), "decoy");
+  EXPECT_EQ(d.manifest()["decoy_of"], src.name());
+  const Georef& g = src.ortho_info().georef;
+  const double cx = 0.5 * (g.x0 + g.x1()), cy = 0.5 * (g.y0 + g.y1());
+  ASSERT_EQ(d.rocks().size(), src.rocks().size());
+  for (size_t i = 0; i < d.rocks().size(); ++i) {
+    EXPECT_DOUBLE_EQ(d.rocks()[i].x, 2 * cx - src.rocks()[i].x);
+    EXPECT_DOUBLE_EQ(d.rocks()[i].y, 2 * cy - src.rocks()[i].y);
+    EXPECT_EQ(d.rocks()[i].diameter_m, src.rocks()[i].diameter_m);
+  }
+  const cv::Mat1w a = src.LoadOrtho(), b = d.LoadOrtho();
+  const Raster da = src.LoadDtm(), db = d.LoadDtm();
+  for (const auto& [c, r] : {std::pair{0, 0}, std::pair{3, 7}, std::pair{a.cols - 1, 2}}) {
+    EXPECT_EQ(b(r, c), a(a.rows - 1 - r, a.cols - 1 - c));
+    // The pixel's world centre is the reflection of its source pixel's.
+    const Eigen::Vector2d p = g.PixelToWorld(c, r), q = g.PixelToWorld(a.cols - 1 - c, a.rows - 1 - r);
+    EXPECT_NEAR(p.x() + q.x(), 2 * cx, 1e-9);
+    EXPECT_NEAR(p.y() + q.y(), 2 * cy, 1e-9);
+  }
+  EXPECT_EQ(db.data(1, 2), da.data(da.data.rows - 2, da.data.cols - 3));
+  for (int f = 0; f < src.frame_count(); ++f) {
+    EXPECT_EQ(cv::norm(d.LoadLeft(f), src.LoadLeft(f), cv::NORM_INF), 0);
+    EXPECT_EQ(d.poses()[f].world_from_rover.translation, src.poses()[f].world_from_rover.translation);
+  }
+  const std::string before = ReadTextFile(out + "/orbital/rocks.csv");
+  EXPECT_THROW(WriteDecoyDataset(src, out), Error);
+  EXPECT_EQ(ReadTextFile(out + "/orbital/rocks.csv"), before);
+  // The source untouched: its hard-linked files were not written through.
+  EXPECT_EQ(Problems(dir), "");
+  EXPECT_EQ(Dataset::Open(dir).rocks()[0].x, src.rocks()[0].x);
 }
 
 }  // namespace
