@@ -63,7 +63,7 @@ struct ConstellationMatchingOptions {
   // artefacts are low and small.
   double min_confident_height_m = 0.05, confident_height_m = 0.15;
   double min_confident_diameter_m = 0.1, confident_diameter_m = 0.3;
-  double min_score = 4.0;             // accept from this score (nats; campaign/studies/cm.json: docs/cm.md)
+  double min_score = 2.0;             // accept from this score (nats; the decoy campaign: docs/cm.md)
   int min_extra_inliers = 3;          // and at least this many matches beyond the triangle
   double ambiguity_margin = 6.0;      // the best beats every distinct hypothesis by this (nats)
   // ... plus this times ln(1 + hypotheses scored): the more hypotheses, the

@@ -119,6 +119,41 @@ TEST(CmFactory, RunUnderSystematicDriftEstimatesThePose) {
   EXPECT_EQ(estimated, 2);
 }
 
+// The same runs against the catalogue point-reflected through the site's
+// centre (what `alper decoy` does to a dataset): the ground the rover sees
+// has no counterpart near its pose, and with the default thresholds no run
+// may give a fix, while the true catalogue gives one in most of them.
+TEST(CmFactory, AReflectedOrbitalNetworkGivesNoFix) {
+  const auto& d = Scene();
+  std::vector<Rock> reflected = d.scene.catalogue;
+  const double cx = 0.5 * (d.ortho.x0 + d.ortho.x1()), cy = 0.5 * (d.ortho.y0 + d.ortho.y1());
+  for (Rock& r : reflected) r.x = 2 * cx - r.x, r.y = 2 * cy - r.y;
+  CmFactory truth(d.candidates, d.scene.catalogue, d.ortho, nullptr, Options());
+  CmFactory decoy(d.candidates, reflected, d.ortho, nullptr, Options());
+  int true_fixes = 0, false_fixes = 0;
+  for (uint64_t seed = 1; seed <= 12; ++seed) {
+    for (CmFactory* f : {&truth, &decoy}) {
+      Rng rng(seed);
+      auto run = f->NewRun(0, rng);
+      Rng noise(100 + seed);
+      const Pose2 odom_from_world(noise.Uniform(-7, 7), noise.Uniform(-7, 7), DegToRad(noise.Uniform(-10, 10)));
+      for (size_t k = 0; k < d.scene.poses.size(); ++k) {
+        loc::LocalizerInput in;
+        in.frame = static_cast<int>(k);
+        in.world_from_rover = odom_from_world * d.scene.poses[k].ToPose2();
+        in.covariance = Eigen::Vector3d(50, 50, std::pow(DegToRad(10), 2)).asDiagonal();
+        in.distance_m = d.scene.distance_m[k];
+        if (run->Process(in).estimated) {
+          ++(f == &truth ? true_fixes : false_fixes);
+          break;
+        }
+      }
+    }
+  }
+  EXPECT_GE(true_fixes, 8);
+  EXPECT_EQ(false_fixes, 0);
+}
+
 // Bad input through the localiser: no rocks in view (a frame out of the
 // cache), an empty orbital network, a NaN-filled DEM, a non-finite pose: no
 // estimate and a reason, never a throw or a pose.
