@@ -69,7 +69,8 @@ struct SearchOptions {
 // Score-map analysis (paper 4.3.3's proposed improvement): how sharp and
 // distinct the optimum is, and a covariance from its shape.
 struct AnalysisOptions {
-  double min_peak_score = 0.15;        // mean ZNCC at the fine optimum
+  double min_peak_score = 0.35;        // mean ZNCC at the fine optimum (decoys of the train scenes:
+                                       // chance optima up to 0.34; true ones from 0.37; docs/dicor.md)
   double min_distinctness = 0.1;       // (peak - second peak) / (peak - median), full resolution
   double min_margin_t = 2.0;           // paired t statistic of the per-sample ZNCC of the winner
                                        // over the runner-up
