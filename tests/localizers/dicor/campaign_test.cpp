@@ -91,6 +91,41 @@ TEST(DicorCampaign, ZenithSun) {
   EXPECT_LE(s.above_3m, 1);
 }
 
+// The orbital map point-reflected through its centre (what `alper decoy`
+// does to a dataset): the mosaic has no counterpart near the rover; the
+// search still ends on an optimum, which the score-map analysis must refuse
+// in every run, while the true map gives a fix in (nearly) every run.
+TEST(DicorCampaign, AReflectedOrbitalMapGivesNoFix) {
+  cv::Mat reflected;
+  cv::flip(Scene().orbital.image, reflected, -1);
+  const auto frames = synth::MakeLocalOrthos(Scene(), {45, 135}, {}, 1000);
+  DicorOptions o;
+  o.reject_uncertain = false;  // RunToFirstEstimate applies the rejection itself (monte_carlo.h)
+  DicorFactory decoy(reflected, Scene().orbital.georef, Scene().orbital.noise_sigma_dn, frames, o);
+  DicorFactory truth(Scene().orbital.image, Scene().orbital.georef, Scene().orbital.noise_sigma_dn, frames, o);
+  const std::vector<FramePose> gt = ToFramePoses(Scene().trajectory);
+  campaign::NoiseConfig noise;
+  noise.initial_offset_m = 10;
+  noise.step_error_m = 0.05;
+  int true_fixes = 0, false_fixes = 0, unrejected = 0;
+  for (int i = 0; i < 40; ++i) {
+    Rng rng = Rng::ForStream(77, i);
+    const auto [first, last] = campaign::PickSubSegment(gt, 15, 40, rng);
+    const campaign::NoisyTrajectory t = campaign::MakeNoisyTrajectory(gt, first, last, noise, rng);
+    MonteCarloStats a, b;
+    a.Add(RunToFirstEstimate(truth, t.inputs, t.truth));
+    b.Add(RunToFirstEstimate(decoy, t.inputs, t.truth));
+    true_fixes += static_cast<int>(a.errors.size());
+    false_fixes += static_cast<int>(b.errors.size());
+    unrejected += static_cast<int>(b.raw_errors.size());
+  }
+  std::printf("true map: %d fixes of 40; reflected map: %d (%d optima without the rejection)\n", true_fixes,
+              false_fixes, unrejected);
+  EXPECT_GE(true_fixes, 38);
+  EXPECT_GE(unrejected, 30);  // the search finds an optimum on the decoy: the analysis refuses it
+  EXPECT_EQ(false_fixes, 0);
+}
+
 TEST(DicorLocalizer, AnOptimumIsReturnedOnlyOnceConfirmed) {
   // Along the truth + 7 m: the buffer fills, the first accepted optimum waits
   // for a new buffer entry that agrees, then the estimate comes.
