@@ -135,6 +135,17 @@ void WriteCalibration(const std::string& path, const Calibration& c) {
 
 // ------------------------------------------------------------------ poses.csv
 
+namespace {
+
+// A world coordinate within the georef's physical range.
+void RequireCoordinate(double v, const std::string& path, size_t line, const std::string& column) {
+  if (!(std::abs(v) <= Georef::kMaxCoordinateM))
+    throw Error(path + ":" + std::to_string(line) + ": column '" + column + "' = " + Fmt(v) +
+                ", expected within +-1e7 m");
+}
+
+}  // namespace
+
 std::vector<FramePose> ReadPoses(const std::string& path) {
   const CsvTable t = CsvTable::Read(path);
   t.RequireColumns(kPoseColumns);
@@ -153,10 +164,7 @@ std::vector<FramePose> ReadPoses(const std::string& path) {
         throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": column '" + kPoseColumns[c] +
                     "' must be finite");
     }
-    for (int c = 2; c <= 4; ++c)
-      if (!(std::abs(v[c - 1]) <= Georef::kMaxCoordinateM))
-        throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": column '" + kPoseColumns[c] +
-                    "' = " + Fmt(v[c - 1]) + ", expected within +-1e7 m");
+    for (int c = 2; c <= 4; ++c) RequireCoordinate(v[c - 1], path, t.LineOf(r), kPoseColumns[c]);
     p.t = v[0];
     const Eigen::Quaterniond q(v[4], v[5], v[6], v[7]);
     if (std::abs(q.norm() - 1.0) > kUnitQuaternionTolerance)
@@ -205,10 +213,7 @@ std::vector<Rock> ReadRocks(const std::string& path) {
         throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": column '" + kRockColumns[c] +
                     "' must be finite");
     }
-    for (int c = 1; c <= 3; ++c)
-      if (!(std::abs(*fields[c - 1]) <= Georef::kMaxCoordinateM))
-        throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": column '" + kRockColumns[c] +
-                    "' = " + Fmt(*fields[c - 1]) + ", expected within +-1e7 m");
+    for (int c = 1; c <= 3; ++c) RequireCoordinate(*fields[c - 1], path, t.LineOf(r), kRockColumns[c]);
     if (!(k.diameter_m > 0))
       throw Error(path + ":" + std::to_string(t.LineOf(r)) + ": diameter_m must be positive");
     rocks.push_back(k);

@@ -62,8 +62,9 @@ void WriteDecoyDataset(const Dataset& source, const std::string& out) {
   WriteRocks((fs::path(out) / rocks).string(), reflected);
 
   nlohmann::json manifest = source.manifest();
-  manifest["name"] = fs::path(out).lexically_normal().filename().string();
-  if (manifest["name"].get<std::string>().empty()) manifest["name"] = fs::path(out).parent_path().filename().string();
+  fs::path name = fs::path(out).lexically_normal();
+  if (!name.has_filename()) name = name.parent_path();  // "D2/"
+  manifest["name"] = name.filename().string();
   manifest["decoy_of"] = source.name();
   WriteManifest(out, manifest, source.frame_count());
 }

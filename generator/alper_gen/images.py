@@ -6,6 +6,8 @@ grey+alpha, RGB and RGBA at 8 or 16 bits with all five filter types.
 """
 from __future__ import annotations
 
+import functools
+import os
 import struct
 import zlib
 
@@ -88,10 +90,8 @@ def read_png(path: str) -> np.ndarray:
         raise ValueError("%s: image of %d x %d pixels; expected 1 to 4e8 pixels" % (path, w, h))
     if interlace:
         raise ValueError("%s: interlaced PNG not supported" % path)
-    if ctype == 3 or depth not in (8, 16):
+    if ctype not in (0, 2, 4, 6) or depth not in (8, 16):
         raise ValueError("%s: only 8/16-bit grey/RGB(A) PNG supported" % path)
-    if ctype not in (0, 2, 4, 6):
-        raise ValueError("%s: PNG colour type %d not supported" % (path, ctype))
     chans = {0: 1, 2: 3, 4: 2, 6: 4}[ctype]
     bpp = chans * depth // 8
     stride = w * bpp
@@ -133,11 +133,22 @@ def read_png(path: str) -> np.ndarray:
 
 
 def read_heightmap(path: str) -> np.ndarray:
-    """A heightmap as float64 in [0, 1] (PNG) or raw values (EXR), row 0 = north.
+    """A heightmap as float64 in [0, 1] (PNG) or raw values (EXR), row 0 = north,
+    read-only.
 
     Raises ValueError naming the file and what was expected when the file is not
     a readable 8/16-bit PNG or scanline EXR, has fewer than 2 x 2 pixels or holds
-    a non-finite height."""
+    a non-finite height. Decoded once per process and file version: the spec's
+    validation and the terrain read the same file."""
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        raise ValueError("%s: cannot read (%s)" % (path, e.strerror))
+    return _decode_heightmap(path, st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=4)
+def _decode_heightmap(path: str, _mtime_ns: int, _size: int) -> np.ndarray:
     expected = "an 8/16-bit grey or RGB PNG or a scanline EXR with channel Y, R, V or Z"
     try:
         if path.lower().endswith(".exr"):
@@ -166,4 +177,5 @@ def read_heightmap(path: str) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         r, c = np.argwhere(~np.isfinite(a))[0]
         raise ValueError("%s: height %r at row %d column %d; expected finite heights" % (path, a[r, c], r, c))
+    a.setflags(write=False)
     return a

@@ -296,6 +296,7 @@ class TripletIndex {
     Eigen::Vector2d roi_centre = Eigen::Vector2d::Zero();  // the region it was enumerated in
     double roi_radius_m = 0;
     std::vector<CachedTriplet> triplets;  // in enumeration order
+    bool too_wide = false;                // more than kMaxQueryTriplets: none held
   };
   // Beyond either the cache starts afresh: entries of landmarks long gone
   // pile up along a traverse, and a wide window's triangle holds thousands
@@ -394,6 +395,7 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
   auto it = cache_.find(key);
   if (it != cache_.end() && inside(it->second)) {
     ++cache_stats_.hits;
+    if (it->second.too_wide) return Query(a, b, c, ta, tb, tc, window, window_r, cone, visit);
   } else {
     ++cache_stats_.misses;
     if (it != cache_.end()) cached_triplets_ -= it->second.triplets.size();
@@ -429,10 +431,12 @@ void TripletIndex::QueryCached(uint64_t key, double a, double b, double c, doubl
       else
         overflow = true;
     });
-    if (overflow) {  // too wide to keep: answered as Query answers it, nothing cached
-      cache_.erase(it);
+    if (overflow) {  // too wide to keep: answered as Query answers it, and so are the queries inside it
+      std::vector<CachedTriplet>().swap(e.triplets);
+      e.too_wide = true;
       return Query(a, b, c, ta, tb, tc, window, window_r, cone, visit);
     }
+    e.too_wide = false;
     cached_triplets_ += e.triplets.size();
   }
   // The exact query's tests on the cached triplets (shape and orientation
