@@ -60,6 +60,16 @@ class SpecTest(unittest.TestCase):
                     s = spec.load(os.path.join(root, f))
                     trajectory.check_inside(s, trajectory.plan_path(s))
 
+    def test_the_train_and_heldout_sets_list_every_scene_of_their_folder(self):
+        # `alper datasets build --set NAME` renders what the set lists; a scene
+        # left out of it is one a study names but a fresh machine never renders.
+        for name in ("train", "heldout"):
+            with open(os.path.join(REPO, "scenes", "sets", name + ".json")) as f:
+                listed = sorted(json.load(f)["scenes"])
+            present = sorted(name + "/" + f for f in os.listdir(os.path.join(REPO, "scenes", name))
+                             if f.endswith(".json"))
+            self.assertEqual(listed, present, "scenes/sets/%s.json" % name)
+
 
 class SameSceneTest(unittest.TestCase):
     def manifest(self, scene):
