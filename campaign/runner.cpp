@@ -159,10 +159,14 @@ RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset&
       const double input_error = XyError(in.world_from_rover, traj.truth[i]);
       char yaw[32] = "-";
       if (e.estimated && e.has_yaw) std::snprintf(yaw, sizeof yaw, "%.2f", YawErrorDeg(e.world_from_rover, traj.truth[i]));
+      // The stated 1-sigma: the position's largest axis, the heading's.
+      const double a = e.covariance(0, 0), b = e.covariance(0, 1), c = e.covariance(1, 1);
+      const double sigma_m = std::sqrt(std::max(0.0, 0.5 * (a + c) + std::hypot(0.5 * (a - c), b)));
+      const double sigma_deg = RadToDeg(std::sqrt(std::max(0.0, e.covariance(2, 2))));
       if (e.estimated)
-        std::fprintf(trace, "frame %d, %.2f m driven: estimate %.3f m, %s deg off%s (input %.3f m), %d inliers, score %.4g\n",
+        std::fprintf(trace, "frame %d, %.2f m driven: estimate %.3f m, %s deg off%s (input %.3f m), %d inliers, score %.4g, sigma %.2f m, %.2f deg\n",
                      in.frame, in.distance_m, XyError(e.world_from_rover, traj.truth[i]), yaw,
-                     e.degraded ? " (degraded)" : "", input_error, e.inliers, e.score);
+                     e.degraded ? " (degraded)" : "", input_error, e.inliers, e.score, sigma_m, sigma_deg);
       else
         std::fprintf(trace, "frame %d, %.2f m driven: no estimate (input %.3f m): %s\n", in.frame,
                      in.distance_m, input_error, e.reason.c_str());
