@@ -78,6 +78,7 @@ void VisitMembers(Options& o, Visitor&& v) {
   v("creation.candidates", c.candidates);
   v("creation.landmark_height_m", c.landmark_height_m);
   v("creation.max_offset_sigmas", c.max_offset_sigmas);
+  v("creation.max_gate_m", c.max_gate_m);
   v("creation.created_sigma_m", c.created_sigma_m);
   v("creation.max_features", c.max_features);
   v("creation.max_new_per_frame", c.max_new_per_frame);
@@ -85,6 +86,7 @@ void VisitMembers(Options& o, Visitor&& v) {
   v("pose.estimate_every_frames", p.estimate_every_frames);
   v("pose.min_tie_points", p.min_tie_points);
   v("pose.degraded_with_two", p.degraded_with_two);
+  v("pose.report_degraded", p.report_degraded);
   v("pose.outlier_probability", p.outlier_probability);
   v("pose.consistency_probability", p.consistency_probability);
   v("pose.max_heading_sigma_deg", p.max_heading_sigma_deg);
@@ -177,6 +179,7 @@ void CreationOptions::Check() const {
   Require(std::isfinite(landmark_height_m), "creation.landmark_height_m", landmark_height_m,
           "finite");
   Positive("creation.max_offset_sigmas", max_offset_sigmas);
+  Positive("creation.max_gate_m", max_gate_m);
   Positive("creation.created_sigma_m", created_sigma_m);
   Require(max_features >= 1, "creation.max_features", max_features, ">= 1");
   Require(max_new_per_frame >= 0, "creation.max_new_per_frame", max_new_per_frame, ">= 0");

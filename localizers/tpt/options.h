@@ -91,6 +91,8 @@ struct CreationOptions {
                                      // landmark among them is taken
   double landmark_height_m = 0.2;    // assumed height of a landmark's centre above the DTM (m)
   double max_offset_sigmas = 2;      // back-projected point within this many σ of the landmark
+  double max_gate_m = 0.7;           // no creation where the pose places the landmark's rock
+                                     // less well: this many σ of it span more (m)
   double created_sigma_m = 0.15;     // σ per axis of a created landmark's identity (m)
   int max_features = 12;             // features tracked at once, at most
   int max_new_per_frame = 3;         // creations per acquisition, at most
@@ -102,7 +104,10 @@ struct CreationOptions {
 struct PoseOptions {
   int estimate_every_frames = 1;     // estimate at frames first, first + k, first + 2k, ...
   int min_tie_points = 3;            // for a full estimate
-  bool degraded_with_two = true;     // 2 tie-points give a flagged (degraded) estimate
+  bool degraded_with_two = true;     // 2 tie-points give a fit, flagged degraded: it places the
+                                     // features created after it
+  bool report_degraded = false;      // and it is answered as an estimate (heading a few degrees
+                                     // off: not a fix a campaign should count)
   double outlier_probability = 0.999;  // χ²(2) quantile rejecting a tie-point of the fit
   double consistency_probability = 0.999;  // χ²(2n - 3) quantile beyond which the whole fit is
                                            // refused as inconsistent (0: never)

@@ -73,6 +73,7 @@ struct TptLocalizer::Feature {
   Eigen::Matrix2d measurement_cov = Eigen::Matrix2d::Zero();  // in O, m²
   Eigen::Matrix2d identity_cov = Eigen::Matrix2d::Zero();     // tracked point vs landmark, m²
   double distance_at_observation = 0;
+  Eigen::Matrix2d input_cov_at_observation = Eigen::Matrix2d::Zero();  // input position covariance then
 };
 
 TptLocalizer::TptLocalizer(const TptFactory& factory, int first_frame, TiePointSet tie_points)
@@ -307,6 +308,7 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
     f->measurement_cov = placed.measurement_cov;
     f->identity_cov = placed.identity_cov;
     f->distance_at_observation = in.distance_m;
+    f->input_cov_at_observation = in.covariance.topLeftCorner<2, 2>();
     f->first_in_odom = f->point_in_odom.head<2>();
     f->distance_at_creation = in.distance_m;
     landmarks_[i].paired = true;
@@ -387,6 +389,7 @@ void TptLocalizer::Track(const loc::LocalizerInput& in, const TptFrame& frame) {
     f.zncc = r.zncc;
     f.last_frame = frame.frame;
     f.distance_at_observation = in.distance_m;
+    f.input_cov_at_observation = in.covariance.topLeftCorner<2, 2>();
     ++stats_.tracked;
     const double scale = f.anchor.range_m / m.depth_m;
     if (scale > to.reanchor_scale || scale < 1.0 / to.reanchor_scale || r.zncc < to.reanchor_zncc)
@@ -418,9 +421,16 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
       const double since = in.distance_m - f.distance_at_observation;
       if (!current && !(po.use_lost_landmarks && since <= po.lost_max_distance_m)) continue;
       const double drift = po.drift_per_m * since;
+      // A landmark no longer seen is where the odometry placed it then: what
+      // the input's covariance grew by since, it may have moved relative to
+      // the rover (a random walk grows as the root of the distance, faster
+      // than drift_per_m over the first metres).
+      const Eigen::Matrix2d odometry =
+          (in.covariance.topLeftCorner<2, 2>() - f.input_cov_at_observation).diagonal().cwiseMax(0.0).asDiagonal();
       used.push_back(&f);
       corr.push_back(TieCorrespondence(f.point_in_odom.head<2>(),
-                                       f.measurement_cov + f.identity_cov + drift * drift * Eigen::Matrix2d::Identity(),
+                                       f.measurement_cov + f.identity_cov +
+                                           drift * drift * Eigen::Matrix2d::Identity() + odometry,
                                        landmarks_[f.landmark].point));
     }
   };
@@ -564,11 +574,17 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
   e.world_from_rover = world_from_odom_ * in.world_from_rover;
   e.covariance = fit.covariance;
   e.score = fit.rms_m;
-  if (e.degraded) {
-    e.reason = "degraded: 2 tie-points";
-    ++stats_.degraded;
-  } else {
+  if (!e.degraded) {
     ++stats_.estimates;
+    return e;
+  }
+  ++stats_.degraded;
+  e.reason = "degraded: 2 tie-points";
+  // The fit stays the run's fix: it places the features created next, and a
+  // propagating run answers it, degraded as its answers are.
+  if (!po.report_degraded && !po.propagate) {
+    e.estimated = false;
+    e.reason += ", not reported";
   }
   return e;
 }
@@ -701,11 +717,27 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
     // The most contrasted spots (a few, apart from each other) whose
     // back-projection is a rock near the landmark.
     std::vector<Eigen::Vector2d> tried;
-    const Eigen::Matrix2d gate_cov =
-        loc::PointCovarianceInWorld(pose, pose_cov, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Zero()) +
+    const Eigen::Matrix2d lm_cov =
         (lm_var + options_.pose.landmark_extent_sigma_m * options_.pose.landmark_extent_sigma_m) *
-            Eigen::Matrix2d::Identity();
-    const Eigen::Matrix2d gate_inv = gate_cov.inverse();
+        Eigen::Matrix2d::Identity();
+    // Where the landmark's rock can be, the pose's heading acting at its
+    // range: a pose that cannot tell the rock from its neighbours would pair
+    // one of them, then read its own error back from it, and every feature it
+    // creates after (a fix 10 deg off at 2.4 deg sigma, creating rocks 1.2-3 m
+    // from their landmarks for 20 m).
+    const Eigen::Vector2d lm_in_rover = pose.Inverse() * lm.point_in_world;
+    if (co.max_offset_sigmas *
+            loc::MaxSigma(loc::PointCovarianceInWorld(pose, pose_cov, lm_in_rover, Eigen::Matrix2d::Zero()) +
+                          lm_cov) >
+        co.max_gate_m) {
+      ++stats_.creation_failures["pose too uncertain"];
+      continue;
+    }
+    // The rock measured is taken within this gate: the pose's position, the
+    // landmark's σ and extent.
+    const Eigen::Matrix2d gate_inv =
+        (loc::PointCovarianceInWorld(pose, pose_cov, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Zero()) + lm_cov)
+            .inverse();
     const Eigen::Matrix2d r_in = in.world_from_rover.rotation();
     // The most contrasted spots (salient areas, apart from each other) are
     // the candidates; of those that are rocks within the gate, the nearest
@@ -733,8 +765,7 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
         if (!found) failure = "no rock at the contrasted areas";
         continue;
       }
-      const Eigen::Vector2d xy_w = pose * Eigen::Vector2d(m.point_in_level.head<2>());
-      const Eigen::Vector2d off = xy_w - lm.point_in_world;
+      const Eigen::Vector2d off = pose * Eigen::Vector2d(m.point_in_level.head<2>()) - lm.point_in_world;
       const double m2 = off.dot(gate_inv * off);
       if (m2 > best_m2) {
         if (!found) failure = "rock too far from the landmark";
@@ -761,6 +792,7 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
       f->measurement_cov = r_in * m.covariance_xy * r_in.transpose();
       f->identity_cov = co.created_sigma_m * co.created_sigma_m * Eigen::Matrix2d::Identity();
       f->distance_at_observation = in.distance_m;
+      f->input_cov_at_observation = in.covariance.topLeftCorner<2, 2>();
       f->first_in_odom = f->point_in_odom.head<2>();
       f->distance_at_creation = in.distance_m;
       // A new feature replaces the memory of an earlier one of the landmark.

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <set>
 
 #include <gtest/gtest.h>
 
@@ -59,6 +60,7 @@ TEST(TptLocalizer, InitialPoseFromThreeToFiveTiePointsAtTenPixels) {
   for (int n : {3, 5}) {
     TptOptions o;
     o.operator_sim.num_tie_points = n;
+    o.pose.report_degraded = true;  // a fit that lost tie-points is counted apart
     const TptFactory factory(Data(), o);
     double sum_xy = 0, sum_yaw = 0;
     int degraded = 0, refused = 0;
@@ -221,33 +223,88 @@ TEST(TptLocalizer, AFitThatDoesNotKnowItsHeadingIsRefused) {
   EXPECT_GT(refused_sum / refused, 2 * kept_sum / kept) << "the refused are the tail";
 }
 
-TEST(TptLocalizer, TwoTiePointsGiveAFlaggedDegradedEstimate) {
+TEST(TptLocalizer, TwoTiePointsGiveADegradedFitReportedOnlyWhenAsked) {
   TptOptions o;
   o.operator_sim.num_tie_points = 2;
+  o.pose.report_degraded = true;
   const TptFactory factory(Data(), o);
+  o.pose.report_degraded = false;
+  const TptFactory silent(Data(), o);
   double sum_xy = 0, sum_yaw = 0;
   const int runs = 40;
   for (int run = 0; run < runs; ++run) {
     Rng rng = Rng::ForStream(202, run);
-    auto loc = factory.NewTptRun(0, rng, {10.0, 0.0});
-    const loc::LocalizerEstimate e = loc->Process(Input(0, 5.0, 5.0, 0));
+    const TiePointSet set = factory.SimulateTiePoints(0, rng, {10.0, 0.0});
+    const loc::LocalizerEstimate e = factory.NewRunWithTiePoints(0, set)->Process(Input(0, 5.0, 5.0, 0));
     ASSERT_TRUE(e.estimated) << e.reason;
     EXPECT_TRUE(e.degraded);
     EXPECT_EQ(e.reason, "degraded: 2 tie-points");
     sum_xy += XyError(e.world_from_rover, Truth(0));
     sum_yaw += YawErrorDeg(e.world_from_rover, Truth(0));
+    // By default the fit is no answer, and says why.
+    const loc::LocalizerEstimate n = silent.NewRunWithTiePoints(0, set)->Process(Input(0, 5.0, 5.0, 0));
+    EXPECT_FALSE(n.estimated);
+    EXPECT_EQ(n.reason, "degraded: 2 tie-points, not reported");
   }
   std::printf("2 tie-points, 10 px: mean error %.3f m, %.2f deg\n", sum_xy / runs, sum_yaw / runs);
   // Still far better than the 5 m / 5 deg input, but weaker than with 3 (the
   // paper: 1 m, 7.5 deg).
   EXPECT_LT(sum_xy / runs, 1.5);
-  // Refused when degraded estimates are not wanted.
+  // No fit at all when 2 tie-points are not to be used.
   o.pose.degraded_with_two = false;
   const TptFactory strict(Data(), o);
   Rng rng(5);
   const auto e = strict.NewTptRun(0, rng, {10.0, 0.0})->Process(Input(0, 5.0, 5.0, 0));
   EXPECT_FALSE(e.estimated);
   EXPECT_EQ(e.reason, "too few tie-points: 2 < 3");
+}
+
+// Features are created where the fix places their landmark's rock well
+// enough to tell it from its neighbours (creation.max_gate_m). From a fit of
+// 2 tie-points clicked with 30 px errors (a heading several degrees off) far
+// landmarks are not paired; without that bound neighbouring rocks are, and
+// each then confirms the fix's own error. Counted: the features created, and
+// those whose rock, placed by the true pose, lies more than 0.7 m from their
+// landmark (rocks every 1.5 m here).
+struct Creations {
+  int created = 0, wrong = 0;
+};
+
+Creations CreateAlongTheDrive(const TptOptions& o) {
+  const TptFactory factory(Data(), o);
+  Creations c;
+  for (int run = 0; run < 40; ++run) {
+    Rng rng = Rng::ForStream(404, run);
+    const TiePointSet set = factory.SimulateTiePoints(0, rng, {30.0, 0.0});
+    auto loc = factory.NewRunWithTiePoints(0, set);
+    std::set<long long> seen;
+    for (int f = 0; f < Data().frame_count(); ++f) {
+      const loc::LocalizerInput in = Input(f, 5.0, 5.0, 0.05);
+      loc->Process(in);
+      for (const FeatureView& v : loc->features()) {
+        if (v.from_operator || v.lost || v.last_frame != f || !seen.insert(v.landmark_id).second) continue;
+        const Eigen::Vector2d rock =
+            Truth(f) * (in.world_from_rover.Inverse() * Eigen::Vector2d(v.point_in_odometry.head<2>()));
+        for (const TiePoint& p : set.points)
+          if (p.id == v.landmark_id) { c.wrong += (rock - p.point_in_world).norm() > 0.7; if ((rock - p.point_in_world).norm() > 0.5) std::printf("off %.0f %.1f\n", o.creation.max_gate_m, (rock - p.point_in_world).norm()); }
+        ++c.created;
+      }
+    }
+  }
+  return c;
+}
+
+TEST(TptLocalizer, FeaturesAreCreatedOnlyWhereTheFixTellsTheirRock) {
+  TptOptions o;
+  o.operator_sim.num_tie_points = 2;
+  const Creations bounded = CreateAlongTheDrive(o);
+  o.creation.max_gate_m = 1e9;
+  const Creations unbounded = CreateAlongTheDrive(o);
+  std::printf("from 2 tie-points: %d features created, %d on another rock; without the bound %d, %d\n",
+              bounded.created, bounded.wrong, unbounded.created, unbounded.wrong);
+  EXPECT_GE(bounded.created, 80) << "creation still starts from 2 tie-points";
+  EXPECT_LT(bounded.wrong * 100, 8 * bounded.created) << "under 8 % on another rock";
+  EXPECT_GT(unbounded.wrong * 100, 15 * unbounded.created) << "the test can tell: over 15 % without the bound";
 }
 
 // The input pose is a prior: a fit its covariance cannot hold is refused
@@ -258,6 +315,7 @@ TEST(TptLocalizer, AFitTheInputCannotHoldIsRefused) {
   for (int tie_points : {2, 3}) {
     TptOptions o;
     o.operator_sim.num_tie_points = tie_points;
+    o.pose.report_degraded = true;
     const TptFactory gated(Data(), o);
     o.pose.prior_probability = 0;
     const TptFactory ungated(Data(), o);
