@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 7's TPT targets from campaign results (docs/tpt.md "Measured").
+"""TPT's targets from campaign results (docs/tpt.md "Measured").
 
     tpt_targets.py DIR [DIR...]
 

@@ -91,7 +91,7 @@ struct CreationOptions {
                                      // landmark among them is taken
   double landmark_height_m = 0.2;    // assumed height of a landmark's centre above the DTM (m)
   double max_offset_sigmas = 2;      // back-projected point within this many σ of the landmark
-  double max_gate_m = 0.7;           // no creation where the pose places the landmark's rock
+  double max_gate_m = 1.0;           // no creation where the pose places the landmark's rock
                                      // less well: this many σ of it span more (m)
   double created_sigma_m = 0.15;     // σ per axis of a created landmark's identity (m)
   int max_features = 12;             // features tracked at once, at most

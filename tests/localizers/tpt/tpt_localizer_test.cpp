@@ -297,6 +297,7 @@ Creations CreateAlongTheDrive(const TptOptions& o) {
 TEST(TptLocalizer, FeaturesAreCreatedOnlyWhereTheFixTellsTheirRock) {
   TptOptions o;
   o.operator_sim.num_tie_points = 2;
+  o.creation.max_gate_m = 0.7;  // tighter than the default, which trades this for longer tracks
   const Creations bounded = CreateAlongTheDrive(o);
   o.creation.max_gate_m = 1e9;
   const Creations unbounded = CreateAlongTheDrive(o);
