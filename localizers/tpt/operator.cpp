@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include <opencv2/imgproc.hpp>
+
 #include "core/error.h"
 
 namespace alper::tpt {
@@ -15,6 +17,64 @@ double DistanceToSegment(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
   const double len2 = ab.squaredNorm();
   const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
   return (a + t * ab - p).norm();
+}
+
+// Corners of the orthoimage around the camera (local maxima of the smaller
+// eigenvalue of the gradient tensor) whose ground point (DTM) is in range,
+// inside the image, unoccluded and contrasted there; most salient first.
+std::vector<VisibleGround> FindGround(const Dataset& dataset, int frame, const OperatorOptions& o,
+                                      const cv::Mat1f& depth) {
+  const Georef& g = dataset.ortho_info().georef;
+  const CameraModel& cam = dataset.calib().camera;
+  const Pose3 world_from_camera = dataset.WorldFromCamera(frame, dataset.poses()[frame].world_from_rover);
+  const Pose3 camera_from_world = world_from_camera.Inverse();
+  const Eigen::Vector2d eye = world_from_camera.translation.head<2>();
+  const Eigen::Vector2d c = g.WorldToPixel(eye.x(), eye.y());
+  const int r = static_cast<int>(std::ceil(o.max_range_m / g.resolution_m)) + 4;
+  cv::Rect roi(static_cast<int>(c.x()) - r, static_cast<int>(c.y()) - r, 2 * r + 1, 2 * r + 1);
+  roi &= cv::Rect(0, 0, g.width, g.height);
+  std::vector<VisibleGround> out;
+  if (roi.width < 8 || roi.height < 8) return out;
+  cv::Mat1f ortho;
+  dataset.LoadOrtho()(roi).convertTo(ortho, CV_32F, 255.0 / 65535.0);
+  cv::Mat1f strength;
+  cv::cornerMinEigenVal(ortho, strength, 5, 3);
+  // cornerMinEigenVal sums over the block the products of Sobel derivatives
+  // scaled by 1 / (4 * block): 4 times the mean squared gradient (DN²/px²).
+  strength /= 4.0f;
+  cv::Mat1f dilated;
+  cv::dilate(strength, dilated, cv::Mat::ones(5, 5, CV_8U));
+  const Raster dtm = dataset.LoadDtm();
+  const cv::Mat1b left = dataset.LoadLeft(frame);
+  const int h = 10;
+  for (int y = 2; y < roi.height - 2; ++y)
+    for (int x = 2; x < roi.width - 2; ++x) {
+      const float s = strength(y, x);
+      if (s < o.min_ground_saliency || s < dilated(y, x)) continue;
+      const Eigen::Vector2d xy = g.PixelToWorld(roi.x + x, roi.y + y);
+      const double range = (xy - eye).norm();
+      if (range < o.min_range_m || range > o.max_range_m) continue;
+      const float z = dtm.SampleBilinear(xy.x(), xy.y());
+      if (!std::isfinite(z)) continue;
+      const Eigen::Vector3d p = camera_from_world * Eigen::Vector3d(xy.x(), xy.y(), z);
+      if (p.z() <= 0.1) continue;
+      const Eigen::Vector2d px = cam.Project(p);
+      if (px.x() < o.image_margin_px || px.y() < o.image_margin_px ||
+          px.x() > cam.width - 1 - o.image_margin_px || px.y() > cam.height - 1 - o.image_margin_px)
+        continue;
+      const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
+      const float seen = depth(v, u);
+      if (!std::isfinite(seen) || std::abs(seen - p.z()) > o.occlusion_tolerance_m + 0.02 * p.z()) continue;
+      const cv::Rect win = cv::Rect(u - h, v - h, 2 * h + 1, 2 * h + 1) & cv::Rect(0, 0, left.cols, left.rows);
+      cv::Scalar mean, sd;
+      cv::meanStdDev(left(win), mean, sd);
+      if (sd[0] < o.min_ground_contrast) continue;
+      out.push_back({kGroundIdBase + static_cast<long long>(roi.y + y) * g.width + roi.x + x, xy, px, s});
+    }
+  std::sort(out.begin(), out.end(), [](const VisibleGround& a, const VisibleGround& b) {
+    return a.saliency != b.saliency ? a.saliency > b.saliency : a.id < b.id;
+  });
+  return out;
 }
 
 }  // namespace
@@ -71,6 +131,8 @@ OperatorCandidates FindOperatorCandidates(const Dataset& dataset, int frame,
     out.tie_candidates.push_back({r, px, range, size_px});
     is_tie[i] = true;
   }
+
+  if (o.max_ground_points > 0) out.ground_candidates = FindGround(dataset, frame, o, depth);
 
   // Orbital landmarks along the planned path, in the order the rover meets them.
   const auto& poses = dataset.poses();
@@ -144,6 +206,27 @@ TiePointSet SimulateOperator(const OperatorCandidates& c, double orbital_resolut
     p.sigma_m = stated_sigma_m;
     set.points.push_back(p);
     tie_ids.push_back(p.id);
+  }
+  // Too few rocks: the most salient ground points, apart from the chosen.
+  std::vector<Eigen::Vector2d> taken;
+  for (size_t i : chosen) taken.emplace_back(c.tie_candidates[i].rock.x, c.tie_candidates[i].rock.y);
+  int ground = 0;
+  for (const VisibleGround& v : c.ground_candidates) {
+    if (static_cast<int>(taken.size()) >= o.num_tie_points || ground >= o.max_ground_points) break;
+    bool near = false;
+    for (const auto& t : taken) near |= (t - v.point_in_world).norm() < o.ground_separation_m;
+    if (near) continue;
+    taken.push_back(v.point_in_world);
+    ++ground;
+    TiePoint p;
+    p.id = v.id;
+    p.has_feature = true;
+    p.frame = c.frame;
+    p.pixel = v.pixel + noise.feature_noise_px * Eigen::Vector2d(rng.Normal(), rng.Normal());
+    p.sigma_px = stated_sigma_px;
+    p.point_in_world = v.point_in_world + sigma_orbital_m * Eigen::Vector2d(rng.Normal(), rng.Normal());
+    p.sigma_m = stated_sigma_m;
+    set.points.push_back(p);
   }
   // The tie-point candidates not chosen are orbital landmarks too (in view
   // already: the first ones local feature creation can pair).

@@ -32,11 +32,21 @@ struct VisibleRock {
   double size_px = 0;   // projected diameter (px)
 };
 
+// A salient ground point visible in a frame's left image.
+struct VisibleGround {
+  long long id = 0;                                 // kGroundIdBase + its orthoimage pixel index
+  Eigen::Vector2d point_in_world = Eigen::Vector2d::Zero();
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();  // true projection
+  double saliency = 0;                              // orthoimage corner strength
+};
+constexpr long long kGroundIdBase = 1000000000000LL;
+
 // What the operator can choose from at a frame; noise-free, computed once per
 // first frame and shared by the runs.
 struct OperatorCandidates {
   int frame = -1;
   std::vector<VisibleRock> tie_candidates;  // visible, unoccluded, big enough, in range
+  std::vector<VisibleGround> ground_candidates;  // most salient first (max_ground_points > 0)
   std::vector<Rock> orbital_candidates;     // along the planned path, by distance along it
 };
 
@@ -48,7 +58,8 @@ OperatorCandidates FindOperatorCandidates(const Dataset& dataset, int frame,
                                           const OperatorOptions& options);
 
 // Picks num_tie_points of the candidates spread over the ground (farthest-
-// point order from a random first pick, drawn from `rng`), clicks them with
+// point order from a random first pick, drawn from `rng`), completes them
+// with the most salient ground points (max_ground_points), clicks them with
 // noise, and adds the other candidates as isolated orbital landmarks (up to
 // max_orbital_landmarks), all with orbital click noise. Ids are the rocks'.
 // The stated sigmas are the noise levels (sigma_px; sigma_m = orbital noise

@@ -42,6 +42,10 @@ void VisitMembers(Options& o, Visitor&& v) {
   v("operator.occlusion_tolerance_m", op.occlusion_tolerance_m);
   v("operator.min_separation_m", op.min_separation_m);
   v("operator.corridor_m", op.corridor_m);
+  v("operator.max_ground_points", op.max_ground_points);
+  v("operator.min_ground_saliency", op.min_ground_saliency);
+  v("operator.min_ground_contrast", op.min_ground_contrast);
+  v("operator.ground_separation_m", op.ground_separation_m);
   auto& t = o.tracker;
   v("tracker.pyramid_levels", t.pyramid_levels);
   v("tracker.template_half_px", t.template_half_px);
@@ -128,6 +132,10 @@ void OperatorOptions::Check() const {
   NonNegative("operator.occlusion_tolerance_m", occlusion_tolerance_m);
   NonNegative("operator.min_separation_m", min_separation_m);
   NonNegative("operator.corridor_m", corridor_m);
+  Require(max_ground_points >= 0, "operator.max_ground_points", max_ground_points, ">= 0");
+  NonNegative("operator.min_ground_saliency", min_ground_saliency);
+  NonNegative("operator.min_ground_contrast", min_ground_contrast);
+  NonNegative("operator.ground_separation_m", ground_separation_m);
 }
 
 void TrackerOptions::Check() const {

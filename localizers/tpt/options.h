@@ -28,6 +28,15 @@ struct OperatorOptions {
   double occlusion_tolerance_m = 0.2;  // tie-points: GT depth may exceed the rock's by this (m)
   double min_separation_m = 0.5;     // rocks closer than this (edge to edge): only the bigger kept (m)
   double corridor_m = 15;            // isolated landmarks: within this of the planned path (m)
+  // Where the first image holds fewer rocks than num_tie_points, the operator
+  // adds salient ground points: corners of the orthoimage (crater rims,
+  // shadow edges, small rocks) that are visible and contrasted in the image.
+  int max_ground_points = 0;         // such points added at most (0: rocks only)
+  double min_ground_saliency = 20;   // orthoimage corner strength, at least (the smaller
+                                     // eigenvalue of the mean gradient tensor over 5x5 px,
+                                     // (DN/px)² of an 8-bit image)
+  double min_ground_contrast = 8;    // grey-level σ of the 21x21 px image area around it (DN)
+  double ground_separation_m = 1.5;  // from each other and from the rock tie-points, at least (m)
   void Check() const;
 };
 

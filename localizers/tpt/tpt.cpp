@@ -74,6 +74,7 @@ struct TptLocalizer::Feature {
   Eigen::Matrix2d identity_cov = Eigen::Matrix2d::Zero();     // tracked point vs landmark, m²
   double distance_at_observation = 0;
   Eigen::Matrix2d input_cov_at_observation = Eigen::Matrix2d::Zero();  // input position covariance then
+  double random_var_xy_at_observation = 0, random_var_yaw_at_observation = 0;  // the odometry model's then
 };
 
 TptLocalizer::TptLocalizer(const TptFactory& factory, int first_frame, TiePointSet tie_points)
@@ -309,6 +310,8 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
     f->identity_cov = placed.identity_cov;
     f->distance_at_observation = in.distance_m;
     f->input_cov_at_observation = in.covariance.topLeftCorner<2, 2>();
+    f->random_var_xy_at_observation = in.odometry.random_var_xy;
+    f->random_var_yaw_at_observation = in.odometry.random_var_yaw;
     f->first_in_odom = f->point_in_odom.head<2>();
     f->distance_at_creation = in.distance_m;
     landmarks_[i].paired = true;
@@ -390,6 +393,8 @@ void TptLocalizer::Track(const loc::LocalizerInput& in, const TptFrame& frame) {
     f.last_frame = frame.frame;
     f.distance_at_observation = in.distance_m;
     f.input_cov_at_observation = in.covariance.topLeftCorner<2, 2>();
+    f.random_var_xy_at_observation = in.odometry.random_var_xy;
+    f.random_var_yaw_at_observation = in.odometry.random_var_yaw;
     ++stats_.tracked;
     const double scale = f.anchor.range_m / m.depth_m;
     if (scale > to.reanchor_scale || scale < 1.0 / to.reanchor_scale || r.zncc < to.reanchor_zncc)
@@ -421,12 +426,27 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
       const double since = in.distance_m - f.distance_at_observation;
       if (!current && !(po.use_lost_landmarks && since <= po.lost_max_distance_m)) continue;
       const double drift = po.drift_per_m * since;
-      // A landmark no longer seen is where the odometry placed it then: what
-      // the input's covariance grew by since, it may have moved relative to
-      // the rover (a random walk grows as the root of the distance, faster
-      // than drift_per_m over the first metres).
-      const Eigen::Matrix2d odometry =
-          (in.covariance.topLeftCorner<2, 2>() - f.input_cov_at_observation).diagonal().cwiseMax(0.0).asDiagonal();
+      // A landmark no longer seen is where the odometry placed it then; it
+      // may have moved relative to the rover by the odometry's error since:
+      // the random walks since, the systematic drift over that distance, and
+      // the heading it turned the landmark by about the rover (a random walk
+      // grows as the root of the distance, faster than drift_per_m over the
+      // first metres). Without a model, the input covariance's growth.
+      Eigen::Matrix2d odometry = Eigen::Matrix2d::Zero();
+      if (!current) {
+        const loc::OdometryErrorModel& m = in.odometry;
+        if (m.known) {
+          const double range = (f.point_in_odom.head<2>() - in.world_from_rover.translation()).norm();
+          const double sys = m.scale_sigma * since + 0.5 * m.heading_rate_sigma * since * since;
+          const double turn = m.heading_rate_sigma * since * range;
+          const double var = std::max(0.0, m.random_var_xy - f.random_var_xy_at_observation) +
+                             std::max(0.0, m.random_var_yaw - f.random_var_yaw_at_observation) * range * range +
+                             sys * sys + turn * turn;
+          odometry = var * Eigen::Matrix2d::Identity();
+        } else {
+          odometry = (in.covariance.topLeftCorner<2, 2>() - f.input_cov_at_observation).diagonal().cwiseMax(0.0).asDiagonal();
+        }
+      }
       used.push_back(&f);
       corr.push_back(TieCorrespondence(f.point_in_odom.head<2>(),
                                        f.measurement_cov + f.identity_cov +
@@ -642,6 +662,21 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
     if (made >= co.max_new_per_frame || active >= co.max_features) break;
     ++stats_.creation_attempts;
     const TiePoint& lm = landmarks_[c.landmark].point;
+    // Where the landmark's rock can be (its σ, and the pose's heading acting
+    // at its range): a pose that cannot tell the rock from its neighbours
+    // pairs one of them, which then confirms the pose's own error, as does
+    // every feature created after it.
+    const Eigen::Matrix2d lm_cov = (lm.sigma_m * lm.sigma_m + co.created_sigma_m * co.created_sigma_m +
+                                    options_.pose.landmark_extent_sigma_m * options_.pose.landmark_extent_sigma_m) *
+                                   Eigen::Matrix2d::Identity();
+    if (co.max_offset_sigmas *
+            loc::MaxSigma(loc::PointCovarianceInWorld(pose, pose_cov, pose.Inverse() * lm.point_in_world,
+                                                      Eigen::Matrix2d::Zero()) +
+                          lm_cov) >
+        co.max_gate_m) {
+      ++stats_.creation_failures["pose too uncertain"];
+      continue;
+    }
     // Pixel covariance of the prediction: pose and landmark uncertainty,
     // and the unknown height of the landmark, by central differences.
     Eigen::Matrix<double, 2, 6> j;
@@ -717,22 +752,6 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
     // The most contrasted spots (a few, apart from each other) whose
     // back-projection is a rock near the landmark.
     std::vector<Eigen::Vector2d> tried;
-    const Eigen::Matrix2d lm_cov =
-        (lm_var + options_.pose.landmark_extent_sigma_m * options_.pose.landmark_extent_sigma_m) *
-        Eigen::Matrix2d::Identity();
-    // Where the landmark's rock can be, the pose's heading acting at its
-    // range: a pose that cannot tell the rock from its neighbours would pair
-    // one of them, then read its own error back from it, and every feature it
-    // creates after (a fix 10 deg off at 2.4 deg sigma, creating rocks 1.2-3 m
-    // from their landmarks for 20 m).
-    const Eigen::Vector2d lm_in_rover = pose.Inverse() * lm.point_in_world;
-    if (co.max_offset_sigmas *
-            loc::MaxSigma(loc::PointCovarianceInWorld(pose, pose_cov, lm_in_rover, Eigen::Matrix2d::Zero()) +
-                          lm_cov) >
-        co.max_gate_m) {
-      ++stats_.creation_failures["pose too uncertain"];
-      continue;
-    }
     // The rock measured is taken within this gate: the pose's position, the
     // landmark's σ and extent.
     const Eigen::Matrix2d gate_inv =
@@ -793,6 +812,8 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
       f->identity_cov = co.created_sigma_m * co.created_sigma_m * Eigen::Matrix2d::Identity();
       f->distance_at_observation = in.distance_m;
       f->input_cov_at_observation = in.covariance.topLeftCorner<2, 2>();
+      f->random_var_xy_at_observation = in.odometry.random_var_xy;
+      f->random_var_yaw_at_observation = in.odometry.random_var_yaw;
       f->first_in_odom = f->point_in_odom.head<2>();
       f->distance_at_creation = in.distance_m;
       // A new feature replaces the memory of an earlier one of the landmark.

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "core/error.h"
+#include "localizers/tpt/operator.h"
 #include "tests/core/test_dataset.h"
 #include "tests/localizers/tpt/tpt_test_data.h"
 
@@ -345,6 +346,44 @@ TEST(TptLocalizer, AFitTheInputCannotHoldIsRefused) {
   }
   EXPECT_EQ(kept, 20);
   EXPECT_EQ(refused, 20);
+}
+
+// Where the first image holds no rock to pick (here: none big enough), the
+// operator picks salient ground points seen in both images, and TPT starts
+// from them.
+TEST(TptLocalizer, WithoutRocksGroundPointsGiveTheFirstFix) {
+  TptOptions o;
+  o.operator_sim.min_diameter_m = 100;
+  const TptFactory rocks_only(Data(), o);
+  o.operator_sim.max_ground_points = 5;
+  const TptFactory factory(Data(), o);
+  const int runs = 40;
+  int estimates = 0;
+  double sum_xy = 0, sum_yaw = 0;
+  for (int run = 0; run < runs; ++run) {
+    Rng rng = Rng::ForStream(505, run);
+    const TiePointSet set = factory.SimulateTiePoints(0, rng, {10.0, 0.0});
+    ASSERT_EQ(set.NumTiePoints(), 5);
+    for (size_t i = 0; i < set.points.size(); ++i) {
+      EXPECT_GE(set.points[i].id, kGroundIdBase);
+      for (size_t j = 0; j < i; ++j)
+        EXPECT_GE((set.points[i].point_in_world - set.points[j].point_in_world).norm(), 1.5);
+    }
+    const loc::LocalizerEstimate e = factory.NewRunWithTiePoints(0, set)->Process(Input(0, 5.0, 5.0, 0));
+    if (!e.estimated) continue;
+    ++estimates;
+    sum_xy += XyError(e.world_from_rover, Truth(0));
+    sum_yaw += YawErrorDeg(e.world_from_rover, Truth(0));
+  }
+  std::printf("5 ground points, 10 px: %d estimates of %d, mean error %.3f m, %.2f deg\n", estimates, runs,
+              sum_xy / std::max(estimates, 1), sum_yaw / std::max(estimates, 1));
+  EXPECT_GE(estimates, runs * 3 / 4);
+  EXPECT_LT(sum_xy / estimates, 0.5);
+  EXPECT_LT(sum_yaw / estimates, 2.0);
+  Rng rng(6);
+  const loc::LocalizerEstimate none = rocks_only.NewTptRun(0, rng, {10.0, 0.0})->Process(Input(0, 5.0, 5.0, 0));
+  EXPECT_FALSE(none.estimated);
+  EXPECT_EQ(none.reason, "too few tie-points: 0 < 3");
 }
 
 TEST(TptLocalizer, OneTiePointGivesNoEstimateAndSaysWhy) {
