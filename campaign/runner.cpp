@@ -16,6 +16,7 @@
 #include "core/parallel.h"
 #include "core/json_io.h"
 #include "core/progress.h"
+#include "localizers/common/uncertainty.h"
 
 namespace fs = std::filesystem;
 
@@ -160,8 +161,7 @@ RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset&
       char yaw[32] = "-";
       if (e.estimated && e.has_yaw) std::snprintf(yaw, sizeof yaw, "%.2f", YawErrorDeg(e.world_from_rover, traj.truth[i]));
       // The stated 1-sigma: the position's largest axis, the heading's.
-      const double a = e.covariance(0, 0), b = e.covariance(0, 1), c = e.covariance(1, 1);
-      const double sigma_m = std::sqrt(std::max(0.0, 0.5 * (a + c) + std::hypot(0.5 * (a - c), b)));
+      const double sigma_m = loc::MaxSigma(e.covariance.topLeftCorner<2, 2>());
       const double sigma_deg = RadToDeg(std::sqrt(std::max(0.0, e.covariance(2, 2))));
       if (e.estimated)
         std::fprintf(trace, "frame %d, %.2f m driven: estimate %.3f m, %s deg off%s (input %.3f m), %d inliers, score %.4g, sigma %.2f m, %.2f deg\n",

@@ -72,9 +72,17 @@ struct TptLocalizer::Feature {
   double distance_at_creation = 0;
   Eigen::Matrix2d measurement_cov = Eigen::Matrix2d::Zero();  // in O, m²
   Eigen::Matrix2d identity_cov = Eigen::Matrix2d::Zero();     // tracked point vs landmark, m²
+  // When last observed: the distance driven, the input's position covariance
+  // and the odometry model's random-walk variances then.
   double distance_at_observation = 0;
-  Eigen::Matrix2d input_cov_at_observation = Eigen::Matrix2d::Zero();  // input position covariance then
-  double random_var_xy_at_observation = 0, random_var_yaw_at_observation = 0;  // the odometry model's then
+  Eigen::Matrix2d input_cov_at_observation = Eigen::Matrix2d::Zero();
+  double random_var_xy_at_observation = 0, random_var_yaw_at_observation = 0;
+  void Observed(const loc::LocalizerInput& in) {
+    distance_at_observation = in.distance_m;
+    input_cov_at_observation = in.covariance.topLeftCorner<2, 2>();
+    random_var_xy_at_observation = in.odometry.random_var_xy;
+    random_var_yaw_at_observation = in.odometry.random_var_yaw;
+  }
 };
 
 TptLocalizer::TptLocalizer(const TptFactory& factory, int first_frame, TiePointSet tie_points)
@@ -308,10 +316,7 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
     f->point_in_odom.z() = m.point_in_level.z() + z_rover;
     f->measurement_cov = placed.measurement_cov;
     f->identity_cov = placed.identity_cov;
-    f->distance_at_observation = in.distance_m;
-    f->input_cov_at_observation = in.covariance.topLeftCorner<2, 2>();
-    f->random_var_xy_at_observation = in.odometry.random_var_xy;
-    f->random_var_yaw_at_observation = in.odometry.random_var_yaw;
+    f->Observed(in);
     f->first_in_odom = f->point_in_odom.head<2>();
     f->distance_at_creation = in.distance_m;
     landmarks_[i].paired = true;
@@ -391,10 +396,7 @@ void TptLocalizer::Track(const loc::LocalizerInput& in, const TptFrame& frame) {
     f.pixel = r.pixel;
     f.zncc = r.zncc;
     f.last_frame = frame.frame;
-    f.distance_at_observation = in.distance_m;
-    f.input_cov_at_observation = in.covariance.topLeftCorner<2, 2>();
-    f.random_var_xy_at_observation = in.odometry.random_var_xy;
-    f.random_var_yaw_at_observation = in.odometry.random_var_yaw;
+    f.Observed(in);
     ++stats_.tracked;
     const double scale = f.anchor.range_m / m.depth_m;
     if (scale > to.reanchor_scale || scale < 1.0 / to.reanchor_scale || r.zncc < to.reanchor_zncc)
@@ -666,9 +668,10 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
     // at its range): a pose that cannot tell the rock from its neighbours
     // pairs one of them, which then confirms the pose's own error, as does
     // every feature created after it.
-    const Eigen::Matrix2d lm_cov = (lm.sigma_m * lm.sigma_m + co.created_sigma_m * co.created_sigma_m +
-                                    options_.pose.landmark_extent_sigma_m * options_.pose.landmark_extent_sigma_m) *
-                                   Eigen::Matrix2d::Identity();
+    const double lm_var = lm.sigma_m * lm.sigma_m + co.created_sigma_m * co.created_sigma_m;
+    const Eigen::Matrix2d lm_cov =
+        (lm_var + options_.pose.landmark_extent_sigma_m * options_.pose.landmark_extent_sigma_m) *
+        Eigen::Matrix2d::Identity();
     if (co.max_offset_sigmas *
             loc::MaxSigma(loc::PointCovarianceInWorld(pose, pose_cov, pose.Inverse() * lm.point_in_world,
                                                       Eigen::Matrix2d::Zero()) +
@@ -701,7 +704,6 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
     if (!ok) continue;
     Eigen::Matrix<double, 6, 6> cov6 = Eigen::Matrix<double, 6, 6>::Zero();
     cov6.topLeftCorner<3, 3>() = pose_cov;
-    const double lm_var = lm.sigma_m * lm.sigma_m + co.created_sigma_m * co.created_sigma_m;
     cov6(3, 3) = cov6(4, 4) = lm_var;
     cov6(5, 5) = co.landmark_height_m * co.landmark_height_m;
     const Eigen::Matrix2d pix_cov = j * cov6 * j.transpose();
@@ -810,10 +812,7 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
       f->point_in_odom.z() = m.point_in_level.z() + z_rover;
       f->measurement_cov = r_in * m.covariance_xy * r_in.transpose();
       f->identity_cov = co.created_sigma_m * co.created_sigma_m * Eigen::Matrix2d::Identity();
-      f->distance_at_observation = in.distance_m;
-      f->input_cov_at_observation = in.covariance.topLeftCorner<2, 2>();
-      f->random_var_xy_at_observation = in.odometry.random_var_xy;
-      f->random_var_yaw_at_observation = in.odometry.random_var_yaw;
+      f->Observed(in);
       f->first_in_odom = f->point_in_odom.head<2>();
       f->distance_at_creation = in.distance_m;
       // A new feature replaces the memory of an earlier one of the landmark.
