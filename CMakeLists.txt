@@ -48,9 +48,8 @@ if(ALPER_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
-# Layers, lowest first: core <- stereo <- localizers <- campaign <- apps.
-foreach(module core stereo localizers campaign apps)
-  if(EXISTS "${CMAKE_SOURCE_DIR}/${module}/CMakeLists.txt")
-    add_subdirectory(${module})
-  endif()
+# Layers, lowest first: core <- stereo <- localizers <- campaign <- apps;
+# testing (synthetic inputs) serves the tests and apps' benchmarks only.
+foreach(module core stereo localizers testing campaign apps)
+  add_subdirectory(${module})
 endforeach()

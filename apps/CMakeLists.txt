@@ -1,6 +1,15 @@
+# `alper bench <name>`: the benchmarks, on the synthetic inputs of testing/.
+add_library(alper_bench STATIC
+  bench/bench_cm.cpp
+  bench/bench_dicor.cpp
+  bench/bench_stereo.cpp
+  bench/bench_tpt.cpp
+)
+target_include_directories(alper_bench PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(alper_bench PRIVATE alper_testing alper_tpt alper_campaign CLI11::CLI11)
+
 add_executable(alper
   alper.cpp
-  bench_cm.cpp
   cmd_cm.cpp
   cmd_campaign.cpp
   cmd_check.cpp
@@ -13,9 +22,5 @@ add_executable(alper
 )
 target_include_directories(alper PRIVATE ${CMAKE_SOURCE_DIR})
 target_compile_definitions(alper PRIVATE ALPER_SOURCE_DIR="${ALPER_SOURCE_DIR}")
-target_link_libraries(alper PRIVATE alper_core alper_stereo alper_campaign CLI11::CLI11)
-target_link_libraries(alper PRIVATE alper_cm)
-target_sources(alper PRIVATE bench_dicor.cpp)
-target_link_libraries(alper PRIVATE alper_dicor_synthetic)
-target_sources(alper PRIVATE bench_tpt.cpp)
-target_link_libraries(alper PRIVATE alper_tpt)
+target_link_libraries(alper PRIVATE alper_bench alper_core alper_stereo alper_cm alper_tpt alper_campaign
+                      CLI11::CLI11)

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   alper::apps::AddCmExtractCommand(app);
   alper::apps::AddTptBenchCommand(app);
   alper::apps::AddStereoCommands(app);
+  alper::apps::AddStereoBenchCommand(app);
   alper::apps::AddCampaignCommands(app);
   alper::apps::AddLocalizeCommand(app);
   alper::apps::AddRegressCommand(app);

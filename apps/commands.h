@@ -14,16 +14,17 @@ namespace alper::apps {
 // them as one line and exits 1.
 void AddCheckCommand(CLI::App& app);
 void AddDecoyCommand(CLI::App& app);  // decoy (apps/cmd_check.cpp)
-void AddCmBenchCommand(CLI::App& app);  // bench cm (apps/bench_cm.cpp)
+void AddCmBenchCommand(CLI::App& app);  // bench cm (apps/bench/bench_cm.cpp)
 void AddCmLandmarksCommand(CLI::App& app);  // cm-landmarks (apps/cmd_cm.cpp)
 void AddCmExtractCommand(CLI::App& app);    // cm-extract (apps/cmd_cm.cpp)
 void AddCampaignCommands(CLI::App& app);  // campaign, campaign merge, report
 void AddLocalizeCommand(CLI::App& app);
 void AddRegressCommand(CLI::App& app);
 void AddGeneratorCommands(CLI::App& app);  // generate, datasets build, bench generate
-void AddStereoCommands(CLI::App& app);  // stereo, stereo-pair, stereo-eval, bench stereo
-void AddDicorBenchCommand(CLI::App& app);  // bench dicor (apps/bench_dicor.cpp)
-void AddTptBenchCommand(CLI::App& app);  // bench tpt (apps/bench_tpt.cpp)
+void AddStereoCommands(CLI::App& app);  // stereo, stereo-pair, stereo-eval
+void AddStereoBenchCommand(CLI::App& app);  // bench stereo (apps/bench/bench_stereo.cpp)
+void AddDicorBenchCommand(CLI::App& app);  // bench dicor (apps/bench/bench_dicor.cpp)
+void AddTptBenchCommand(CLI::App& app);  // bench tpt (apps/bench/bench_tpt.cpp)
 void AddSlurmCommands(CLI::App& app);  // slurm campaign|datasets|status|resubmit (apps/cmd_slurm.cpp)
 
 // Registers a benchmark under `alper bench <name>`.

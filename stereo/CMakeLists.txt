@@ -7,7 +7,6 @@ add_library(alper_stereo STATIC
   ortho.cpp
   pair.cpp
   products.cpp
-  synthetic.cpp
 )
 target_include_directories(alper_stereo PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(alper_stereo PUBLIC alper_core PRIVATE Threads::Threads)

@@ -10,9 +10,7 @@ add_test(NAME fixture/tiny_dataset_check
          COMMAND alper check ${CMAKE_BINARY_DIR}/test-data/tiny)
 set_tests_properties(fixture/tiny_dataset_check PROPERTIES FIXTURES_REQUIRED tiny_dataset)
 
-# Test suites mirror the modules; a suite is added once its module exists.
-foreach(module core generator stereo localizers campaign apps e2e regress slurm fuzz)
-  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt")
-    add_subdirectory(${module})
-  endif()
+# Test suites mirror the modules.
+foreach(module core generator stereo localizers campaign regress slurm fuzz)
+  add_subdirectory(${module})
 endforeach()

@@ -1,7 +1,6 @@
 # CM: constellation matching of rocks extracted from the rover DEM against the
 # orbital landmark network (paper section 3.2; docs/cm.md).
 add_library(alper_cm STATIC
-  cm_harness.cpp
   cm_localizer.cpp
   cm_options_io.cpp
   constellation_matching.cpp
@@ -9,7 +8,6 @@ add_library(alper_cm STATIC
   local_network.cpp
   orbital_network.cpp
   rock_extraction.cpp
-  synthetic_scene.cpp
 )
 target_include_directories(alper_cm PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(alper_cm PUBLIC alper_localizers_common alper_stereo alper_core)

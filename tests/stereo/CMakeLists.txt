@@ -1,9 +1,9 @@
 add_library(alper_stereo_test_support STATIC synthetic_dataset.cpp)
-target_link_libraries(alper_stereo_test_support PUBLIC alper_stereo alper_test_support)
+target_link_libraries(alper_stereo_test_support PUBLIC alper_testing alper_test_support)
 
 alper_add_test(stereo options_test SOURCES options_test.cpp LIBS alper_stereo)
 alper_add_test(stereo disparity_test SOURCES disparity_test.cpp LIBS alper_stereo)
-alper_add_test(stereo geometry_test SOURCES geometry_test.cpp LIBS alper_stereo)
+alper_add_test(stereo geometry_test SOURCES geometry_test.cpp LIBS alper_testing)
 alper_add_test(stereo pair_test SOURCES pair_test.cpp LIBS alper_stereo_test_support)
 add_dependencies(stereo_pair_test alper)
 alper_add_test(stereo pipeline_test SOURCES pipeline_test.cpp LIBS alper_stereo_test_support)

@@ -12,7 +12,7 @@
 #include "stereo/disparity.h"
 #include "stereo/evaluate.h"
 #include "stereo/products.h"
-#include "stereo/synthetic.h"
+#include "testing/stereo/synthetic.h"
 
 namespace alper::stereo {
 namespace {

@@ -18,7 +18,7 @@
 #include "stereo/disparity.h"
 #include "stereo/evaluate.h"
 #include "stereo/pair.h"
-#include "stereo/synthetic.h"
+#include "testing/stereo/synthetic.h"
 #include "tests/core/test_dataset.h"
 
 namespace alper::stereo {

@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "core/dataset.h"
-#include "stereo/synthetic.h"
+#include "testing/stereo/synthetic.h"
 
 namespace alper::testing {
 

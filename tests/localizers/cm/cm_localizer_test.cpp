@@ -7,7 +7,7 @@
 
 #include "core/error.h"
 #include "core/json_io.h"
-#include "localizers/cm/cm_harness.h"
+#include "testing/cm/harness.h"
 #include "localizers/cm/cm_options_io.h"
 #include "tests/core/test_dataset.h"
 

@@ -10,7 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
-#include "localizers/cm/synthetic_scene.h"
+#include "testing/cm/synthetic_scene.h"
 
 namespace alper::cm {
 namespace {

@@ -7,7 +7,7 @@
 
 #include <gtest/gtest.h>
 
-#include "localizers/cm/synthetic_scene.h"
+#include "testing/cm/synthetic_scene.h"
 
 namespace alper::cm {
 namespace {

@@ -12,8 +12,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "campaign/noise.h"
-#include "localizers/dicor/monte_carlo.h"
-#include "localizers/dicor/synthetic.h"
+#include "testing/dicor/monte_carlo.h"
+#include "testing/dicor/synthetic.h"
 
 namespace alper::dicor {
 namespace {

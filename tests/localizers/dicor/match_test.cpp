@@ -12,7 +12,7 @@
 
 #include "core/rng.h"
 #include "localizers/dicor/dicor.h"
-#include "localizers/dicor/synthetic.h"
+#include "testing/dicor/synthetic.h"
 
 namespace alper::dicor {
 namespace {

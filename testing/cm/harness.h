@@ -6,15 +6,14 @@
 #include <vector>
 
 #include "localizers/cm/cm_localizer.h"
-#include "localizers/cm/synthetic_scene.h"
+#include "testing/cm/synthetic_scene.h"
 
 namespace alper::cm::harness {
 
-// A small Monte-Carlo harness on synthetic scenes, to measure CM before the
-// campaign engine exists: noise rolls on the input poses, random
-// sub-segments, a run stops at its first estimate (as in the paper, 4.2.2).
-// The campaign engine (campaign/) is the reference once it lands; this
-// harness's noise model is documented in docs/cm.md.
+// A Monte-Carlo harness on synthetic scenes, for CM's tests and `alper bench
+// cm --monte-carlo`: noise rolls on the input poses, random sub-segments, a
+// run stops at its first estimate (as in the paper, 4.2.2). Campaigns on
+// datasets go through the campaign engine (campaign/).
 
 struct NoiseLevel {
   double initial_offset_m = 0;       // initial position error: this magnitude, uniform direction (m)

@@ -11,10 +11,10 @@
 #include "apps/commands.h"
 #include "core/error.h"
 #include "core/json_io.h"
-#include "localizers/cm/cm_harness.h"
+#include "testing/cm/harness.h"
 #include "localizers/cm/cm_localizer.h"
 #include "localizers/cm/cm_options_io.h"
-#include "localizers/cm/synthetic_scene.h"
+#include "testing/cm/synthetic_scene.h"
 
 namespace alper::apps {
 namespace {

@@ -1,4 +1,4 @@
-#include "localizers/dicor/monte_carlo.h"
+#include "testing/dicor/monte_carlo.h"
 
 #include <algorithm>
 #include <cmath>

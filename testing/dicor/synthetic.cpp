@@ -1,4 +1,4 @@
-#include "localizers/dicor/synthetic.h"
+#include "testing/dicor/synthetic.h"
 
 #include <algorithm>
 #include <cmath>

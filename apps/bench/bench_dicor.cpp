@@ -20,8 +20,8 @@
 #include "core/json_io.h"
 #include "localizers/dicor/dicor.h"
 #include "localizers/dicor/dicor_options_io.h"
-#include "localizers/dicor/monte_carlo.h"
-#include "localizers/dicor/synthetic.h"
+#include "testing/dicor/monte_carlo.h"
+#include "testing/dicor/synthetic.h"
 
 namespace alper::apps {
 namespace {

@@ -1,4 +1,4 @@
-#include "localizers/cm/cm_harness.h"
+#include "testing/cm/harness.h"
 
 #include <cmath>
 #include <cstdio>

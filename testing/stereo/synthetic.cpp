@@ -1,4 +1,4 @@
-#include "stereo/synthetic.h"
+#include "testing/stereo/synthetic.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "localizers/cm/synthetic_scene.h"
+#include "testing/cm/synthetic_scene.h"
 
 #include <algorithm>
 #include <cmath>
