@@ -16,6 +16,7 @@ add_executable(alper
   cmd_generate.cpp
   cmd_stereo.cpp
   cmd_localize.cpp
+  cmd_methods.cpp
   cmd_regress.cpp
   cmd_slurm.cpp
   util.cpp

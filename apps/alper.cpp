@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   alper::apps::AddStereoBenchCommand(app);
   alper::apps::AddCampaignCommands(app);
   alper::apps::AddLocalizeCommand(app);
+  alper::apps::AddMethodsCommand(app);
   alper::apps::AddRegressCommand(app);
   alper::apps::AddSlurmCommands(app);
   try {

@@ -9,7 +9,7 @@
 
 #include "apps/commands.h"
 #include "campaign/localize.h"
-#include "campaign/methods.h"
+#include "localizers/registry.h"
 #include "core/error.h"
 #include "core/json_io.h"
 
@@ -36,7 +36,7 @@ std::string Cell(double v, const char* fmt = "%.2f") {
 void AddLocalizeCommand(CLI::App& app) {
   auto a = std::make_shared<LocalizeArgs>();
   auto* cmd = app.add_subcommand("localize", "Run localisers along a dataset against dead reckoning");
-  AddListOption(cmd, "--method", a->methods, "dr, tpt, cm, dicor (comma list)")->required();
+  AddListOption(cmd, "--method", a->methods, "dr, tpt, cm, dicor (comma list; alper methods lists them)")->required();
   cmd->add_option("DATASET", a->dataset, "dataset folder")->required();
   cmd->add_option("--out", a->out, "output folder: <method>.csv per method, summary.json, trajectories.png")->required();
   cmd->add_option("--input", a->input, "input poses: 'odometry' (the dataset's drift model) or 'truth' (ground-truth increments)")
@@ -70,7 +70,7 @@ void AddLocalizeCommand(CLI::App& app) {
     const Dataset dataset = Dataset::Open(a->dataset);
     nlohmann::json options = nlohmann::json::object();
     if (!a->options_path.empty()) options = LoadJsonFile(a->options_path);
-    for (const auto& m : a->methods) campaign::FindMethod(m);
+    for (const auto& m : a->methods) loc::FindMethod(m);
     campaign::NoiseConfig noise;
     noise.initial_offset_m = a->offset_m;
     noise.initial_heading_deg = a->heading_deg;

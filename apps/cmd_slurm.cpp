@@ -21,7 +21,7 @@
 
 #include "apps/commands.h"
 #include "campaign/config.h"
-#include "campaign/methods.h"
+#include "localizers/registry.h"
 #include "campaign/runner.h"
 #include "core/dataset.h"
 #include "core/error.h"
@@ -322,7 +322,7 @@ void SlurmCampaign(const SlurmCampaignArgs& a, const std::vector<std::string>& s
   if (!a.dry_run) RequireSlurm();
   // Validate the whole campaign before anything is written or submitted.
   const auto config = campaign::CampaignConfig::FromJson(LoadJsonFile(a.config), a.config);
-  for (const auto& m : config.methods) campaign::FindMethod(m.method);
+  for (const auto& m : config.methods) loc::FindMethod(m.method);
   for (size_t i = 0; i < config.datasets.size(); ++i) Dataset::Open(config.DatasetPath(i));
   if (static_cast<size_t>(a.tasks) > config.TotalRuns())
     throw Error("slurm campaign: --tasks " + std::to_string(a.tasks) + " exceeds the campaign's " +

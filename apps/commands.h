@@ -19,6 +19,7 @@ void AddCmLandmarksCommand(CLI::App& app);  // cm-landmarks (apps/cmd_cm.cpp)
 void AddCmExtractCommand(CLI::App& app);    // cm-extract (apps/cmd_cm.cpp)
 void AddCampaignCommands(CLI::App& app);  // campaign, campaign merge, report
 void AddLocalizeCommand(CLI::App& app);
+void AddMethodsCommand(CLI::App& app);  // methods (apps/cmd_methods.cpp)
 void AddRegressCommand(CLI::App& app);
 void AddGeneratorCommands(CLI::App& app);  // generate, datasets build, bench generate
 void AddStereoCommands(CLI::App& app);  // stereo, stereo-pair, stereo-eval

@@ -1,11 +1,10 @@
 add_library(alper_campaign STATIC
   config.cpp
   localize.cpp
-  methods.cpp
   metrics.cpp
   noise.cpp
   regress.cpp
   runner.cpp
 )
 target_include_directories(alper_campaign PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(alper_campaign PUBLIC alper_core alper_cm alper_dicor alper_tpt Threads::Threads)
+target_link_libraries(alper_campaign PUBLIC alper_core alper_localizers Threads::Threads)

@@ -3,7 +3,7 @@
 #include <chrono>
 #include <cmath>
 
-#include "campaign/methods.h"
+#include "localizers/registry.h"
 #include "core/csv.h"
 
 namespace alper::campaign {
@@ -12,7 +12,7 @@ std::vector<FrameResult> LocalizeAlong(const Dataset& dataset, const std::string
                                        const nlohmann::json& options, const NoiseConfig& noise,
                                        uint64_t seed, double thr, LocalizeSummary* summary,
                                        bool use_odometry) {
-  const auto factory = MakeFactory(method, dataset, options);
+  const auto factory = loc::MakeFactory(method, dataset, options);
   Rng roll_rng = Rng::ForStream(seed, 0);
   Rng method_rng = Rng::ForStream(seed, 1);
   const NoisyTrajectory traj =

@@ -131,7 +131,7 @@ std::string TerrainLabel(const Dataset& dataset, const std::vector<std::string>&
 RunRecord RunOne(const CampaignConfig& config, const RunKey& key, const Dataset& dataset,
                  const loc::LocalizerFactory& factory, const std::string& terrain, std::FILE* trace) {
   const auto start = std::chrono::steady_clock::now();
-  const MethodInfo& info = FindMethod(config.methods[key.method].method);
+  const loc::Method& info = loc::FindMethod(config.methods[key.method].method);
   RunRecord r;
   r.run_id = key.run_id;
   r.dataset = config.datasets[key.dataset];
@@ -213,7 +213,7 @@ RunRecord TraceRun(const CampaignConfig& config, size_t run_id, std::FILE* out) 
                 std::to_string(config.TotalRuns() - 1));
   const RunKey k = DecodeRunId(config, run_id);
   const Dataset dataset = Dataset::Open(config.DatasetPath(k.dataset));
-  const auto factory = MakeFactory(config.methods[k.method].method, dataset, config.methods[k.method].options);
+  const auto factory = loc::MakeFactory(config.methods[k.method].method, dataset, config.methods[k.method].options);
   const RunRecord r = RunOne(config, k, dataset, *factory, TerrainLabel(dataset, config.characteristics), out);
   const auto& columns = RunColumns();
   const auto cells = r.ToCells();
@@ -263,7 +263,7 @@ CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& 
   if (opt.shard_count < 1 || opt.shard_index < 0 || opt.shard_index >= opt.shard_count)
     throw Error("--shard " + std::to_string(opt.shard_index) + "/" +
                 std::to_string(opt.shard_count) + ": expected K/N with 0 <= K < N");
-  for (const auto& m : config.methods) FindMethod(m.method);
+  for (const auto& m : config.methods) loc::FindMethod(m.method);
   // Open every dataset before writing anything: a missing one is an error
   // that must not leave a half-started campaign behind.
   std::vector<Dataset> datasets;
@@ -332,7 +332,7 @@ CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& 
   for (size_t id : pending) {
     const RunKey k = DecodeRunId(config, id);
     auto& f = factories[{k.dataset, k.method}];
-    if (!f) f = MakeFactory(config.methods[k.method].method, datasets[k.dataset], config.methods[k.method].options);
+    if (!f) f = loc::MakeFactory(config.methods[k.method].method, datasets[k.dataset], config.methods[k.method].options);
   }
 
   CsvWriter writer(runs_path, RunColumns(), /*append=*/true);

@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "campaign/config.h"
-#include "campaign/methods.h"
+#include "localizers/registry.h"
 
 namespace alper::campaign {
 

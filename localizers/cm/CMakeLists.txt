@@ -6,6 +6,7 @@ add_library(alper_cm STATIC
   constellation_matching.cpp
   ground_segment.cpp
   local_network.cpp
+  method.cpp
   orbital_network.cpp
   rock_extraction.cpp
 )

@@ -13,6 +13,7 @@
 #include "localizers/cm/orbital_network.h"
 #include "localizers/cm/rock_extraction.h"
 #include "localizers/common/localizer.h"
+#include "localizers/common/method.h"
 #include "stereo/options.h"
 
 namespace alper::cm {
@@ -156,5 +157,8 @@ Raster DemFromDepth(const Dataset& dataset, int frame, double resolution_m = 0.0
 // area_m2, elongation, range_m, sigma_m, noise_sigma_m).
 void WriteCandidates(const std::string& path, const FrameCandidates& candidates);
 FrameCandidates ReadCandidates(const std::string& path, int frame_count);
+
+// CM's registry entry ("cm"; localizers/cm/method.cpp).
+loc::Method CmMethod();
 
 }  // namespace alper::cm

@@ -1,9 +1,10 @@
 # Shared by the localisers: the interface (localizer.h), landmarks and their
 # file, uncertainty helpers, 2D rigid least-squares fitting.
 add_library(alper_localizers_common STATIC
+  dead_reckoning.cpp
   landmarks.cpp
   rigid2d.cpp
   uncertainty.cpp
 )
 target_include_directories(alper_localizers_common PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(alper_localizers_common PUBLIC alper_core)
+target_link_libraries(alper_localizers_common PUBLIC alper_core nlohmann_json::nlohmann_json)

@@ -3,6 +3,7 @@ add_library(alper_dicor STATIC
   dataset_orthos.cpp
   dicor_options_io.cpp
   local_ortho.cpp
+  method.cpp
   mosaic.cpp
   preprocess.cpp
   zncc_search.cpp

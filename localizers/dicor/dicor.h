@@ -10,6 +10,7 @@
 
 #include "core/dataset.h"
 #include "localizers/common/localizer.h"
+#include "localizers/common/method.h"
 #include "localizers/dicor/dataset_orthos.h"
 #include "localizers/dicor/local_ortho.h"
 #include "localizers/dicor/mosaic.h"
@@ -136,5 +137,8 @@ class DicorLocalizer : public loc::Localizer {
 // its noise from ortho.json) and every frame's local orthoimage from the
 // stereo products (LoadOrMakeDatasetOrthos: cached under DIR/derived/).
 std::unique_ptr<DicorFactory> MakeDicorFactory(const Dataset& dataset, const DicorOptions& options);
+
+// DICOR's registry entry ("dicor"; localizers/dicor/method.cpp).
+loc::Method DicorMethod();
 
 }  // namespace alper::dicor

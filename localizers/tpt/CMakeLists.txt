@@ -1,11 +1,7 @@
 # TPT: operator tie-points tracked visually (paper section 3.1; docs/tpt.md).
-# Needs the shared 2D rigid fit of localizers/common (alper_localizers_common).
-if(NOT TARGET alper_localizers_common)
-  message(STATUS "localizers/tpt: skipped, localizers/common is not in the build")
-  return()
-endif()
 add_library(alper_tpt STATIC
   frame.cpp
+  method.cpp
   operator.cpp
   options.cpp
   tie_points.cpp

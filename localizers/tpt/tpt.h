@@ -12,6 +12,7 @@
 #include "core/raster.h"
 #include "core/rng.h"
 #include "localizers/common/localizer.h"
+#include "localizers/common/method.h"
 #include "localizers/tpt/frame.h"
 #include "localizers/tpt/operator.h"
 #include "localizers/tpt/options.h"
@@ -158,5 +159,8 @@ class TptFactory : public loc::LocalizerFactory {
 // The factory of `alper localize --method tpt` and of campaigns.
 std::unique_ptr<loc::LocalizerFactory> MakeTptFactory(const Dataset& dataset,
                                                       const TptOptions& options);
+
+// TPT's registry entry ("tpt"; localizers/tpt/method.cpp).
+loc::Method TptMethod();
 
 }  // namespace alper::tpt

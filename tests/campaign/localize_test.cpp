@@ -7,7 +7,9 @@
 #include <gtest/gtest.h>
 
 #include "core/csv.h"
+#include "core/error.h"
 #include "core/file_util.h"
+#include "localizers/registry.h"
 #include "tests/core/test_dataset.h"
 
 namespace alper::campaign {
@@ -50,6 +52,73 @@ TEST(Localize, DeadReckoningFollowsTheDatasetOdometryDrift) {
   // With the truth's increments there is no drift.
   LocalizeAlong(d, "dr", nlohmann::json::object(), noise, 1, 1.25, &s, /*use_odometry=*/false);
   EXPECT_NEAR(s.final_input_error_m, 0.0, 1e-9);
+}
+
+// A localiser registered at run time, the way a method outside the tree
+// would be: answers the ground truth of its frame.
+class Oracle : public loc::Localizer {
+ public:
+  explicit Oracle(std::vector<Pose2> truth) : truth_(std::move(truth)) {}
+  loc::LocalizerEstimate Process(const loc::LocalizerInput& in) override {
+    loc::LocalizerEstimate e;
+    e.frame = in.frame;
+    e.estimated = true;
+    e.world_from_rover = truth_.at(static_cast<size_t>(in.frame));
+    e.covariance = Eigen::Matrix3d::Identity() * 1e-6;
+    return e;
+  }
+
+ private:
+  std::vector<Pose2> truth_;
+};
+
+class OracleFactory : public loc::LocalizerFactory {
+ public:
+  explicit OracleFactory(const Dataset& d) {
+    for (const FramePose& p : d.poses()) truth_.push_back(p.world_from_rover.ToPose2());
+  }
+  std::string method() const override { return "oracle"; }
+  std::unique_ptr<loc::Localizer> NewRun(int, Rng&) const override { return std::make_unique<Oracle>(truth_); }
+
+ private:
+  std::vector<Pose2> truth_;
+};
+
+TEST(Registry, AMethodRegisteredAtRunTimeRunsLikeTheBuiltInOnes) {
+  loc::Method m;
+  m.name = "oracle";
+  m.description = "the ground truth";
+  m.stop_at_first_estimate = false;
+  m.make_factory = [](const Dataset& d, const nlohmann::json&, const std::string&) {
+    return std::unique_ptr<loc::LocalizerFactory>(std::make_unique<OracleFactory>(d));
+  };
+  EXPECT_THROW(loc::FindMethod("oracle"), Error);
+  loc::RegisterMethod(m);
+  EXPECT_EQ(loc::Methods().back().name, "oracle");
+  EXPECT_EQ(loc::FindMethod("oracle").default_options(), nlohmann::json::object());
+  try {
+    loc::RegisterMethod(m);
+    ADD_FAILURE() << "a second 'oracle' was registered";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'oracle' is already registered"), std::string::npos) << e.what();
+  }
+  try {
+    loc::FindMethod("nav");
+    ADD_FAILURE() << "an unknown method was found";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("known: dr, cm, dicor, tpt, oracle"), std::string::npos) << e.what();
+  }
+
+  const Dataset d = Dataset::Open(WriteDriftingTraverse());
+  NoiseConfig noise;
+  noise.initial_offset_m = 3;
+  LocalizeSummary s;
+  const auto results = LocalizeAlong(d, "oracle", nlohmann::json::object(), noise, 1, 1.25, &s);
+  ASSERT_EQ(results.size(), 40u);
+  EXPECT_EQ(s.estimates, 40);
+  EXPECT_NEAR(s.max_error_m, 0.0, 1e-9);
+  EXPECT_NEAR(s.final_navigation_error_m, 0.0, 1e-9);
+  EXPECT_GT(s.final_input_error_m, 0.3);  // the input was 3 m off and drifting
 }
 
 // `alper localize --out O` writes into an empty or new folder, or replaces

@@ -2,8 +2,6 @@
 # scene rendered once by the real generator (fixture/tpt_small_dataset, about
 # a minute of Blender) into ${ALPER_BINARY_DIR}/test-data/tpt_small.
 set(_tpt ${CMAKE_CURRENT_SOURCE_DIR}/tpt)
-# alper_tpt needs localizers/common (see localizers/tpt/CMakeLists.txt).
-if(EXISTS ${CMAKE_SOURCE_DIR}/localizers/common/CMakeLists.txt)
 add_test(NAME fixture/tpt_small_dataset
          COMMAND alper generate --scene ${_tpt}/scenes/tpt_small.json
                  --out ${CMAKE_BINARY_DIR}/test-data/tpt_small)
@@ -27,4 +25,3 @@ alper_add_test(localizers tpt_campaign_noise_test SOURCES ${_tpt}/tpt_campaign_n
                ${_tpt}/tpt_test_data.cpp LIBS alper_tpt alper_campaign alper_test_support)
 set_tests_properties(localizers/tpt_campaign_noise_test PROPERTIES FIXTURES_REQUIRED tpt_small_dataset)
 add_dependencies(localizers_tpt_campaign_noise_test alper)  # its report test runs `alper report`
-endif()

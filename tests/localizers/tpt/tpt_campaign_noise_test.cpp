@@ -10,7 +10,7 @@
 
 #include <gtest/gtest.h>
 
-#include "campaign/methods.h"
+#include "localizers/registry.h"
 #include "campaign/runner.h"
 #include "core/error.h"
 #include "core/file_util.h"
@@ -93,13 +93,13 @@ TEST(TptCampaignNoise, LargerFeatureNoiseGivesLargerInitialErrorsDeterministical
 TEST(TptCampaignNoise, OperatorNoiseInTheMethodOptionsIsRefused) {
   // It would be overridden by the noise configuration's: refused, naming it.
   try {
-    campaign::MakeFactory("tpt", testing::SmallDataset(),
+    loc::MakeFactory("tpt", testing::SmallDataset(),
                           {{"operator", {{"feature_noise_px", 15}}}});
     FAIL() << "accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("operator.feature_noise_px"), std::string::npos) << e.what();
   }
-  EXPECT_NO_THROW(campaign::MakeFactory("tpt", testing::SmallDataset(),
+  EXPECT_NO_THROW(loc::MakeFactory("tpt", testing::SmallDataset(),
                                         {{"operator", {{"num_tie_points", 4}}}}));
 }
 

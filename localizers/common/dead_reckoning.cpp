@@ -1,0 +1,42 @@
+#include "core/error.h"
+#include "localizers/common/method.h"
+
+namespace alper::loc {
+namespace {
+
+class DeadReckoning : public Localizer {
+ public:
+  LocalizerEstimate Process(const LocalizerInput& in) override {
+    LocalizerEstimate e;
+    e.frame = in.frame;
+    e.estimated = true;
+    e.world_from_rover = in.world_from_rover;
+    e.covariance = in.covariance;
+    return e;
+  }
+};
+
+class DeadReckoningFactory : public LocalizerFactory {
+ public:
+  std::string method() const override { return "dr"; }
+  std::unique_ptr<Localizer> NewRun(int, Rng&) const override { return std::make_unique<DeadReckoning>(); }
+};
+
+}  // namespace
+
+Method DeadReckoningMethod() {
+  Method m;
+  m.name = "dr";
+  m.description = "dead reckoning: the noisy input pose itself (baseline)";
+  m.stop_at_first_estimate = false;
+  m.make_factory = [](const Dataset&, const nlohmann::json& options, const std::string&) {
+    if (!options.is_object()) throw Error("method 'dr': options must be an object");
+    for (const auto& [key, value] : options.items())
+      throw Error("method 'dr': unknown option '" + key + "' (it takes none)");
+    return std::unique_ptr<LocalizerFactory>(std::make_unique<DeadReckoningFactory>());
+  };
+  m.default_options = [] { return nlohmann::json::object(); };
+  return m;
+}
+
+}  // namespace alper::loc

@@ -1,0 +1,26 @@
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/dataset.h"
+#include "localizers/common/method.h"
+
+namespace alper::loc {
+
+// The localisers campaigns and the command line can run: the built-in ones
+// (localizers/registry.cpp: dr, cm, dicor, tpt), then any registered at run
+// time. Adding a method is a folder that builds its `Method` and one line in
+// registry.cpp.
+const std::vector<Method>& Methods();
+const Method& FindMethod(const std::string& name);  // throws listing the known ones
+// Adds a method (e.g. a test's); throws on an empty name, a name already
+// taken or a missing factory. Not thread-safe: register before running.
+void RegisterMethod(Method method);
+std::unique_ptr<LocalizerFactory> MakeFactory(const std::string& method, const Dataset& dataset,
+                                              const nlohmann::json& options);
+
+}  // namespace alper::loc
