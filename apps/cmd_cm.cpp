@@ -98,10 +98,12 @@ void RunCmExtract(const CmExtractArgs& a) {
     if (col >= 0 && row >= 0 && col < dem.data.cols && row < dem.data.rows && std::isfinite(dem.data(row, col)))
       truth.push_back({l, r.diameter_m, r.height_m});
   }
-  auto nearest = [&](const Eigen::Vector2d& p) {
-    double best = std::numeric_limits<double>::infinity();
+  // The nearest catalogued rock of at least the extraction's smallest
+  // diameter, or nullptr.
+  auto nearest = [&](const Eigen::Vector2d& p) -> const Truth* {
+    const Truth* best = nullptr;
     for (const Truth& t : truth)
-      if (t.diameter >= o.extraction.min_diameter_m) best = std::min(best, (t.p - p).norm());
+      if (t.diameter >= o.extraction.min_diameter_m && (!best || (t.p - p).norm() < (best->p - p).norm())) best = &t;
     return best;
   };
 
@@ -134,12 +136,13 @@ void RunCmExtract(const CmExtractArgs& a) {
   std::snprintf(stem, sizeof stem, "frame_%06d", a.frame);
   CsvWriter csv(out + "/" + stem + "_blobs.csv",
                 {"x", "y", "diameter_m", "height_m", "elongation", "range_m", "rim_ratio", "fill_ratio", "verdict",
-                 "nearest_rock_m"});
+                 "nearest_rock_m", "nearest_rock_diameter_m", "nearest_rock_height_m"});
   int kept = 0, kept_on_rock = 0;
   for (size_t i = 0; i < dbg.blobs.size(); ++i) {
     const cm::RockCandidate& b = dbg.blobs[i];
     const bool ok = dbg.verdicts[i] == "kept";
-    const double d = nearest(b.point_in_level);
+    const Truth* t = nearest(b.point_in_level);
+    const double d = t ? (t->p - b.point_in_level).norm() : std::numeric_limits<double>::infinity();
     kept += ok;
     kept_on_rock += ok && d <= kOnRockM;
     cv::circle(img, px(b.point_in_level), std::max(4, static_cast<int>(0.5 * b.diameter_m * m_to_px)),
@@ -147,7 +150,8 @@ void RunCmExtract(const CmExtractArgs& a) {
     csv.WriteRow({std::to_string(b.point_in_level.x()), std::to_string(b.point_in_level.y()), std::to_string(b.diameter_m),
                   std::to_string(b.height_m), std::to_string(b.elongation), std::to_string(b.range_m),
                   std::to_string(b.rim_ratio), std::to_string(b.fill_ratio), dbg.verdicts[i],
-                  std::isfinite(d) ? std::to_string(d) : "nan"});
+                  t ? std::to_string(d) : "nan", t ? std::to_string(t->diameter) : "nan",
+                  t ? std::to_string(t->height) : "nan"});
   }
   int visible = 0, found = 0;
   for (const Truth& t : truth) {

@@ -40,9 +40,18 @@ TEST(CmExtract, WritesThePictureAndTheBlobTable) {
   EXPECT_EQ(img.rows % 2, 0);  // DEM cells x --scale
   const CsvTable t = CsvTable::Read(out + "/frame_000001_blobs.csv");
   EXPECT_EQ(static_cast<int>(t.num_rows()), blobs);
-  int kept_rows = 0;
-  for (size_t r = 0; r < t.num_rows(); ++r) kept_rows += t.Cell(r, t.Column("verdict")) == "kept";
+  int kept_rows = 0, kept_on_rock_rows = 0;
+  for (size_t r = 0; r < t.num_rows(); ++r) {
+    const bool row_kept = t.Cell(r, t.Column("verdict")) == "kept";
+    kept_rows += row_kept;
+    if (t.Cell(r, t.Column("nearest_rock_m")) == "nan") continue;
+    // The nearest rock's size: a catalogued rock the extraction could see.
+    EXPECT_GE(std::stod(t.Cell(r, t.Column("nearest_rock_diameter_m"))), 0.15) << "row " << r;
+    EXPECT_GT(std::stod(t.Cell(r, t.Column("nearest_rock_height_m"))), 0) << "row " << r;
+    kept_on_rock_rows += row_kept && std::stod(t.Cell(r, t.Column("nearest_rock_m"))) <= 0.5;
+  }
   EXPECT_EQ(kept_rows, kept);
+  EXPECT_EQ(kept_on_rock_rows, on_rock);
 
   EXPECT_NE(RunAlper("cm-extract " + kTiny + " --frame 999 --out " + out, &log), 0);
   EXPECT_NE(log.find("--frame 999 is not in 0.."), std::string::npos) << log;
