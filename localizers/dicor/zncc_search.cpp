@@ -540,6 +540,325 @@ bool ScreenMosaic(const SearchOptions& so, const OrbitalReference& orb, const Co
   return true;
 }
 
+namespace {
+
+// A shift's score on a map: coarse cells or fine pixels.
+struct Cell {
+  float score;
+  int c, r;
+};
+
+// The local maxima of the coarse map (8-neighbourhood, ties kept), best
+// first.
+std::vector<Cell> CoarseMaxima(const cv::Mat1f& cmap) {
+  const int nc = cmap.cols, nr = cmap.rows;
+  std::vector<Cell> maxima;
+  for (int r = 0; r < nr; ++r)
+    for (int c = 0; c < nc; ++c) {
+      const float v = cmap(r, c);
+      if (!std::isfinite(v)) continue;
+      bool is_max = true;
+      for (int i = -1; i <= 1 && is_max; ++i)
+        for (int j = -1; j <= 1; ++j) {
+          if ((i || j) && r + i >= 0 && r + i < nr && c + j >= 0 && c + j < nc && cmap(r + i, c + j) > v) {
+            is_max = false;
+            break;
+          }
+        }
+      if (is_max) maxima.push_back({v, c, r});
+    }
+  std::sort(maxima.begin(), maxima.end(), [](const Cell& a, const Cell& b) { return a.score > b.score; });
+  return maxima;
+}
+
+// The first `count` maxima at least `separation` cells from every one kept.
+std::vector<Cell> SeparatedCandidates(const std::vector<Cell>& maxima, double separation, int count) {
+  std::vector<Cell> candidates;
+  for (const Cell& m : maxima) {
+    bool far = true;
+    for (const Cell& k : candidates)
+      if (std::hypot(m.c - k.c, m.r - k.r) < separation) far = false;
+    if (far) candidates.push_back(m);
+    if (static_cast<int>(candidates.size()) >= count) break;
+  }
+  return candidates;
+}
+
+// The full-resolution scores over the shift range, each computed once,
+// when first asked (NaN outside the range or where no score exists).
+class FineMap {
+ public:
+  FineMap(const Scorer& scorer, const ShiftRange& range, int* computed)
+      : scorer_(scorer), fr_(range), computed_(computed),
+        map_(range.r_max - range.r_min + 1, range.c_max - range.c_min + 1, kNaN),
+        done_(range.r_max - range.r_min + 1, range.c_max - range.c_min + 1, uchar(0)) {}
+  float operator()(int dc, int dr) {
+    if (dc < fr_.c_min || dc > fr_.c_max || dr < fr_.r_min || dr > fr_.r_max) return kNaN;
+    const int i = dr - fr_.r_min, j = dc - fr_.c_min;
+    if (!done_(i, j)) {
+      map_(i, j) = scorer_.Score(dc, dr);
+      done_(i, j) = 1;
+      ++*computed_;
+    }
+    return map_(i, j);
+  }
+
+ private:
+  const Scorer& scorer_;
+  const ShiftRange& fr_;
+  int* computed_;
+  cv::Mat1f map_;
+  cv::Mat1b done_;
+};
+
+// Each candidate's full-resolution optimum (fine px): the best shift within
+// `radius` of its coarse cell, then a hill climb to a local maximum.
+std::vector<Cell> RefineCandidates(const std::vector<Cell>& candidates, const ShiftRange& cr, int f, int radius,
+                                   FineMap& fine_at) {
+  std::vector<Cell> refined;
+  for (const Cell& k : candidates) {
+    const int cc = (cr.c_min + k.c) * f, rc = (cr.r_min + k.r) * f;
+    float cb = -std::numeric_limits<float>::infinity();
+    int bc = cc, br = rc;
+    for (int dr = rc - radius; dr <= rc + radius; ++dr)
+      for (int dc = cc - radius; dc <= cc + radius; ++dc) {
+        const float v = fine_at(dc, dr);
+        if (v > cb) {
+          cb = v;
+          bc = dc;
+          br = dr;
+        }
+      }
+    if (!std::isfinite(cb)) continue;
+    for (int it = 0; it < 64; ++it) {  // climb until a local maximum
+      int nc2 = bc, nr2 = br;
+      for (int i = -1; i <= 1; ++i)
+        for (int j = -1; j <= 1; ++j) {
+          const float v = fine_at(bc + j, br + i);
+          if (v > cb) {
+            cb = v;
+            nc2 = bc + j;
+            nr2 = br + i;
+          }
+        }
+      if (nc2 == bc && nr2 == br) break;
+      bc = nc2;
+      br = nr2;
+    }
+    refined.push_back({cb, bc, br});
+  }
+  return refined;
+}
+
+// Sub-pixel refinement of the best shift: a Newton step on the 3x3
+// quadratic fit of `s(j, i)`, the score j columns and i rows from it, each
+// axis clamped to half a pixel; the quadratic's value there in
+// *interpolated.
+template <typename S>
+Eigen::Vector2d SubPixel(S s, double s0, double* interpolated) {
+  const double sxm = s(-1, 0), sxp = s(1, 0), sym = s(0, -1), syp = s(0, 1);
+  double hcc = sxp - 2 * s0 + sxm, hrr = syp - 2 * s0 + sym;
+  double hcr = 0.25 * (s(1, 1) - s(1, -1) - s(-1, 1) + s(-1, -1));
+  double gc = 0.5 * (sxp - sxm), gr = 0.5 * (syp - sym);
+  double sub_c = 0, sub_r = 0;
+  const bool have_c = std::isfinite(hcc) && hcc < 0, have_r = std::isfinite(hrr) && hrr < 0;
+  if (!std::isfinite(hcr)) hcr = 0;
+  Eigen::Matrix2d hpx;
+  hpx << hcc, hcr, hcr, hrr;
+  if (have_c && have_r && hpx.determinant() > 0) {
+    const Eigen::Vector2d d = -hpx.inverse() * Eigen::Vector2d(gc, gr);
+    sub_c = d.x();
+    sub_r = d.y();
+  } else {
+    if (have_c) sub_c = -gc / hcc;
+    if (have_r) sub_r = -gr / hrr;
+  }
+  sub_c = std::clamp(sub_c, -0.5, 0.5);
+  sub_r = std::clamp(sub_r, -0.5, 0.5);
+  *interpolated = s0 + gc * sub_c + gr * sub_r +
+                  0.5 * ((have_c ? hcc : 0) * sub_c * sub_c + (have_r ? hrr : 0) * sub_r * sub_r) +
+                  (have_c && have_r ? hcr * sub_c * sub_r : 0);
+  return {sub_c, sub_r};
+}
+
+// The coarse map's main lobe around the winner (best_c, best_r, fine px):
+// its area, second moments and elongation, and the best coarse maximum
+// outside it, into `an` (whose median is set).
+void AnalyseLobe(const cv::Mat1f& cmap, const std::vector<Cell>& maxima, const ShiftRange& cr, int f, double res,
+                 int best_c, int best_r, const AnalysisOptions& ao, ScoreAnalysis* an) {
+  const int nc = cmap.cols, nr = cmap.rows;
+  // The winner's coarse cell: the best of the cells around best / f.
+  const int wc = static_cast<int>(std::floor(double(best_c) / f + 0.5)) - cr.c_min;
+  const int wr = static_cast<int>(std::floor(double(best_r) / f + 0.5)) - cr.r_min;
+  int pc = -1, pr = -1;
+  float pv = -std::numeric_limits<float>::infinity();
+  for (int i = -1; i <= 1; ++i)
+    for (int j = -1; j <= 1; ++j) {
+      const int r = wr + i, c = wc + j;
+      if (r >= 0 && r < nr && c >= 0 && c < nc && cmap(r, c) > pv) {
+        pv = cmap(r, c);
+        pc = c;
+        pr = r;
+      }
+    }
+  if (pc < 0) return;
+  cv::Mat1b lobe(nr, nc, uchar(0));
+  an->coarse_peak = pv;
+  const float level = static_cast<float>(an->median + ao.lobe_level * (pv - an->median));
+  std::vector<std::pair<int, int>> stack{{pr, pc}};
+  lobe(pr, pc) = 1;
+  double n = 0, mc = 0, mr = 0, mcc = 0, mrr = 0, mcr = 0;
+  while (!stack.empty()) {
+    const auto [r, c] = stack.back();
+    stack.pop_back();
+    n += 1;
+    mc += c;
+    mr += r;
+    mcc += double(c) * c;
+    mrr += double(r) * r;
+    mcr += double(c) * r;
+    for (int i = -1; i <= 1; ++i)
+      for (int j = -1; j <= 1; ++j) {
+        const int rr = r + i, cc = c + j;
+        if (rr < 0 || rr >= nr || cc < 0 || cc >= nc || lobe(rr, cc)) continue;
+        if (cmap(rr, cc) >= level) {
+          lobe(rr, cc) = 1;
+          stack.push_back({rr, cc});
+        }
+      }
+  }
+  const double cell = res * f;
+  an->lobe_area_m2 = n * cell * cell;
+  mc /= n;
+  mr /= n;
+  Eigen::Matrix2d m2;
+  m2 << mcc / n - mc * mc + 1.0 / 12, mcr / n - mc * mr, mcr / n - mc * mr, mrr / n - mr * mr + 1.0 / 12;
+  // In world metres (x = col, y = -row).
+  an->lobe_moments << m2(0, 0), -m2(0, 1), -m2(1, 0), m2(1, 1);
+  an->lobe_moments *= cell * cell;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(m2);
+  an->lobe_elongation =
+      std::sqrt(std::max(es.eigenvalues()(1), 1e-12) / std::max(es.eigenvalues()(0), 1e-12));
+  // Second peak on the coarse map: best local maximum outside the main lobe
+  // (dilated by a cell). Reported; the low frequencies that dominate the
+  // coarse level make it a noisy measure of ambiguity.
+  cv::Mat1b grown;
+  cv::dilate(lobe, grown, cv::Mat());
+  an->coarse_second_peak = an->median;
+  for (const Cell& m : maxima)
+    if (!grown(m.r, m.c)) {
+      an->coarse_second_peak = m.score;
+      break;
+    }
+}
+
+// Second peak at full resolution: the best other refined candidate away
+// from the winner; distinctness compares it with the winner, relative to
+// the background (the coarse map's median); and the margin over it, sample
+// by sample: paired t statistic of the per-sample ZNCC differences (winner
+// - runner-up) over the samples scored at both, large when most samples
+// prefer the winner, whatever the level of the scores.
+void AnalyseRunnerUp(const std::vector<Cell>& refined, const Scorer& fine_scorer, double res, int best_c, int best_r,
+                     float best, double separation_m, ScoreAnalysis* an) {
+  an->second_peak = an->median;
+  for (const Cell& k : refined) {
+    const double d = std::hypot(k.c - best_c, k.r - best_r) * res;
+    if (d > separation_m && k.score > an->second_peak) {
+      an->second_peak = k.score;
+      an->second_offset_m = {(k.c - best_c) * res, -(k.r - best_r) * res};
+    }
+  }
+  const double prominence = best - an->median;
+  an->distinctness = prominence > 0 ? (best - an->second_peak) / prominence : 0.0;
+  an->margin_t = std::numeric_limits<double>::infinity();
+  if (an->second_offset_m.norm() > 0) {
+    std::vector<float> zw, zs;
+    fine_scorer.Score(best_c, best_r, nullptr, &zw);
+    fine_scorer.Score(best_c + static_cast<int>(std::lround(an->second_offset_m.x() / res)),
+                      best_r - static_cast<int>(std::lround(an->second_offset_m.y() / res)), nullptr, &zs);
+    double sd = 0, sdd = 0;
+    int n = 0;
+    for (size_t k = 0; k < zw.size(); ++k)
+      if (std::isfinite(zw[k]) && std::isfinite(zs[k])) {
+        const double d = zw[k] - zs[k];
+        sd += d;
+        sdd += d * d;
+        ++n;
+      }
+    if (n >= 2) {
+      const double mean = sd / n, var = std::max((sdd - n * mean * mean) / (n - 1), 1e-12);
+      an->margin_t = mean / std::sqrt(var / n);
+    } else {
+      an->margin_t = 0;
+    }
+  }
+}
+
+// Covariance from the peak's shape (docs/dicor.md): the curvature A of a
+// quadratic fit of the fine scores `s(j, i)` over +-2 px, Cov = scale (1 -
+// s) / (s n) A^-1 with n the samples, plus a share of the main lobe's
+// second moments (which see a ridge the fit may miss), plus a floor.
+template <typename S>
+void PeakCovariance(S s, double res, float best, int samples, const AnalysisOptions& ao, ScoreAnalysis* an) {
+  Eigen::Matrix<double, 6, 6> ntn = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> nts = Eigen::Matrix<double, 6, 1>::Zero();
+  int fit_points = 0;
+  for (int i = -2; i <= 2; ++i)
+    for (int j = -2; j <= 2; ++j) {
+      const double v = s(j, i);
+      if (!std::isfinite(v)) continue;
+      const double x = j * res, y = -i * res;  // metres, world axes
+      Eigen::Matrix<double, 6, 1> phi;
+      phi << 1, x, y, x * x, x * y, y * y;
+      ntn += phi * phi.transpose();
+      nts += phi * v;
+      ++fit_points;
+    }
+  // Per principal direction of the fit: a direction without curvature (a
+  // ridge, a saddle) gets an unbounded variance, a curved one k / lambda.
+  constexpr double kUnbounded = 1e4;  // m^2
+  an->covariance = kUnbounded * Eigen::Matrix2d::Identity();
+  if (fit_points >= 12 && best > 0 && best < 1) {
+    const Eigen::Matrix<double, 6, 1> q = ntn.ldlt().solve(nts);
+    Eigen::Matrix2d a_m;  // -Hessian of the score, per m^2
+    a_m << -2 * q(3), -q(4), -q(4), -2 * q(5);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> ea(a_m);
+    const double k = ao.covariance_scale * (1.0 - best) / (best * samples);
+    Eigen::Vector2d var;
+    for (int i = 0; i < 2; ++i) {
+      const double lambda = ea.eigenvalues()(i);
+      var(i) = lambda > k / kUnbounded ? k / lambda : kUnbounded;
+    }
+    an->covariance = ea.eigenvectors() * var.asDiagonal() * ea.eigenvectors().transpose();
+  }
+  an->covariance +=
+      ao.lobe_covariance_scale * an->lobe_moments + ao.min_sigma_m * ao.min_sigma_m * Eigen::Matrix2d::Identity();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> ec(an->covariance);
+  an->max_sigma_m = std::sqrt(std::max(ec.eigenvalues()(1), 0.0));
+}
+
+// Why the analysed optimum is refused, or "".
+std::string RejectReason(const ScoreAnalysis& an, const AnalysisOptions& ao) {
+  if (an.peak_score < ao.min_peak_score)
+    return Fmt("weak optimum: mean ZNCC %.3f < %.3f", an.peak_score, ao.min_peak_score);
+  if (an.at_border) return "optimum on the border of the search window";
+  if (an.margin_t < ao.min_margin_t)
+    return Fmt("ambiguous optimum: a second peak %.1f m away scores %.3f against %.3f "
+               "(margin t %.1f < %.1f)",
+               an.second_offset_m.norm(), an.second_peak, an.peak_score, an.margin_t, ao.min_margin_t);
+  if (an.distinctness < ao.min_distinctness)
+    return Fmt("ambiguous optimum: a second peak %.1f m away scores %.3f against %.3f "
+               "(distinctness %.2f)",
+               an.second_offset_m.norm(), an.second_peak, an.peak_score, an.distinctness);
+  if (an.lobe_area_m2 > ao.max_lobe_area_m2)
+    return Fmt("spread optimum: near-optimal region %.1f m^2 > %.1f m^2", an.lobe_area_m2, ao.max_lobe_area_m2);
+  if (an.max_sigma_m > ao.max_sigma_m)
+    return Fmt("uncertain optimum: largest std %.2f m > %.2f m", an.max_sigma_m, ao.max_sigma_m);
+  return "";
+}
+
+}  // namespace
+
 bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const OrbitalReference& orb,
                  const Mosaic& mosaic, double window_x_m, double window_y_m, MatchReport* rep) {
   if (rep == nullptr) throw Error("MatchMosaic: report must not be null");
@@ -598,140 +917,42 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
     return false;
   }
   const cv::Mat1f cmap = ScoreCoarse(so, orb, coarse, cr, ccol0, crow0);
-  const int nc = cmap.cols, nr = cmap.rows;
-  const int valid_cells = CountFinite(cmap);
-  rep->coarse_shifts = nc * nr;
+  rep->coarse_shifts = cmap.rows * cmap.cols;
   rep->coarse_map = cmap;
   rep->coarse_map_origin = {cr.c_min, cr.r_min};
   rep->coarse_s = Seconds(t0);
-  if (valid_cells == 0) {
+  if (CountFinite(cmap) == 0) {
     rep->reason = "the orbital orthoimage is textureless over the search window";
     return false;
   }
 
-  // --- candidates: coarse local maxima, best first, kept apart
+  // --- candidates: coarse local maxima, best first, kept apart; each
+  // refined at full resolution
   const auto t1 = std::chrono::steady_clock::now();
-  struct Cell {
-    float score;
-    int c, r;
-  };
-  std::vector<Cell> maxima;
-  for (int r = 0; r < nr; ++r)
-    for (int c = 0; c < nc; ++c) {
-      const float v = cmap(r, c);
-      if (!std::isfinite(v)) continue;
-      bool is_max = true;
-      for (int i = -1; i <= 1 && is_max; ++i)
-        for (int j = -1; j <= 1; ++j) {
-          if ((i || j) && r + i >= 0 && r + i < nr && c + j >= 0 && c + j < nc &&
-              cmap(r + i, c + j) > v) {
-            is_max = false;
-            break;
-          }
-        }
-      if (is_max) maxima.push_back({v, c, r});
-    }
-  std::sort(maxima.begin(), maxima.end(),
-            [](const Cell& a, const Cell& b) { return a.score > b.score; });
-  const double sep_cells = so.candidate_separation_m / (res * f);
-  std::vector<Cell> candidates;
-  for (const Cell& m : maxima) {
-    bool far = true;
-    for (const Cell& k : candidates)
-      if (std::hypot(m.c - k.c, m.r - k.r) < sep_cells) far = false;
-    if (far) candidates.push_back(m);
-    if (static_cast<int>(candidates.size()) >= so.num_candidates) break;
-  }
-
-  // --- full-resolution search around each candidate, then hill climbing
+  const std::vector<Cell> maxima = CoarseMaxima(cmap);
+  const std::vector<Cell> candidates =
+      SeparatedCandidates(maxima, so.candidate_separation_m / (res * f), so.num_candidates);
   const Scorer fine_scorer(orb.fine(), fine, mosaic.col0, mosaic.row0, so.min_orbital_std,
                            MinCount(so, fine));
-  const int fnc = fr.c_max - fr.c_min + 1, fnr = fr.r_max - fr.r_min + 1;
-  cv::Mat1f fmap(fnr, fnc, kNaN);
-  cv::Mat1b done(fnr, fnc, uchar(0));
-  auto fine_at = [&](int dc, int dr) -> float {
-    if (dc < fr.c_min || dc > fr.c_max || dr < fr.r_min || dr > fr.r_max) return kNaN;
-    const int i = dr - fr.r_min, j = dc - fr.c_min;
-    if (!done(i, j)) {
-      fmap(i, j) = fine_scorer.Score(dc, dr);
-      done(i, j) = 1;
-      ++rep->fine_shifts;
-    }
-    return fmap(i, j);
-  };
-  const int rad = so.refine_radius_px + f / 2;
+  FineMap fine_at(fine_scorer, fr, &rep->fine_shifts);
+  const std::vector<Cell> refined = RefineCandidates(candidates, cr, f, so.refine_radius_px + f / 2, fine_at);
   float best = -std::numeric_limits<float>::infinity();
   int best_c = 0, best_r = 0;
-  std::vector<Cell> refined;  // each candidate's full-resolution optimum (fine px)
-  for (const Cell& k : candidates) {
-    const int cc = (cr.c_min + k.c) * f, rc = (cr.r_min + k.r) * f;
-    float cb = -std::numeric_limits<float>::infinity();
-    int bc = cc, br = rc;
-    for (int dr = rc - rad; dr <= rc + rad; ++dr)
-      for (int dc = cc - rad; dc <= cc + rad; ++dc) {
-        const float v = fine_at(dc, dr);
-        if (v > cb) {
-          cb = v;
-          bc = dc;
-          br = dr;
-        }
-      }
-    if (!std::isfinite(cb)) continue;
-    for (int it = 0; it < 64; ++it) {  // climb until a local maximum
-      int nc2 = bc, nr2 = br;
-      for (int i = -1; i <= 1; ++i)
-        for (int j = -1; j <= 1; ++j) {
-          const float v = fine_at(bc + j, br + i);
-          if (v > cb) {
-            cb = v;
-            nc2 = bc + j;
-            nr2 = br + i;
-          }
-        }
-      if (nc2 == bc && nr2 == br) break;
-      bc = nc2;
-      br = nr2;
+  for (const Cell& k : refined)
+    if (k.score > best) {
+      best = k.score;
+      best_c = k.c;
+      best_r = k.r;
     }
-    refined.push_back({cb, bc, br});
-    if (cb > best) {
-      best = cb;
-      best_c = bc;
-      best_r = br;
-    }
-  }
   if (!std::isfinite(best)) {
     rep->reason = "no full-resolution score around the coarse candidates (orbital texture)";
     return false;
   }
-
-  // --- sub-pixel refinement: Newton step on the 3x3 quadratic fit
   auto s = [&](int j, int i) { return static_cast<double>(fine_at(best_c + j, best_r + i)); };
-  const double s0 = best;
-  const double sxm = s(-1, 0), sxp = s(1, 0), sym = s(0, -1), syp = s(0, 1);
-  double hcc = sxp - 2 * s0 + sxm, hrr = syp - 2 * s0 + sym;
-  double hcr = 0.25 * (s(1, 1) - s(1, -1) - s(-1, 1) + s(-1, -1));
-  double gc = 0.5 * (sxp - sxm), gr = 0.5 * (syp - sym);
-  double sub_c = 0, sub_r = 0;
-  const bool have_c = std::isfinite(hcc) && hcc < 0, have_r = std::isfinite(hrr) && hrr < 0;
-  if (!std::isfinite(hcr)) hcr = 0;
-  Eigen::Matrix2d hpx;
-  hpx << hcc, hcr, hcr, hrr;
-  if (have_c && have_r && hpx.determinant() > 0) {
-    const Eigen::Vector2d d = -hpx.inverse() * Eigen::Vector2d(gc, gr);
-    sub_c = d.x();
-    sub_r = d.y();
-  } else {
-    if (have_c) sub_c = -gc / hcc;
-    if (have_r) sub_r = -gr / hrr;
-  }
-  sub_c = std::clamp(sub_c, -0.5, 0.5);
-  sub_r = std::clamp(sub_r, -0.5, 0.5);
-  const double interpolated =
-      s0 + gc * sub_c + gr * sub_r +
-      0.5 * ((have_c ? hcc : 0) * sub_c * sub_c + (have_r ? hrr : 0) * sub_r * sub_r) +
-      (have_c && have_r ? hcr * sub_c * sub_r : 0);
+  double interpolated = 0;
+  const Eigen::Vector2d sub = SubPixel(s, best, &interpolated);
   rep->found = true;
-  rep->shift_m = {(best_c + sub_c) * res, -(best_r + sub_r) * res};
+  rep->shift_m = {(best_c + sub.x()) * res, -(best_r + sub.y()) * res};
   rep->refine_s = Seconds(t1);
 
   // --- score-map analysis
@@ -742,173 +963,10 @@ bool MatchMosaic(const SearchOptions& so, const AnalysisOptions& ao, const Orbit
   an.at_border = best_c <= fr.c_min || best_c >= fr.c_max || best_r <= fr.r_min ||
                  best_r >= fr.r_max;
   an.median = MedianOfFinite(cmap);
-  // The winner's coarse cell: the best of the cells around best / f.
-  const int wc = static_cast<int>(std::floor(double(best_c) / f + 0.5)) - cr.c_min;
-  const int wr = static_cast<int>(std::floor(double(best_r) / f + 0.5)) - cr.r_min;
-  int pc = -1, pr = -1;
-  float pv = -std::numeric_limits<float>::infinity();
-  for (int i = -1; i <= 1; ++i)
-    for (int j = -1; j <= 1; ++j) {
-      const int r = wr + i, c = wc + j;
-      if (r >= 0 && r < nr && c >= 0 && c < nc && cmap(r, c) > pv) {
-        pv = cmap(r, c);
-        pc = c;
-        pr = r;
-      }
-    }
-  cv::Mat1b lobe(nr, nc, uchar(0));
-  if (pc >= 0) {
-    an.coarse_peak = pv;
-    const float level = static_cast<float>(an.median + ao.lobe_level * (pv - an.median));
-    std::vector<std::pair<int, int>> stack{{pr, pc}};
-    lobe(pr, pc) = 1;
-    double n = 0, mc = 0, mr = 0, mcc = 0, mrr = 0, mcr = 0;
-    while (!stack.empty()) {
-      const auto [r, c] = stack.back();
-      stack.pop_back();
-      n += 1;
-      mc += c;
-      mr += r;
-      mcc += double(c) * c;
-      mrr += double(r) * r;
-      mcr += double(c) * r;
-      for (int i = -1; i <= 1; ++i)
-        for (int j = -1; j <= 1; ++j) {
-          const int rr = r + i, cc = c + j;
-          if (rr < 0 || rr >= nr || cc < 0 || cc >= nc || lobe(rr, cc)) continue;
-          if (cmap(rr, cc) >= level) {
-            lobe(rr, cc) = 1;
-            stack.push_back({rr, cc});
-          }
-        }
-    }
-    const double cell = res * f;
-    an.lobe_area_m2 = n * cell * cell;
-    mc /= n;
-    mr /= n;
-    Eigen::Matrix2d m2;
-    m2 << mcc / n - mc * mc + 1.0 / 12, mcr / n - mc * mr, mcr / n - mc * mr,
-        mrr / n - mr * mr + 1.0 / 12;
-    // In world metres (x = col, y = -row).
-    an.lobe_moments << m2(0, 0), -m2(0, 1), -m2(1, 0), m2(1, 1);
-    an.lobe_moments *= cell * cell;
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(m2);
-    an.lobe_elongation = std::sqrt(std::max(es.eigenvalues()(1), 1e-12) /
-                                   std::max(es.eigenvalues()(0), 1e-12));
-    // Second peak on the coarse map: best local maximum outside the main
-    // lobe (dilated by a cell). Reported; the low frequencies that dominate
-    // the coarse level make it a noisy measure of ambiguity.
-    cv::Mat1b grown;
-    cv::dilate(lobe, grown, cv::Mat());
-    an.coarse_second_peak = an.median;
-    for (const Cell& m : maxima)
-      if (!grown(m.r, m.c)) {
-        an.coarse_second_peak = m.score;
-        break;
-      }
-  }
-  // Second peak at full resolution: the best other refined candidate away
-  // from the winner. Distinctness compares it with the winner, relative to
-  // the background (the coarse map's median).
-  an.second_peak = an.median;
-  for (const Cell& k : refined) {
-    const double d = std::hypot(k.c - best_c, k.r - best_r) * res;
-    if (d > so.candidate_separation_m && k.score > an.second_peak) {
-      an.second_peak = k.score;
-      an.second_offset_m = {(k.c - best_c) * res, -(k.r - best_r) * res};
-    }
-  }
-  {
-    const double prominence = best - an.median;
-    an.distinctness = prominence > 0 ? (best - an.second_peak) / prominence : 0.0;
-  }
-  // Margin over the runner-up, sample by sample: paired t statistic of the
-  // per-sample ZNCC differences (winner - runner-up) over the samples scored
-  // at both. Large when most samples prefer the winner, whatever the level
-  // of the scores.
-  an.margin_t = std::numeric_limits<double>::infinity();
-  if (an.second_offset_m.norm() > 0) {
-    std::vector<float> zw, zs;
-    fine_scorer.Score(best_c, best_r, nullptr, &zw);
-    fine_scorer.Score(best_c + static_cast<int>(std::lround(an.second_offset_m.x() / res)),
-                      best_r - static_cast<int>(std::lround(an.second_offset_m.y() / res)), nullptr,
-                      &zs);
-    double sd = 0, sdd = 0;
-    int n = 0;
-    for (size_t k = 0; k < zw.size(); ++k)
-      if (std::isfinite(zw[k]) && std::isfinite(zs[k])) {
-        const double d = zw[k] - zs[k];
-        sd += d;
-        sdd += d * d;
-        ++n;
-      }
-    if (n >= 2) {
-      const double mean = sd / n, var = std::max((sdd - n * mean * mean) / (n - 1), 1e-12);
-      an.margin_t = mean / std::sqrt(var / n);
-    } else {
-      an.margin_t = 0;
-    }
-  }
-  // Covariance from the peak's shape (docs/dicor.md): the curvature A of a
-  // quadratic fit of the fine scores over +-2 px, Cov = scale (1 - s) /
-  // (s n) A^-1 with n the samples, plus a share of the main lobe's second
-  // moments (which see a ridge the fit may miss), plus a floor.
-  Eigen::Matrix<double, 6, 6> ntn = Eigen::Matrix<double, 6, 6>::Zero();
-  Eigen::Matrix<double, 6, 1> nts = Eigen::Matrix<double, 6, 1>::Zero();
-  int fit_points = 0;
-  for (int i = -2; i <= 2; ++i)
-    for (int j = -2; j <= 2; ++j) {
-      const double v = s(j, i);
-      if (!std::isfinite(v)) continue;
-      const double x = j * res, y = -i * res;  // metres, world axes
-      Eigen::Matrix<double, 6, 1> phi;
-      phi << 1, x, y, x * x, x * y, y * y;
-      ntn += phi * phi.transpose();
-      nts += phi * v;
-      ++fit_points;
-    }
-  // Per principal direction of the fit: a direction without curvature (a
-  // ridge, a saddle) gets an unbounded variance, a curved one k / lambda.
-  constexpr double kUnbounded = 1e4;  // m^2
-  an.covariance = kUnbounded * Eigen::Matrix2d::Identity();
-  if (fit_points >= 12 && best > 0 && best < 1) {
-    const Eigen::Matrix<double, 6, 1> q = ntn.ldlt().solve(nts);
-    Eigen::Matrix2d a_m;  // -Hessian of the score, per m^2
-    a_m << -2 * q(3), -q(4), -q(4), -2 * q(5);
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> ea(a_m);
-    const double k = ao.covariance_scale * (1.0 - best) / (best * fine.count());
-    Eigen::Vector2d var;
-    for (int i = 0; i < 2; ++i) {
-      const double lambda = ea.eigenvalues()(i);
-      var(i) = lambda > k / kUnbounded ? k / lambda : kUnbounded;
-    }
-    an.covariance = ea.eigenvectors() * var.asDiagonal() * ea.eigenvectors().transpose();
-  }
-  an.covariance += ao.lobe_covariance_scale * an.lobe_moments +
-                   ao.min_sigma_m * ao.min_sigma_m * Eigen::Matrix2d::Identity();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> ec(an.covariance);
-  an.max_sigma_m = std::sqrt(std::max(ec.eigenvalues()(1), 0.0));
-
-  if (an.peak_score < ao.min_peak_score)
-    an.reject_reason = Fmt("weak optimum: mean ZNCC %.3f < %.3f", an.peak_score, ao.min_peak_score);
-  else if (an.at_border)
-    an.reject_reason = "optimum on the border of the search window";
-  else if (an.margin_t < ao.min_margin_t)
-    an.reject_reason = Fmt("ambiguous optimum: a second peak %.1f m away scores %.3f against %.3f "
-                           "(margin t %.1f < %.1f)",
-                           an.second_offset_m.norm(), an.second_peak, an.peak_score, an.margin_t,
-                           ao.min_margin_t);
-  else if (an.distinctness < ao.min_distinctness)
-    an.reject_reason = Fmt("ambiguous optimum: a second peak %.1f m away scores %.3f against %.3f "
-                           "(distinctness %.2f)",
-                           an.second_offset_m.norm(), an.second_peak, an.peak_score,
-                           an.distinctness);
-  else if (an.lobe_area_m2 > ao.max_lobe_area_m2)
-    an.reject_reason = Fmt("spread optimum: near-optimal region %.1f m^2 > %.1f m^2",
-                           an.lobe_area_m2, ao.max_lobe_area_m2);
-  else if (an.max_sigma_m > ao.max_sigma_m)
-    an.reject_reason = Fmt("uncertain optimum: largest std %.2f m > %.2f m", an.max_sigma_m,
-                           ao.max_sigma_m);
+  AnalyseLobe(cmap, maxima, cr, f, res, best_c, best_r, ao, &an);
+  AnalyseRunnerUp(refined, fine_scorer, res, best_c, best_r, best, so.candidate_separation_m, &an);
+  PeakCovariance(s, res, best, fine.count(), ao, &an);
+  an.reject_reason = RejectReason(an, ao);
   rep->analysis_s = Seconds(t2);
   return true;
 }
