@@ -246,58 +246,64 @@ void RockExtractionOptions::Check() const {
           position_sigma_per_m2);
 }
 
-std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionOptions& o,
-                                        RockExtractionReport* report_out, RockExtractionDebug* debug) {
-  o.Check();
-  dem.georef.Validate("local DEM");
-  if (dem.data.rows != dem.georef.height || dem.data.cols != dem.georef.width)
-    throw Error("ExtractRocks: DEM data is " + std::to_string(dem.data.cols) + "x" +
-                std::to_string(dem.data.rows) + " but its georef says " +
-                std::to_string(dem.georef.width) + "x" + std::to_string(dem.georef.height));
-  RockExtractionReport report;
-  std::vector<RockCandidate> out;
-  const auto t0 = Clock::now();
-  const int width = dem.data.cols, height = dem.data.rows;
-  const double res = dem.georef.resolution_m;
-  const double x0 = dem.georef.x0 + 0.5 * res;  // x of column 0's centre
-  const double y0 = dem.georef.y0 - 0.5 * res;  // y of row 0's centre
-  const int cs = std::max(2, static_cast<int>(std::lround(o.cell_size_m / res)));
-  const int gc = (width + cs - 1) / cs, gr = (height + cs - 1) / cs;
-  const int ncell = gc * gr;
-  report.cells = ncell;
-  auto cell_cx = [&](int i) { return x0 + ((i + 0.5) * cs - 0.5) * res; };
-  auto cell_cy = [&](int j) { return y0 - ((j + 0.5) * cs - 0.5) * res; };
-  const double sx = o.sensor_in_level.x(), sy = o.sensor_in_level.y();
-  const float model0 = static_cast<float>(o.noise.sigma0_m), model2 = static_cast<float>(o.noise.per_m2);
-  auto finish = [&]() {
-    report.candidates = static_cast<int>(out.size());
-    if (report.valid_pixels == 0)
-      report.message = "no valid DEM pixel";
-    else if (report.fitted_cells == 0)
-      report.message = "no cell with enough valid pixels for a ground plane";
-    else if (out.empty())
-      report.message = "no blob meets the rock requirements (" + std::to_string(report.blobs) + " blobs)";
-    report.total_ms = Ms(t0, Clock::now());
-    if (report_out) *report_out = report;
-    return out;
-  };
+namespace {
 
+// The DEM's cell grid: geometry, the per-column and per-row offsets, and
+// the valid points of each cell, contiguous per cell (offsets into points).
+struct CellGrid {
+  int width = 0, height = 0;
+  double res = 0, x0 = 0, y0 = 0;  // x0, y0: the centre of pixel (0, 0)
+  int cs = 0, gc = 0, gr = 0, ncell = 0;  // cell size (px), cells per row and column
+  double sx = 0, sy = 0;                  // the sensor, in L
   // Per column / row: offset to the cell centre, squared offset to the sensor.
-  std::vector<float> col_dx(width), col_ex2(width), row_dy(height), row_ey2(height);
-  std::vector<int> col_cell(width);
-  for (int c = 0; c < width; ++c) {
-    col_cell[c] = c / cs;
-    col_dx[c] = static_cast<float>(x0 + c * res - cell_cx(c / cs));
-    col_ex2[c] = static_cast<float>((x0 + c * res - sx) * (x0 + c * res - sx));
-  }
-  for (int r = 0; r < height; ++r) {
-    row_dy[r] = static_cast<float>(y0 - r * res - cell_cy(r / cs));
-    row_ey2[r] = static_cast<float>((y0 - r * res - sy) * (y0 - r * res - sy));
-  }
+  std::vector<float> col_dx, col_ex2, row_dy, row_ey2;
+  std::vector<int> col_cell;
+  std::vector<int> offsets;
+  std::vector<CellPoint> points;
+  int rmin = 0, rmax = -1, cmin = 0, cmax = -1;  // bounding box of the valid pixels
+  double cell_cx(int i) const { return x0 + ((i + 0.5) * cs - 0.5) * res; }
+  double cell_cy(int j) const { return y0 - ((j + 0.5) * cs - 0.5) * res; }
+};
 
-  // -- grid creation: the valid points of each cell, contiguous per cell; the
-  // bounding box of the valid pixels.
-  std::vector<int> offsets(ncell + 1, 0);
+CellGrid MakeGrid(const Raster& dem, const RockExtractionOptions& o) {
+  CellGrid g;
+  g.width = dem.data.cols;
+  g.height = dem.data.rows;
+  g.res = dem.georef.resolution_m;
+  g.x0 = dem.georef.x0 + 0.5 * g.res;
+  g.y0 = dem.georef.y0 - 0.5 * g.res;
+  g.cs = std::max(2, static_cast<int>(std::lround(o.cell_size_m / g.res)));
+  g.gc = (g.width + g.cs - 1) / g.cs;
+  g.gr = (g.height + g.cs - 1) / g.cs;
+  g.ncell = g.gc * g.gr;
+  g.sx = o.sensor_in_level.x();
+  g.sy = o.sensor_in_level.y();
+  const double res = g.res, x0 = g.x0, y0 = g.y0, sx = g.sx, sy = g.sy;
+  const int cs = g.cs;
+  g.col_dx.resize(g.width);
+  g.col_ex2.resize(g.width);
+  g.row_dy.resize(g.height);
+  g.row_ey2.resize(g.height);
+  g.col_cell.resize(g.width);
+  for (int c = 0; c < g.width; ++c) {
+    g.col_cell[c] = c / cs;
+    g.col_dx[c] = static_cast<float>(x0 + c * res - g.cell_cx(c / cs));
+    g.col_ex2[c] = static_cast<float>((x0 + c * res - sx) * (x0 + c * res - sx));
+  }
+  for (int r = 0; r < g.height; ++r) {
+    g.row_dy[r] = static_cast<float>(y0 - r * res - g.cell_cy(r / cs));
+    g.row_ey2[r] = static_cast<float>((y0 - r * res - sy) * (y0 - r * res - sy));
+  }
+  return g;
+}
+
+// The valid points of each cell and their bounding box; the number of valid
+// pixels.
+int CollectPoints(const Raster& dem, CellGrid* grid) {
+  CellGrid& g = *grid;
+  const int width = g.width, height = g.height, cs = g.cs, gc = g.gc, ncell = g.ncell;
+  g.offsets.assign(ncell + 1, 0);
+  std::vector<int>& offsets = g.offsets;
   int rmin = height, rmax = -1, cmin = width, cmax = -1;
   for (int r = 0; r < height; ++r) {
     const float* z = dem.data.ptr<float>(r);
@@ -305,7 +311,7 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
     int nrow = 0;
     for (int c = 0; c < width; ++c)
       if (std::isfinite(z[c])) {
-        ++row_cells[col_cell[c]];
+        ++row_cells[g.col_cell[c]];
         ++nrow;
         cmin = std::min(cmin, c);
         cmax = std::max(cmax, c);
@@ -316,32 +322,31 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
     }
   }
   for (int k = 0; k < ncell; ++k) offsets[k + 1] += offsets[k];
-  report.valid_pixels = offsets[ncell];
-  if (report.valid_pixels == 0) {
-    report.grid_ms = Ms(t0, Clock::now());
-    return finish();
+  g.rmin = rmin, g.rmax = rmax, g.cmin = cmin, g.cmax = cmax;
+  if (offsets[ncell] == 0) return 0;
+  g.points.resize(offsets[ncell]);
+  std::vector<int> fill(offsets.begin(), offsets.end() - 1);
+  for (int r = rmin; r <= rmax; ++r) {
+    const float* z = dem.data.ptr<float>(r);
+    int* frow = fill.data() + (r / cs) * gc;
+    const float dy = g.row_dy[r];
+    for (int c = cmin; c <= cmax; ++c)
+      if (std::isfinite(z[c])) g.points[frow[g.col_cell[c]]++] = {g.col_dx[c], dy, z[c]};
   }
-  std::vector<CellPoint> points(offsets[ncell]);
-  {
-    std::vector<int> fill(offsets.begin(), offsets.end() - 1);
-    for (int r = rmin; r <= rmax; ++r) {
-      const float* z = dem.data.ptr<float>(r);
-      int* frow = fill.data() + (r / cs) * gc;
-      const float dy = row_dy[r];
-      for (int c = cmin; c <= cmax; ++c)
-        if (std::isfinite(z[c])) points[frow[col_cell[c]]++] = {col_dx[c], dy, z[c]};
-    }
-  }
-  const auto t1 = Clock::now();
-  report.grid_ms = Ms(t0, t1);
+  return offsets[ncell];
+}
 
-  // -- plane fitting: one RANSAC ground plane per cell, grown into a
-  // quadratic over the cell and its margin for ground_model kQuadratic.
-  std::vector<Surface> planes(ncell);
-  std::vector<float> scratch;
+// One RANSAC ground plane per cell, grown into a quadratic over the cell
+// and its margin for ground_model kQuadratic; the cells fitted in *fitted.
+std::vector<Surface> FitGround(const CellGrid& g, const RockExtractionOptions& o, std::vector<float>* scratch,
+                               int* fitted) {
+  const int gc = g.gc, gr = g.gr, cs = g.cs;
+  const std::vector<int>& offsets = g.offsets;
+  const std::vector<CellPoint>& points = g.points;
+  std::vector<Surface> planes(g.ncell);
   std::vector<CellPoint> window;
   const int full_cell = cs * cs;
-  const double cell_m = cs * res;
+  const double cell_m = cs * g.res;
   const float half_window = static_cast<float>(0.5 * cell_m + o.ground_margin_m);
   const int ls_stride_full = RefitStride(full_cell, o.plane);
   for (int j = 0; j < gr; ++j)
@@ -349,12 +354,12 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
       const int k = j * gc + i;
       const int n = offsets[k + 1] - offsets[k];
       if (n < o.min_cell_points || n < o.min_cell_valid_fraction * full_cell) continue;
-      const double range = std::hypot(cell_cx(i) - sx, cell_cy(j) - sy);
+      const double range = std::hypot(g.cell_cx(i) - g.sx, g.cell_cy(j) - g.sy);
       const double tau = std::max(o.plane.inlier_threshold_m, o.plane.inlier_threshold_sigmas * o.noise.Sigma(range));
       const CellPoint* pts = points.data() + offsets[k];
-      planes[k] = FitCellPlane(pts, n, tau, o.plane, 0x9E3779B9u + k, &scratch);
+      planes[k] = FitCellPlane(pts, n, tau, o.plane, 0x9E3779B9u + k, scratch);
       if (!planes[k].valid) continue;
-      ++report.fitted_cells;
+      ++*fitted;
       if (o.ground_model != GroundModel::kQuadratic) continue;
       // The window's points in this cell's coordinates, every few pixels.
       window.clear();
@@ -367,21 +372,47 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
             if (std::abs(q.dx) <= half_window && std::abs(q.dy) <= half_window) window.push_back(q);
           }
         }
-      if (FitQuadratic(window, tau, o.plane.max_slope, o.quadratic_iterations, &scratch, &planes[k]))
-        planes[k].sigma = ResidualSpread(pts, n, ScoreStride(n, o.plane), planes[k], &scratch);
+      if (FitQuadratic(window, tau, o.plane.max_slope, o.quadratic_iterations, scratch, &planes[k]))
+        planes[k].sigma = ResidualSpread(pts, n, ScoreStride(n, o.plane), planes[k], scratch);
     }
-  const auto t2 = Clock::now();
-  report.plane_ms = Ms(t1, t2);
+  return planes;
+}
 
-  // -- blob detection, on the bounding box of the valid pixels.
+// The heights above the ground and the rock mask, on the bounding box of
+// the valid pixels, with what the thresholds read.
+struct HeightMap {
+  cv::Mat1f hmap;
+  cv::Mat1b mask;
+  std::vector<float> cell_sigma;  // per cell, the ground's noise (-1: no plane)
+  float max_r2 = 0, h_thr = 0, k_thr = 0, model0 = 0, model2 = 0;
+  // Whether a pixel of height h at squared range r2 over ground of noise
+  // cell_sigma is rock.
+  bool Rock(float h, float r2, float cell_sigma) const {
+    if (r2 > max_r2) return false;
+    return h >= k_thr * std::max(cell_sigma, model0 + model2 * r2);
+  }
+};
+
+// Height above the blended planes and the first mask. Per row, the
+// surfaces of the two cell rows are reduced to a quadratic along x (their y
+// terms are constant along the row); invalid ones get zero weight.
+HeightMap HeightsAboveGround(const Raster& dem, const CellGrid& g, const std::vector<Surface>& planes,
+                             const RockExtractionOptions& o) {
+  const int width = g.width, cs = g.cs, gc = g.gc, gr = g.gr;
+  const int rmin = g.rmin, rmax = g.rmax, cmin = g.cmin, cmax = g.cmax;
+  const double res = g.res, x0 = g.x0, y0 = g.y0;
   const int rw = cmax - cmin + 1, rh = rmax - rmin + 1;
-  cv::Mat1f hmap(rh, rw, std::numeric_limits<float>::quiet_NaN());
-  cv::Mat1b mask(rh, rw, static_cast<uchar>(0));
-  std::vector<float> cell_sigma(ncell, -1.f);
-  for (int k = 0; k < ncell; ++k)
-    if (planes[k].valid) cell_sigma[k] = static_cast<float>(planes[k].sigma);
-  const float max_r2 = static_cast<float>(std::pow(o.max_range_m + 0.5 * o.max_diameter_m, 2));
-  const float h_thr = static_cast<float>(o.height_threshold_m), k_thr = static_cast<float>(o.height_threshold_sigmas);
+  HeightMap hm;
+  hm.hmap = cv::Mat1f(rh, rw, std::numeric_limits<float>::quiet_NaN());
+  hm.mask = cv::Mat1b(rh, rw, static_cast<uchar>(0));
+  hm.cell_sigma.assign(g.ncell, -1.f);
+  for (int k = 0; k < g.ncell; ++k)
+    if (planes[k].valid) hm.cell_sigma[k] = static_cast<float>(planes[k].sigma);
+  hm.max_r2 = static_cast<float>(std::pow(o.max_range_m + 0.5 * o.max_diameter_m, 2));
+  hm.h_thr = static_cast<float>(o.height_threshold_m);
+  hm.k_thr = static_cast<float>(o.height_threshold_sigmas);
+  hm.model0 = static_cast<float>(o.noise.sigma0_m);
+  hm.model2 = static_cast<float>(o.noise.per_m2);
   // Column-wise blending data: neighbouring cell columns and weights.
   std::vector<int> col_i0(width), col_i1(width);
   std::vector<float> col_fu(width), col_dx0(width), col_dx1(width);
@@ -395,24 +426,21 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
     col_i0[c] = i0;
     col_i1[c] = i1;
     col_fu[c] = static_cast<float>(fu);
-    col_dx0[c] = static_cast<float>(x0 + c * res - cell_cx(i0));
-    col_dx1[c] = static_cast<float>(x0 + c * res - cell_cx(i1));
+    col_dx0[c] = static_cast<float>(x0 + c * res - g.cell_cx(i0));
+    col_dx1[c] = static_cast<float>(x0 + c * res - g.cell_cx(i1));
   }
-  // Height above the blended planes; first mask. Per row, the surfaces of
-  // the two cell rows are reduced to a quadratic along x (their y terms are
-  // constant along the row); invalid ones get zero weight.
   std::vector<float> pq0(gc), pa0(gc), po0(gc), ps0(gc), pv0(gc), pq1(gc), pa1(gc), po1(gc), ps1(gc), pv1(gc);
   for (int r = rmin; r <= rmax; ++r) {
     const float* z = dem.data.ptr<float>(r);
-    float* hrow = hmap.ptr<float>(r - rmin) - cmin;
-    uchar* mrow = mask.ptr<uchar>(r - rmin) - cmin;
+    float* hrow = hm.hmap.ptr<float>(r - rmin) - cmin;
+    uchar* mrow = hm.mask.ptr<uchar>(r - rmin) - cmin;
     const double v = (r + 0.5) / cs - 0.5;
     int j0 = static_cast<int>(std::floor(v));
     float fv = static_cast<float>(v - j0);
     int j1 = j0 + 1;
     if (j0 < 0) { j0 = 0; fv = 0; }
     if (j1 >= gr) j1 = gr - 1;
-    const double dy0 = y0 - r * res - cell_cy(j0), dy1 = y0 - r * res - cell_cy(j1);
+    const double dy0 = y0 - r * res - g.cell_cy(j0), dy1 = y0 - r * res - g.cell_cy(j1);
     bool any = false;
     for (int i = 0; i < gc; ++i) {
       const Surface& q0 = planes[j0 * gc + i];
@@ -430,7 +458,7 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
       any |= q0.valid || q1.valid;
     }
     if (!any) continue;
-    const float ey2 = row_ey2[r];
+    const float ey2 = g.row_ey2[r];
     for (int c = cmin; c <= cmax; ++c) {
       if (!std::isfinite(z[c])) continue;
       const int i0 = col_i0[c], i1 = col_i1[c];
@@ -453,100 +481,194 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
       }
       const float h = z[c] - acc / wsum;
       hrow[c] = h;
-      if (h < h_thr) continue;
-      const float r2 = col_ex2[c] + ey2;
-      if (r2 > max_r2) continue;
-      const float sigma = std::max(sacc / wsum, model0 + model2 * r2);
-      if (h >= k_thr * sigma) mrow[c] = 255;
+      if (h < hm.h_thr) continue;
+      if (hm.Rock(h, g.col_ex2[c] + ey2, sacc / wsum)) mrow[c] = 255;
     }
   }
+  return hm;
+}
 
-  // Local ground refinement: the planes do not follow relief shorter than a
-  // cell (micro-relief). The mean residual of the ground pixels (not rock, as
-  // far as the first mask says) over ground_window_m, computed on blocks of
-  // 3x3 pixels, is subtracted; the noise is re-estimated per cell; the
-  // threshold is applied again.
-  if (o.ground_window_m > 0) {
-    const int b = 3;
-    const int bw = (rw + b - 1) / b, bh = (rh + b - 1) / b;
-    cv::Mat1b near_rock;
-    cv::dilate(mask, near_rock, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
-    cv::Mat1f e(bh, bw, 0.f), m(bh, bw, 0.f);
-    for (int r = 0; r < rh; ++r) {
-      const float* hrow = hmap.ptr<float>(r);
-      const uchar* nr = near_rock.ptr<uchar>(r);
-      float* er = e.ptr<float>(r / b);
-      float* mr = m.ptr<float>(r / b);
-      for (int c = 0; c < rw; ++c)
-        if (!nr[c] && std::isfinite(hrow[c])) {
-          er[c / 3] += hrow[c];
-          mr[c / 3] += 1.f;
-        }
+// Local ground refinement: the planes do not follow relief shorter than a
+// cell (micro-relief). The mean residual of the ground pixels (not rock, as
+// far as the first mask says) over ground_window_m, computed on blocks of
+// 3x3 pixels, is subtracted; the noise is re-estimated per cell; the
+// threshold is applied again.
+void RefineLocalGround(const CellGrid& g, const std::vector<Surface>& planes, const RockExtractionOptions& o,
+                       std::vector<float>* scratch, HeightMap* hm) {
+  const int cs = g.cs, gc = g.gc, gr = g.gr;
+  const int rmin = g.rmin, rmax = g.rmax, cmin = g.cmin, cmax = g.cmax;
+  const int rw = cmax - cmin + 1, rh = rmax - rmin + 1;
+  cv::Mat1f& hmap = hm->hmap;
+  cv::Mat1b& mask = hm->mask;
+  const int b = 3;
+  const int bw = (rw + b - 1) / b, bh = (rh + b - 1) / b;
+  cv::Mat1b near_rock;
+  cv::dilate(mask, near_rock, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+  cv::Mat1f e(bh, bw, 0.f), m(bh, bw, 0.f);
+  for (int r = 0; r < rh; ++r) {
+    const float* hrow = hmap.ptr<float>(r);
+    const uchar* nr = near_rock.ptr<uchar>(r);
+    float* er = e.ptr<float>(r / b);
+    float* mr = m.ptr<float>(r / b);
+    for (int c = 0; c < rw; ++c)
+      if (!nr[c] && std::isfinite(hrow[c])) {
+        er[c / 3] += hrow[c];
+        mr[c / 3] += 1.f;
+      }
+  }
+  const int kb = std::max(1, 2 * static_cast<int>(std::lround(0.5 * o.ground_window_m / (b * g.res))) + 1);
+  cv::boxFilter(e, e, -1, cv::Size(kb, kb), cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+  cv::boxFilter(m, m, -1, cv::Size(kb, kb), cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
+  const float min_support = 0.25f * kb * kb * b * b;
+  std::vector<float> corr(bw);
+  std::vector<int> col_block(rw);
+  for (int c = 0; c < rw; ++c) col_block[c] = c / b;
+  for (int r = 0; r < rh; ++r) {
+    if (r % b == 0) {
+      const float* er = e.ptr<float>(r / b);
+      const float* mr = m.ptr<float>(r / b);
+      for (int k = 0; k < bw; ++k) corr[k] = mr[k] >= min_support ? er[k] / mr[k] : 0.f;
     }
-    const int kb = std::max(1, 2 * static_cast<int>(std::lround(0.5 * o.ground_window_m / (b * res))) + 1);
-    cv::boxFilter(e, e, -1, cv::Size(kb, kb), cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
-    cv::boxFilter(m, m, -1, cv::Size(kb, kb), cv::Point(-1, -1), false, cv::BORDER_CONSTANT);
-    const float min_support = 0.25f * kb * kb * b * b;
-    std::vector<float> corr(bw);
-    std::vector<int> col_block(rw);
-    for (int c = 0; c < rw; ++c) col_block[c] = c / b;
-    for (int r = 0; r < rh; ++r) {
-      if (r % b == 0) {
-        const float* er = e.ptr<float>(r / b);
-        const float* mr = m.ptr<float>(r / b);
-        for (int k = 0; k < bw; ++k) corr[k] = mr[k] >= min_support ? er[k] / mr[k] : 0.f;
+    float* hrow = hmap.ptr<float>(r);
+    for (int c = 0; c < rw; ++c) hrow[c] -= corr[col_block[c]];  // NaN stays NaN
+  }
+  // Noise per cell: robust spread of the refined heights of ground pixels.
+  for (int j = 0; j < gr; ++j)
+    for (int i = 0; i < gc; ++i) {
+      if (!planes[j * gc + i].valid) continue;
+      scratch->clear();
+      const int r0 = std::max(j * cs, rmin), r1 = std::min((j + 1) * cs, rmax + 1);
+      const int c0 = std::max(i * cs, cmin), c1 = std::min((i + 1) * cs, cmax + 1);
+      for (int r = r0; r < r1; r += 2) {
+        const float* hrow = hmap.ptr<float>(r - rmin) - cmin;
+        const uchar* nr = near_rock.ptr<uchar>(r - rmin) - cmin;
+        for (int c = c0; c < c1; c += 2)
+          if (!nr[c] && std::isfinite(hrow[c])) scratch->push_back(std::abs(hrow[c]));
       }
-      float* hrow = hmap.ptr<float>(r);
-      for (int c = 0; c < rw; ++c) hrow[c] -= corr[col_block[c]];  // NaN stays NaN
+      if (scratch->size() < 8) continue;
+      std::nth_element(scratch->begin(), scratch->begin() + scratch->size() / 2, scratch->end());
+      hm->cell_sigma[j * gc + i] = 1.4826f * (*scratch)[scratch->size() / 2];
     }
-    // Noise per cell: robust spread of the refined heights of ground pixels.
-    for (int j = 0; j < gr; ++j)
-      for (int i = 0; i < gc; ++i) {
-        if (!planes[j * gc + i].valid) continue;
-        scratch.clear();
-        const int r0 = std::max(j * cs, rmin), r1 = std::min((j + 1) * cs, rmax + 1);
-        const int c0 = std::max(i * cs, cmin), c1 = std::min((i + 1) * cs, cmax + 1);
-        for (int r = r0; r < r1; r += 2) {
-          const float* hrow = hmap.ptr<float>(r - rmin) - cmin;
-          const uchar* nr = near_rock.ptr<uchar>(r - rmin) - cmin;
-          for (int c = c0; c < c1; c += 2)
-            if (!nr[c] && std::isfinite(hrow[c])) scratch.push_back(std::abs(hrow[c]));
-        }
-        if (scratch.size() < 8) continue;
-        std::nth_element(scratch.begin(), scratch.begin() + scratch.size() / 2, scratch.end());
-        cell_sigma[j * gc + i] = 1.4826f * scratch[scratch.size() / 2];
-      }
-    for (int r = rmin; r <= rmax; ++r) {
-      const float* hrow = hmap.ptr<float>(r - rmin) - cmin;
-      uchar* mrow = mask.ptr<uchar>(r - rmin) - cmin;
-      const float* crow = cell_sigma.data() + (r / cs) * gc;
-      const float ey2 = row_ey2[r];
-      for (int c = cmin; c <= cmax; ++c) {
-        mrow[c] = 0;
-        if (!(hrow[c] >= h_thr)) continue;  // also skips NaN
-        const float r2 = col_ex2[c] + ey2;
-        if (r2 > max_r2) continue;
-        const float sigma = std::max(crow[col_cell[c]], model0 + model2 * r2);
-        if (hrow[c] >= k_thr * sigma) mrow[c] = 255;
-      }
+  for (int r = rmin; r <= rmax; ++r) {
+    const float* hrow = hmap.ptr<float>(r - rmin) - cmin;
+    uchar* mrow = mask.ptr<uchar>(r - rmin) - cmin;
+    const float* crow = hm->cell_sigma.data() + (r / cs) * gc;
+    const float ey2 = g.row_ey2[r];
+    for (int c = cmin; c <= cmax; ++c) {
+      mrow[c] = 0;
+      if (!(hrow[c] >= hm->h_thr)) continue;  // also skips NaN
+      if (hm->Rock(hrow[c], g.col_ex2[c] + ey2, crow[g.col_cell[c]])) mrow[c] = 255;
     }
   }
-  if (o.opening_size_px > 1) {
-    // The opening: the union of the k x k squares inside the mask. OpenCV
-    // places the kernel by its anchor in the erosion and in the dilation
-    // alike (cv::morphologyEx too), so with an even k the dilation takes the
-    // reflected anchor: with the same one the mask comes out a pixel up and
-    // left of the heights, and blobs read their neighbours' heights (NaN
-    // ones at the DEM's edges).
-    const int k = o.opening_size_px;
-    const int a = k % 2 == 0 ? k / 2 - 1 : k / 2;
-    const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k));
-    cv::erode(mask, mask, square, cv::Point(a, a));
-    cv::dilate(mask, mask, square, cv::Point(k - 1 - a, k - 1 - a));
+}
+
+// The opening: the union of the k x k squares inside the mask. OpenCV
+// places the kernel by its anchor in the erosion and in the dilation alike
+// (cv::morphologyEx too), so with an even k the dilation takes the
+// reflected anchor: with the same one the mask comes out a pixel up and
+// left of the heights, and blobs read their neighbours' heights (NaN ones
+// at the DEM's edges).
+void OpenMask(int k, cv::Mat1b* mask) {
+  const int a = k % 2 == 0 ? k / 2 - 1 : k / 2;
+  const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k));
+  cv::erode(*mask, *mask, square, cv::Point(a, a));
+  cv::dilate(*mask, *mask, square, cv::Point(k - 1 - a, k - 1 - a));
+}
+
+// A blob's candidate: its height-weighted centre, its diameter across the
+// line of sight, height, shape and noise (the pixels of `blob` index the
+// height map's box, rw wide).
+RockCandidate MeasureBlob(const std::vector<int>& blob, const CellGrid& g, const HeightMap& hm,
+                          const RockExtractionOptions& o) {
+  const int rmin = g.rmin, cmin = g.cmin;
+  const int rw = g.cmax - cmin + 1, rh = g.rmax - rmin + 1;
+  const double res = g.res;
+  const cv::Mat1f& hmap = hm.hmap;
+  const cv::Mat1b& mask = hm.mask;
+  double sw = 0, swx = 0, swy = 0, sxs = 0, sys = 0, sxx = 0, syy = 0, sxy = 0, hmax = 0, smax = 0;
+  double rim_sum = 0;
+  int rim_n = 0;
+  for (const int p : blob) {
+    const int lr = p / rw, lc = p % rw;
+    auto ground = [&](int r, int c) { return r < 0 || r >= rh || c < 0 || c >= rw || !mask(r, c); };
+    if (ground(lr - 1, lc) || ground(lr + 1, lc) || ground(lr, lc - 1) || ground(lr, lc + 1)) {
+      rim_sum += hmap(lr, lc);
+      ++rim_n;
+    }
+    const int rr = p / rw + rmin, cc = p % rw + cmin;
+    const double x = g.x0 + cc * res, y = g.y0 - rr * res;
+    const double h = hmap(p / rw, p % rw);
+    const float r2 = g.col_ex2[cc] + g.row_ey2[rr];
+    smax = std::max(smax, static_cast<double>(std::max(hm.cell_sigma[(rr / g.cs) * g.gc + cc / g.cs],
+                                                       hm.model0 + hm.model2 * r2)));
+    sw += h;
+    swx += h * x;
+    swy += h * y;
+    sxs += x;
+    sys += y;
+    sxx += x * x;
+    syy += y * y;
+    sxy += x * y;
+    hmax = std::max(hmax, h);
   }
-  // Connected components (8-connectivity) of the sparse mask by flood fill:
-  // the cost follows the rock pixels, not the grid.
-  cv::Mat1b todo = mask.clone();
+  const double n = static_cast<double>(blob.size());
+  const Eigen::Vector2d mean(sxs / n, sys / n);
+  Eigen::Matrix2d cov;
+  cov << sxx / n - mean.x() * mean.x(), sxy / n - mean.x() * mean.y(), sxy / n - mean.x() * mean.y(),
+      syy / n - mean.y() * mean.y();
+  cov += (res * res / 12.0) * Eigen::Matrix2d::Identity();
+  RockCandidate rc;
+  rc.point_in_level = sw > 0 ? Eigen::Vector2d(swx / sw, swy / sw) : mean;
+  const Eigen::Vector2d ray = rc.point_in_level - o.sensor_in_level;
+  rc.range_m = ray.norm();
+  const Eigen::Vector2d across =
+      rc.range_m > 1e-6 ? Eigen::Vector2d(-ray.y(), ray.x()) / rc.range_m : Eigen::Vector2d(0, 1);
+  const double thr = std::max(o.height_threshold_m, o.height_threshold_sigmas * smax);
+  rc.noise_sigma_m = smax;
+  // The blob is the part of the rock above the threshold: for a dome of
+  // height H it is sqrt(1 - (thr/H)^2) of the footprint; undo that.
+  const double grow = hmax > thr ? std::min(1.5, 1.0 / std::sqrt(1.0 - (thr / hmax) * (thr / hmax))) : 1.5;
+  rc.diameter_m = 4.0 * std::sqrt(std::max(0.0, across.dot(cov * across))) * grow;
+  rc.height_m = hmax;
+  rc.area_m2 = n * res * res;
+  rc.rim_ratio = hmax > 0 && rim_n > 0 ? rim_sum / rim_n / hmax : 0;
+  rc.fill_ratio = hmax > 0 ? sw / n / hmax : 0;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
+  rc.elongation = std::sqrt(es.eigenvalues()(1) / std::max(es.eigenvalues()(0), 1e-12));
+  rc.sigma_m = o.position_sigma0_m + o.position_sigma_per_m2 * rc.range_m * rc.range_m;
+  return rc;
+}
+
+// "kept", or the rule a candidate fails (counted in the report).
+const char* Verdict(const RockCandidate& rc, const RockExtractionOptions& o, RockExtractionReport* report) {
+  if (rc.range_m < o.min_range_m || rc.range_m > o.max_range_m) {
+    ++report->rejected_range;
+    return "range";
+  }
+  if (rc.diameter_m < o.min_diameter_m || rc.diameter_m > o.max_diameter_m) {
+    ++report->rejected_size;
+    return "diameter";
+  }
+  if (rc.height_m < o.min_height_m || rc.height_m > o.max_height_m || rc.height_m < o.min_height_ratio * rc.diameter_m ||
+      rc.height_m < o.min_peak_sigmas * rc.noise_sigma_m) {
+    ++report->rejected_height;
+    return "height";
+  }
+  if (rc.elongation > o.max_elongation) {
+    ++report->rejected_shape;
+    return "elongation";
+  }
+  return "kept";
+}
+
+// Connected components (8-connectivity) of the sparse mask by flood fill
+// (the cost follows the rock pixels, not the grid), each measured and
+// judged: the kept ones into *out.
+void ExtractBlobs(const CellGrid& g, const HeightMap& hm, const RockExtractionOptions& o,
+                  RockExtractionReport* report, std::vector<RockCandidate>* out, RockExtractionDebug* debug) {
+  const int rw = g.cmax - g.cmin + 1, rh = g.rmax - g.rmin + 1;
+  const double res = g.res;
+  cv::Mat1b todo = hm.mask.clone();
   std::vector<int> blob, stack;
   for (int r0 = 0; r0 < rh; ++r0) {
     uchar* trow = todo.ptr<uchar>(r0);
@@ -577,94 +699,77 @@ std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionO
           }
         }
       }
-      ++report.blobs;
+      ++report->blobs;
       const int bw = bx1 - bx0 + 1, bh = by1 - by0 + 1;
-      const int area_px = static_cast<int>(blob.size());
       // Cheap pre-rejection on the bounding box: far too big or too small.
       const double box_diag = std::hypot(bw, bh) * res;
       if (box_diag > 2.0 * o.max_diameter_m || std::max(bw, bh) * res < 0.5 * o.min_diameter_m) {
-        ++report.rejected_size;
+        ++report->rejected_size;
         continue;
       }
-      double sw = 0, swx = 0, swy = 0, sxs = 0, sys = 0, sxx = 0, syy = 0, sxy = 0, hmax = 0, smax = 0;
-      double rim_sum = 0;
-      int rim_n = 0;
-      for (const int p : blob) {
-        const int lr = p / rw, lc = p % rw;
-        auto ground = [&](int r, int c) { return r < 0 || r >= rh || c < 0 || c >= rw || !mask(r, c); };
-        if (ground(lr - 1, lc) || ground(lr + 1, lc) || ground(lr, lc - 1) || ground(lr, lc + 1)) {
-          rim_sum += hmap(lr, lc);
-          ++rim_n;
-        }
-        const int rr = p / rw + rmin, cc = p % rw + cmin;
-        const double x = x0 + cc * res, y = y0 - rr * res;
-        const double h = hmap(p / rw, p % rw);
-        const float r2 = col_ex2[cc] + row_ey2[rr];
-        smax = std::max(smax, static_cast<double>(std::max(cell_sigma[(rr / cs) * gc + cc / cs], model0 + model2 * r2)));
-        sw += h;
-        swx += h * x;
-        swy += h * y;
-        sxs += x;
-        sys += y;
-        sxx += x * x;
-        syy += y * y;
-        sxy += x * y;
-        hmax = std::max(hmax, h);
+      const RockCandidate rc = MeasureBlob(blob, g, hm, o);
+      const char* verdict = Verdict(rc, o, report);
+      if (verdict[0] == 'k') out->push_back(rc);
+      if (debug) {
+        debug->blobs.push_back(rc);
+        debug->verdicts.push_back(verdict);
       }
-    const double n = area_px;
-    const Eigen::Vector2d mean(sxs / n, sys / n);
-    Eigen::Matrix2d cov;
-    cov << sxx / n - mean.x() * mean.x(), sxy / n - mean.x() * mean.y(),
-        sxy / n - mean.x() * mean.y(), syy / n - mean.y() * mean.y();
-    cov += (res * res / 12.0) * Eigen::Matrix2d::Identity();
-    RockCandidate rc;
-    rc.point_in_level = sw > 0 ? Eigen::Vector2d(swx / sw, swy / sw) : mean;
-    const Eigen::Vector2d ray = rc.point_in_level - o.sensor_in_level;
-    rc.range_m = ray.norm();
-    const Eigen::Vector2d across =
-        rc.range_m > 1e-6 ? Eigen::Vector2d(-ray.y(), ray.x()) / rc.range_m : Eigen::Vector2d(0, 1);
-    const double thr = std::max(o.height_threshold_m, o.height_threshold_sigmas * smax);
-    rc.noise_sigma_m = smax;
-    // The blob is the part of the rock above the threshold: for a dome of
-    // height H it is sqrt(1 - (thr/H)^2) of the footprint; undo that.
-    const double grow = hmax > thr ? std::min(1.5, 1.0 / std::sqrt(1.0 - (thr / hmax) * (thr / hmax))) : 1.5;
-    rc.diameter_m = 4.0 * std::sqrt(std::max(0.0, across.dot(cov * across))) * grow;
-    rc.height_m = hmax;
-    rc.area_m2 = n * res * res;
-    rc.rim_ratio = hmax > 0 && rim_n > 0 ? rim_sum / rim_n / hmax : 0;
-    rc.fill_ratio = hmax > 0 ? sw / n / hmax : 0;
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
-    rc.elongation = std::sqrt(es.eigenvalues()(1) / std::max(es.eigenvalues()(0), 1e-12));
-    rc.sigma_m = o.position_sigma0_m + o.position_sigma_per_m2 * rc.range_m * rc.range_m;
-    const char* verdict = "kept";
-    if (rc.range_m < o.min_range_m || rc.range_m > o.max_range_m) {
-      ++report.rejected_range;
-      verdict = "range";
-    } else if (rc.diameter_m < o.min_diameter_m || rc.diameter_m > o.max_diameter_m) {
-      ++report.rejected_size;
-      verdict = "diameter";
-    } else if (rc.height_m < o.min_height_m || rc.height_m > o.max_height_m ||
-               rc.height_m < o.min_height_ratio * rc.diameter_m || rc.height_m < o.min_peak_sigmas * smax) {
-      ++report.rejected_height;
-      verdict = "height";
-    } else if (rc.elongation > o.max_elongation) {
-      ++report.rejected_shape;
-      verdict = "elongation";
-    } else {
-      out.push_back(rc);
-    }
-    if (debug) {
-      debug->blobs.push_back(rc);
-      debug->verdicts.push_back(verdict);
-    }
     }
   }
+}
+
+}  // namespace
+
+std::vector<RockCandidate> ExtractRocks(const Raster& dem, const RockExtractionOptions& o,
+                                        RockExtractionReport* report_out, RockExtractionDebug* debug) {
+  o.Check();
+  dem.georef.Validate("local DEM");
+  if (dem.data.rows != dem.georef.height || dem.data.cols != dem.georef.width)
+    throw Error("ExtractRocks: DEM data is " + std::to_string(dem.data.cols) + "x" +
+                std::to_string(dem.data.rows) + " but its georef says " +
+                std::to_string(dem.georef.width) + "x" + std::to_string(dem.georef.height));
+  RockExtractionReport report;
+  std::vector<RockCandidate> out;
+  const auto t0 = Clock::now();
+  auto finish = [&]() {
+    report.candidates = static_cast<int>(out.size());
+    if (report.valid_pixels == 0)
+      report.message = "no valid DEM pixel";
+    else if (report.fitted_cells == 0)
+      report.message = "no cell with enough valid pixels for a ground plane";
+    else if (out.empty())
+      report.message = "no blob meets the rock requirements (" + std::to_string(report.blobs) + " blobs)";
+    report.total_ms = Ms(t0, Clock::now());
+    if (report_out) *report_out = report;
+    return out;
+  };
+
+  CellGrid g = MakeGrid(dem, o);
+  report.cells = g.ncell;
+  report.valid_pixels = CollectPoints(dem, &g);
+  if (report.valid_pixels == 0) {
+    report.grid_ms = Ms(t0, Clock::now());
+    return finish();
+  }
+  const auto t1 = Clock::now();
+  report.grid_ms = Ms(t0, t1);
+
+  std::vector<float> scratch;
+  const std::vector<Surface> planes = FitGround(g, o, &scratch, &report.fitted_cells);
+  const auto t2 = Clock::now();
+  report.plane_ms = Ms(t1, t2);
+
+  HeightMap hm = HeightsAboveGround(dem, g, planes, o);
+  if (o.ground_window_m > 0) RefineLocalGround(g, planes, o, &scratch, &hm);
+  if (o.opening_size_px > 1) OpenMask(o.opening_size_px, &hm.mask);
+  ExtractBlobs(g, hm, o, &report, &out, debug);
   report.blob_ms = Ms(t2, Clock::now());
   if (debug) {
-    debug->height_above_ground = cv::Mat1f(height, width, std::numeric_limits<float>::quiet_NaN());
-    debug->mask = cv::Mat1b(height, width, static_cast<uchar>(0));
-    hmap.copyTo(debug->height_above_ground(cv::Rect(cmin, rmin, rw, rh)));
-    mask.copyTo(debug->mask(cv::Rect(cmin, rmin, rw, rh)));
+    const int rw = g.cmax - g.cmin + 1, rh = g.rmax - g.rmin + 1;
+    debug->height_above_ground = cv::Mat1f(g.height, g.width, std::numeric_limits<float>::quiet_NaN());
+    debug->mask = cv::Mat1b(g.height, g.width, static_cast<uchar>(0));
+    hm.hmap.copyTo(debug->height_above_ground(cv::Rect(g.cmin, g.rmin, rw, rh)));
+    hm.mask.copyTo(debug->mask(cv::Rect(g.cmin, g.rmin, rw, rh)));
   }
   return finish();
 }
