@@ -56,6 +56,142 @@ loc::Correspondence2d TieCorrespondence(const Eigen::Vector2d& point_in_odom, co
   return c;
 }
 
+// The readings of the operator's clicks (MeasureLandmarkHypotheses: the
+// rocks near each click and the no-rock reading) and the costs that choose
+// one per click: a reading's closeness to its click, and how far the
+// distance between two readings is from that of their orbital tie-points.
+struct ClickReadings {
+  std::vector<const TiePoint*> tie;                      // per click
+  std::vector<std::vector<LandmarkMeasurement>> readings;  // per click, its readings
+  const PoseOptions* po = nullptr;
+  size_t size() const { return tie.size(); }
+  double Unary(size_t i, size_t k) const {
+    const double score = readings[i][k].score;
+    return score > 0 ? -2 * std::log(score) : po->no_rock_cost;
+  }
+  double Pair(size_t i, size_t ki, size_t j, size_t kj) const {
+    const double d_local = (readings[i][ki].point_in_level - readings[j][kj].point_in_level).head<2>().norm();
+    const TiePoint& a = *tie[i];
+    const TiePoint& b = *tie[j];
+    const double d_orbital = (a.point_in_world - b.point_in_world).norm();
+    const double var = 2 * po->landmark_extent_sigma_m * po->landmark_extent_sigma_m + a.sigma_m * a.sigma_m +
+                       b.sigma_m * b.sigma_m;
+    return (d_local - d_orbital) * (d_local - d_orbital) / var;
+  }
+};
+
+using Shortlist = std::vector<std::pair<double, std::vector<size_t>>>;  // by cost, best first
+
+// The operator's tie-points form a rigid constellation on the orbital
+// image: the combinations of readings (one per click) whose distances
+// between each other are the orbital ones (a click that slipped onto
+// another rock breaks them), with the closeness of each reading to its
+// click as a prior. Exhaustive while small: the `keep` cheapest, and the
+// cheapest in *best; by coordinate descent beyond (an empty shortlist).
+Shortlist ShortlistReadings(const ClickReadings& r, size_t keep, std::vector<size_t>* best) {
+  const size_t n = r.size();
+  Shortlist shortlist;
+  std::vector<size_t> choice(n, 0);
+  size_t combos = 1;
+  for (const auto& x : r.readings) combos = combos > 100000 ? combos : combos * x.size();
+  if (combos <= 100000) {
+    std::function<void(size_t, double)> search = [&](size_t i, double cost) {
+      if (shortlist.size() >= keep && cost >= shortlist.back().first) return;
+      if (i == n) {
+        shortlist.insert(std::upper_bound(shortlist.begin(), shortlist.end(), cost,
+                                          [](double c, const auto& x) { return c < x.first; }),
+                         {cost, choice});
+        if (shortlist.size() > keep) shortlist.pop_back();
+        return;
+      }
+      for (size_t k = 0; k < r.readings[i].size(); ++k) {
+        double c = cost + r.Unary(i, k);
+        for (size_t j = 0; j < i; ++j) c += r.Pair(i, k, j, choice[j]);
+        choice[i] = k;
+        search(i + 1, c);
+      }
+    };
+    search(0, 0.0);
+    *best = shortlist.front().second;
+    return shortlist;
+  }
+  best->assign(n, 0);
+  for (int sweep = 0; sweep < 5; ++sweep)
+    for (size_t i = 0; i < n; ++i) {
+      double best_c = std::numeric_limits<double>::infinity();
+      for (size_t k = 0; k < r.readings[i].size(); ++k) {
+        double c = r.Unary(i, k);
+        for (size_t j = 0; j < n; ++j)
+          if (j != i) c += r.Pair(i, k, j, (*best)[j]);
+        if (c < best_c) {
+          best_c = c;
+          (*best)[i] = k;
+        }
+      }
+    }
+  return shortlist;
+}
+
+// A reading's landmark in O and the covariances the pose fit gives it.
+struct Placed {
+  Eigen::Vector2d xy;
+  Eigen::Matrix2d measurement_cov, identity_cov;
+};
+
+Placed PlaceReading(const loc::LocalizerInput& in, const TptFrame& frame, const TiePoint& tp,
+                    const LandmarkMeasurement& m, const PoseOptions& po) {
+  const Eigen::Matrix2d r_in = in.world_from_rover.rotation();
+  const Eigen::Vector3d eye = frame.level_from_camera.translation;
+  Placed p;
+  p.xy = in.world_from_rover * Eigen::Vector2d(m.point_in_level.head<2>());
+  p.measurement_cov = r_in * m.covariance_xy * r_in.transpose();
+  // The click's error moves the measured point: across the ray by its
+  // angle, along the ray (grazing view of the ground) by up to
+  // click_radial_factor_max times more, unless the window found the rock.
+  Eigen::Vector2d ray = (m.point_in_level - eye).head<2>();
+  const double range = std::max(ray.norm(), 1e-3);
+  ray /= range;
+  const double lateral = m.depth_m * tp.sigma_px / frame.camera.fx;
+  const double height = std::max(eye.z() - m.point_in_level.z(), 0.1);
+  // On a rock, the measured top does not depend on where the click fell on
+  // it: a third of the click's lateral effect remains.
+  const double across = m.on_rock ? lateral / 3 : lateral;
+  const double radial = m.on_rock ? across : lateral * std::min(range / height, po.click_radial_factor_max);
+  Eigen::Matrix2d basis;
+  basis.col(0) = r_in * ray;
+  basis.col(1) = r_in * Eigen::Vector2d(-ray.y(), ray.x());
+  p.identity_cov = basis * Eigen::Vector2d(radial * radial, across * across).asDiagonal() * basis.transpose() +
+                   po.landmark_extent_sigma_m * po.landmark_extent_sigma_m * Eigen::Matrix2d::Identity();
+  return p;
+}
+
+// The pair cost weighs every distance alike, by the landmarks' extent and
+// the orbital σ; the fit knows that a far rock's stereo error runs along
+// its ray (0.27 m at 10-14 m) and a no-rock reading's click error too.
+// Among the shortlisted combinations, the one of least prior + fit χ² is
+// the constellation read (into *best): the pair cost alone preferred
+// neighbours whose distances happened to match better than the right
+// rocks' noisy ones.
+void ChooseByFit(const loc::LocalizerInput& in, const TptFrame& frame, const ClickReadings& r,
+                 const Shortlist& shortlist, std::vector<size_t>* best_choice) {
+  if (shortlist.size() <= 1) return;
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& [pair_cost_sum, ch] : shortlist) {
+    std::vector<loc::Correspondence2d> corr;
+    double prior = 0;
+    for (size_t t = 0; t < r.size(); ++t) {
+      const Placed p = PlaceReading(in, frame, *r.tie[t], r.readings[t][ch[t]], *r.po);
+      corr.push_back(TieCorrespondence(p.xy, p.measurement_cov + p.identity_cov, *r.tie[t]));
+      prior += r.Unary(t, ch[t]);
+    }
+    const loc::Rigid2dFit fit = loc::FitRigid2d(corr);
+    if (fit.success && prior + fit.chi2 < best) {
+      best = prior + fit.chi2;
+      *best_choice = ch;
+    }
+  }
+}
+
 }  // namespace
 
 // A visual feature and its local landmark.
@@ -151,18 +287,17 @@ void TptLocalizer::ForgetOldMemories(double distance_m) {
 void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
   const TrackerOptions& to = options_.tracker;
   const PoseOptions& po = options_.pose;
-  const Eigen::Matrix2d r_in = in.world_from_rover.rotation();
   const double z_rover = RoverHeight(in.world_from_rover);
   last_rover_height_ = z_rover;
   if (!disabled_reason_.empty()) return;
-  const Eigen::Vector3d eye = frame.level_from_camera.translation;
 
   // The readings of each click: the rocks near it and the no-rock reading,
   // each rock as close as the click's stated σ makes it. With a fixed 10 px
   // an exact click could be read as a neighbour 15-20 px away whose
   // distances suit a wrong orbital constellation, which the fit then passed.
   std::vector<size_t> ties;
-  std::vector<std::vector<LandmarkMeasurement>> readings;
+  ClickReadings r;
+  r.po = &po;
   for (size_t i = 0; i < landmarks_.size(); ++i) {
     const TiePoint& tp = landmarks_[i].point;
     if (!tp.has_feature) continue;
@@ -176,132 +311,18 @@ void TptLocalizer::Start(const loc::LocalizerInput& in, const TptFrame& frame) {
       continue;
     }
     ties.push_back(i);
-    readings.push_back(std::move(h));
+    r.tie.push_back(&landmarks_[i].point);
+    r.readings.push_back(std::move(h));
   }
-  // The operator's tie-points form a rigid constellation on the orbital
-  // image: choose the readings whose distances between each other are the
-  // orbital ones (a click that slipped onto another rock breaks them), with
-  // the closeness of each reading to its click as a prior. The distances
-  // shortlist the combinations; the rigid fit of each, with the covariances
-  // the pose fit will use, chooses among them (below).
-  const size_t n = ties.size();
-  std::vector<size_t> choice(n, 0), best_choice(n, 0);
-  const size_t keep = static_cast<size_t>(po.reading_shortlist);
-  std::vector<std::pair<double, std::vector<size_t>>> shortlist;  // by pair cost, best first
-  auto unary = [&](size_t i, size_t k) {
-    const double score = readings[i][k].score;
-    return score > 0 ? -2 * std::log(score) : po.no_rock_cost;
-  };
-  auto pair_cost = [&](size_t i, size_t ki, size_t j, size_t kj) {
-    const double d_local =
-        (readings[i][ki].point_in_level - readings[j][kj].point_in_level).head<2>().norm();
-    const TiePoint& a = landmarks_[ties[i]].point;
-    const TiePoint& b = landmarks_[ties[j]].point;
-    const double d_orbital = (a.point_in_world - b.point_in_world).norm();
-    const double var = 2 * po.landmark_extent_sigma_m * po.landmark_extent_sigma_m +
-                       a.sigma_m * a.sigma_m + b.sigma_m * b.sigma_m;
-    return (d_local - d_orbital) * (d_local - d_orbital) / var;
-  };
-  // Exhaustive while small, coordinate descent beyond.
-  size_t combos = 1;
-  for (const auto& r : readings) combos = combos > 100000 ? combos : combos * r.size();
-  if (combos <= 100000) {
-    std::function<void(size_t, double)> search = [&](size_t i, double cost) {
-      if (shortlist.size() >= keep && cost >= shortlist.back().first) return;
-      if (i == n) {
-        shortlist.insert(std::upper_bound(shortlist.begin(), shortlist.end(), cost,
-                                          [](double c, const auto& x) { return c < x.first; }),
-                         {cost, choice});
-        if (shortlist.size() > keep) shortlist.pop_back();
-        return;
-      }
-      for (size_t k = 0; k < readings[i].size(); ++k) {
-        double c = cost + unary(i, k);
-        for (size_t j = 0; j < i; ++j) c += pair_cost(i, k, j, choice[j]);
-        choice[i] = k;
-        search(i + 1, c);
-      }
-    };
-    search(0, 0.0);
-    best_choice = shortlist.front().second;
-  } else {
-    best_choice.assign(n, 0);
-    for (int sweep = 0; sweep < 5; ++sweep)
-      for (size_t i = 0; i < n; ++i) {
-        double best_c = std::numeric_limits<double>::infinity();
-        for (size_t k = 0; k < readings[i].size(); ++k) {
-          double c = unary(i, k);
-          for (size_t j = 0; j < n; ++j)
-            if (j != i) c += pair_cost(i, k, j, best_choice[j]);
-          if (c < best_c) {
-            best_c = c;
-            best_choice[i] = k;
-          }
-        }
-      }
-  }
+  std::vector<size_t> best_choice;
+  const Shortlist shortlist = ShortlistReadings(r, static_cast<size_t>(po.reading_shortlist), &best_choice);
+  ChooseByFit(in, frame, r, shortlist, &best_choice);
 
-  // A reading's landmark in O and the covariances the pose fit gives it.
-  struct Placed {
-    Eigen::Vector2d xy;
-    Eigen::Matrix2d measurement_cov, identity_cov;
-  };
-  auto place = [&](size_t t, size_t k) {
-    const TiePoint& tp = landmarks_[ties[t]].point;
-    const LandmarkMeasurement& m = readings[t][k];
-    Placed p;
-    p.xy = in.world_from_rover * Eigen::Vector2d(m.point_in_level.head<2>());
-    p.measurement_cov = r_in * m.covariance_xy * r_in.transpose();
-    // The click's error moves the measured point: across the ray by its
-    // angle, along the ray (grazing view of the ground) by up to
-    // click_radial_factor_max times more, unless the window found the rock.
-    Eigen::Vector2d ray = (m.point_in_level - eye).head<2>();
-    const double range = std::max(ray.norm(), 1e-3);
-    ray /= range;
-    const double lateral = m.depth_m * tp.sigma_px / frame.camera.fx;
-    const double height = std::max(eye.z() - m.point_in_level.z(), 0.1);
-    // On a rock, the measured top does not depend on where the click fell
-    // on it: a third of the click's lateral effect remains.
-    const double across = m.on_rock ? lateral / 3 : lateral;
-    const double radial =
-        m.on_rock ? across : lateral * std::min(range / height, po.click_radial_factor_max);
-    Eigen::Matrix2d basis;
-    basis.col(0) = r_in * ray;
-    basis.col(1) = r_in * Eigen::Vector2d(-ray.y(), ray.x());
-    p.identity_cov = basis * Eigen::Vector2d(radial * radial, across * across).asDiagonal() *
-                         basis.transpose() +
-                     po.landmark_extent_sigma_m * po.landmark_extent_sigma_m * Eigen::Matrix2d::Identity();
-    return p;
-  };
-  // The pair cost weighs every distance alike, by the landmarks' extent and
-  // the orbital σ; the fit knows that a far rock's stereo error runs along
-  // its ray (0.27 m at 10-14 m) and a no-rock reading's click error too.
-  // Among the shortlisted combinations, the one of least prior + fit χ² is
-  // the constellation read: the pair cost alone preferred neighbours whose
-  // distances happened to match better than the right rocks' noisy ones.
-  if (shortlist.size() > 1) {
-    double best = std::numeric_limits<double>::infinity();
-    for (const auto& [pair_cost_sum, ch] : shortlist) {
-      std::vector<loc::Correspondence2d> corr;
-      double prior = 0;
-      for (size_t t = 0; t < n; ++t) {
-        const Placed p = place(t, ch[t]);
-        corr.push_back(TieCorrespondence(p.xy, p.measurement_cov + p.identity_cov, landmarks_[ties[t]].point));
-        prior += unary(t, ch[t]);
-      }
-      const loc::Rigid2dFit fit = loc::FitRigid2d(corr);
-      if (fit.success && prior + fit.chi2 < best) {
-        best = prior + fit.chi2;
-        best_choice = ch;
-      }
-    }
-  }
-
-  for (size_t t = 0; t < n; ++t) {
+  for (size_t t = 0; t < ties.size(); ++t) {
     const size_t i = ties[t];
     const TiePoint& tp = landmarks_[i].point;
-    const LandmarkMeasurement& m = readings[t][best_choice[t]];
-    const Placed placed = place(t, best_choice[t]);
+    const LandmarkMeasurement& m = r.readings[t][best_choice[t]];
+    const Placed placed = PlaceReading(in, frame, tp, m, po);
     auto f = std::make_unique<Feature>();
     f->landmark = i;
     f->from_operator = true;
@@ -413,54 +434,54 @@ void TptLocalizer::Track(const loc::LocalizerInput& in, const TptFrame& frame) {
     }
 }
 
-loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
+void TptLocalizer::CollectTies(const loc::LocalizerInput& in, std::vector<Feature*>* used,
+                               std::vector<loc::Correspondence2d>* corr) const {
   const PoseOptions& po = options_.pose;
-  loc::LocalizerEstimate e;
-  e.frame = in.frame;
-  std::vector<Feature*> used;
-  std::vector<loc::Correspondence2d> corr;
-  auto collect = [&] {
-    used.clear();
-    corr.clear();
-    for (auto& fp : features_) {
-      Feature& f = *fp;
-      const bool current = !f.lost && f.last_frame == in.frame;
-      const double since = in.distance_m - f.distance_at_observation;
-      if (!current && !(po.use_lost_landmarks && since <= po.lost_max_distance_m)) continue;
-      const double drift = po.drift_per_m * since;
-      // A landmark no longer seen is where the odometry placed it then; it
-      // may have moved relative to the rover by the odometry's error since:
-      // the random walks since, the systematic drift over that distance, and
-      // the heading it turned the landmark by about the rover (a random walk
-      // grows as the root of the distance, faster than drift_per_m over the
-      // first metres). Without a model, the input covariance's growth.
-      Eigen::Matrix2d odometry = Eigen::Matrix2d::Zero();
-      if (!current) {
-        const loc::OdometryErrorModel& m = in.odometry;
-        if (m.known) {
-          const double range = (f.point_in_odom.head<2>() - in.world_from_rover.translation()).norm();
-          const double sys = m.scale_sigma * since + 0.5 * m.heading_rate_sigma * since * since;
-          const double turn = m.heading_rate_sigma * since * range;
-          const double var = std::max(0.0, m.random_var_xy - f.random_var_xy_at_observation) +
-                             std::max(0.0, m.random_var_yaw - f.random_var_yaw_at_observation) * range * range +
-                             sys * sys + turn * turn;
-          odometry = var * Eigen::Matrix2d::Identity();
-        } else {
-          odometry = (in.covariance.topLeftCorner<2, 2>() - f.input_cov_at_observation).diagonal().cwiseMax(0.0).asDiagonal();
-        }
+  used->clear();
+  corr->clear();
+  for (auto& fp : features_) {
+    Feature& f = *fp;
+    const bool current = !f.lost && f.last_frame == in.frame;
+    const double since = in.distance_m - f.distance_at_observation;
+    if (!current && !(po.use_lost_landmarks && since <= po.lost_max_distance_m)) continue;
+    const double drift = po.drift_per_m * since;
+    // A landmark no longer seen is where the odometry placed it then; it
+    // may have moved relative to the rover by the odometry's error since:
+    // the random walks since, the systematic drift over that distance, and
+    // the heading it turned the landmark by about the rover (a random walk
+    // grows as the root of the distance, faster than drift_per_m over the
+    // first metres). Without a model, the input covariance's growth.
+    Eigen::Matrix2d odometry = Eigen::Matrix2d::Zero();
+    if (!current) {
+      const loc::OdometryErrorModel& m = in.odometry;
+      if (m.known) {
+        const double range = (f.point_in_odom.head<2>() - in.world_from_rover.translation()).norm();
+        const double sys = m.scale_sigma * since + 0.5 * m.heading_rate_sigma * since * since;
+        const double turn = m.heading_rate_sigma * since * range;
+        const double var = std::max(0.0, m.random_var_xy - f.random_var_xy_at_observation) +
+                           std::max(0.0, m.random_var_yaw - f.random_var_yaw_at_observation) * range * range +
+                           sys * sys + turn * turn;
+        odometry = var * Eigen::Matrix2d::Identity();
+      } else {
+        odometry = (in.covariance.topLeftCorner<2, 2>() - f.input_cov_at_observation).diagonal().cwiseMax(0.0).asDiagonal();
       }
-      used.push_back(&f);
-      corr.push_back(TieCorrespondence(f.point_in_odom.head<2>(),
-                                       f.measurement_cov + f.identity_cov +
-                                           drift * drift * Eigen::Matrix2d::Identity() + odometry,
-                                       landmarks_[f.landmark].point));
     }
-  };
-  collect();
-  // Constellation check: the distances between local landmarks are the
-  // orbital ones whatever the pose. A landmark that breaks most of its pairs
-  // (a feature that slid onto another rock, a wrong creation) is dropped,
-  // the worst first, while it breaks at least two and more than any other.
+    used->push_back(&f);
+    corr->push_back(TieCorrespondence(f.point_in_odom.head<2>(),
+                                      f.measurement_cov + f.identity_cov +
+                                          drift * drift * Eigen::Matrix2d::Identity() + odometry,
+                                      landmarks_[f.landmark].point));
+  }
+}
+
+// Constellation check: the distances between local landmarks are the
+// orbital ones whatever the pose. A landmark that breaks most of its pairs
+// (a feature that slid onto another rock, a wrong creation) is dropped, the
+// worst first, while it breaks at least two and more than any other.
+void TptLocalizer::DropConstellationBreakers(const loc::LocalizerInput& in, std::vector<Feature*>* used,
+                                             std::vector<loc::Correspondence2d>* corr_out) {
+  const PoseOptions& po = options_.pose;
+  const std::vector<loc::Correspondence2d>& corr = *corr_out;
   const double k2 = po.pair_sigmas * po.pair_sigmas;
   while (corr.size() >= 3) {
     std::vector<int> broken(corr.size(), 0);
@@ -480,12 +501,20 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
     for (size_t i = 0; i < broken.size(); ++i)
       if (i != worst) second = std::max(second, broken[i]);
     if (broken[worst] < 2 || broken[worst] <= second) break;
-    Feature& bad = *used[worst];
+    Feature& bad = *(*used)[worst];
     ++stats_.outliers;
     if (!bad.lost) Lose(bad, "breaks the constellation", "");
     bad.distance_at_observation = -1e9;  // never used again
-    collect();
+    CollectTies(in, used, corr_out);
   }
+}
+
+// The rigid fit, its worst tie-point dropped while beyond the outlier gate
+// and more than min_tie_points remain.
+loc::Rigid2dFit TptLocalizer::FitWithoutOutliers(const loc::LocalizerInput& in, std::vector<Feature*>* used,
+                                                 std::vector<loc::Correspondence2d>* corr_out) {
+  const PoseOptions& po = options_.pose;
+  const std::vector<loc::Correspondence2d>& corr = *corr_out;
   loc::Rigid2dFitOptions fo;
   fo.use_pivot = true;
   fo.pivot_in_src = in.world_from_rover.translation();
@@ -511,29 +540,32 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
       }
     }
     if (worst_m2 <= gate) break;
-    Feature& bad = *used[worst];
+    Feature& bad = *(*used)[worst];
     ++stats_.outliers;
     if (!bad.lost) {
       Lose(bad, "outlier of the pose fit", "");
     }
     bad.distance_at_observation = -1e9;  // never used again
-    collect();
+    CollectTies(in, used, corr_out);
   }
-  const int n = static_cast<int>(corr.size());
-  e.inliers = n;
-  const bool enough = n >= po.min_tie_points || (n == 2 && po.degraded_with_two);
+  return fit;
+}
+
+namespace {
+
+// Why a fit of n tie-points that succeeded is refused, or "".
+std::string RefuseFit(const loc::Rigid2dFit& fit, int n, const loc::LocalizerInput& in, const PoseOptions& po) {
   // The residuals as a whole must be those of the stated covariances: a
   // constellation read on the wrong rocks can fit no better than metres.
   // Not with 2 tie-points: one degree of freedom, and the estimate is
   // flagged degraded anyway.
-  std::string refusal;
-  if (enough && fit.success && po.consistency_probability > 0 && n >= 3) {
+  if (po.consistency_probability > 0 && n >= 3) {
     const double limit = loc::Chi2Quantile(2 * n - 3, po.consistency_probability);
     if (fit.chi2 > limit) {
       char b[96];
       std::snprintf(b, sizeof b, "inconsistent fit: chi2 %.1f > %.1f (%d tie-points, rms %.2f m)",
                     fit.chi2, limit, n, fit.rms_m);
-      refusal = b;
+      return b;
     }
   }
   // A fit that passes but does not know its heading: three or four rocks
@@ -544,13 +576,13 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
   // fits, the 34 of sigma beyond 4 deg were 5.5 deg and 1.04 m off on
   // average, the others 0.95 deg). Not with 2 tie-points: flagged degraded
   // already, and reported apart.
-  if (refusal.empty() && enough && fit.success && n >= 3 && po.max_heading_sigma_deg > 0) {
+  if (n >= 3 && po.max_heading_sigma_deg > 0) {
     const double sigma_deg = RadToDeg(std::sqrt(std::max(fit.covariance(2, 2), 0.0)));
     if (sigma_deg > po.max_heading_sigma_deg) {
       char b[96];
       std::snprintf(b, sizeof b, "heading too uncertain: sigma %.1f deg > %.1f deg (%d tie-points)",
                     sigma_deg, po.max_heading_sigma_deg, n);
-      refusal = b;
+      return b;
     }
   }
   // A fit the rover's own belief cannot hold: two tie-points read on the
@@ -559,7 +591,7 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
   // (tpt_traverse_drift.json; docs/tpt.md). The input is dead reckoning,
   // independent of the earlier fixes, so a wrong fix cannot vouch for the
   // next one.
-  if (refusal.empty() && enough && fit.success && po.prior_probability > 0) {
+  if (po.prior_probability > 0) {
     const Pose2 pose = fit.dst_from_src * in.world_from_rover;
     const Eigen::Vector3d d(pose.x - in.world_from_rover.x, pose.y - in.world_from_rover.y,
                             WrapAngle(pose.yaw - in.world_from_rover.yaw));
@@ -569,9 +601,27 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
       char b[128];
       std::snprintf(b, sizeof b, "inconsistent with the input pose: %.2f m, %.1f deg off, chi2 %.0f > %.1f (%d tie-points)",
                     d.head<2>().norm(), RadToDeg(d.z()), m2, limit, n);
-      refusal = b;
+      return b;
     }
   }
+  return "";
+}
+
+}  // namespace
+
+loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
+  const PoseOptions& po = options_.pose;
+  loc::LocalizerEstimate e;
+  e.frame = in.frame;
+  std::vector<Feature*> used;
+  std::vector<loc::Correspondence2d> corr;
+  CollectTies(in, &used, &corr);
+  DropConstellationBreakers(in, &used, &corr);
+  const loc::Rigid2dFit fit = FitWithoutOutliers(in, &used, &corr);
+  const int n = static_cast<int>(corr.size());
+  e.inliers = n;
+  const bool enough = n >= po.min_tie_points || (n == 2 && po.degraded_with_two);
+  const std::string refusal = enough && fit.success ? RefuseFit(fit, n, in, po) : "";
   if (!enough || !fit.success || !refusal.empty()) {
     e.reason = !enough ? "too few tie-points: " + std::to_string(n) + " < " +
                              std::to_string(po.min_tie_points)
@@ -611,34 +661,103 @@ loc::LocalizerEstimate TptLocalizer::Estimate(const loc::LocalizerInput& in) {
   return e;
 }
 
-void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) {
-  const CreationOptions& co = options_.creation;
-  const TrackerOptions& to = options_.tracker;
-  if (!co.enabled) return;
-  int active = 0;
-  for (const auto& f : features_) active += f->lost ? 0 : 1;
-  if (active >= co.max_features) return;
-  Eigen::Matrix3d pose_cov;
-  const Pose2 pose = BestPose(in, &pose_cov);
-  const double z_rover = RoverHeight(pose);
-  const Eigen::Vector3d eye = frame.level_from_camera.translation;
-  const CameraModel& cam = frame.camera;
-  const double margin = to.template_half_px + options_.measure.window_px / 2 + 2;
+namespace {
 
-  // Where a landmark at world (x, y) shows for a pose.
-  auto predict = [&](const Pose2& p, const Eigen::Vector2d& xy, double z_world,
-                     Eigen::Vector2d* px, double* depth) {
+// Where a landmark at world (x, y, z_world) shows in the frame for a pose.
+struct Projector {
+  const TptFrame& frame;
+  double z_rover;
+  bool operator()(const Pose2& p, const Eigen::Vector2d& xy, double z_world, Eigen::Vector2d* px,
+                  double* depth) const {
     const Eigen::Vector2d l = p.Inverse() * xy;
     return ProjectLevelPoint(frame, Eigen::Vector3d(l.x(), l.y(), z_world - z_rover), px, depth);
-  };
+  }
+};
 
-  struct Candidate {
-    size_t landmark;
-    double range;
-    Eigen::Vector2d pixel;
-    double z_world;
-  };
-  std::vector<Candidate> candidates;
+// The pixel's Jacobian in (pose x, y, yaw, landmark x, y, height), by
+// central differences; false when a step leaves the image.
+bool PredictionJacobian(const Projector& predict, const Pose2& pose, const Eigen::Vector2d& landmark, double z_world,
+                        Eigen::Matrix<double, 2, 6>* j) {
+  const double steps[6] = {1e-3, 1e-3, 1e-4, 1e-3, 1e-3, 1e-3};
+  for (int k = 0; k < 6; ++k) {
+    Pose2 pp = pose, pm = pose;
+    Eigen::Vector2d xp = landmark, xm = landmark;
+    double zp = z_world, zm = z_world;
+    const double s = steps[k];
+    if (k == 0) { pp.x += s; pm.x -= s; }
+    if (k == 1) { pp.y += s; pm.y -= s; }
+    if (k == 2) { pp.yaw += s; pm.yaw -= s; }
+    if (k == 3) { xp.x() += s; xm.x() -= s; }
+    if (k == 4) { xp.y() += s; xm.y() -= s; }
+    if (k == 5) { zp += s; zm -= s; }
+    Eigen::Vector2d a, b;
+    double d;
+    const bool ok = predict(pp, xp, zp, &a, &d) && predict(pm, xm, zm, &b, &d);
+    j->col(k) = (a - b) / (2 * s);
+    if (!ok) return false;
+  }
+  return true;
+}
+
+struct Spot {
+  double contrast;
+  Eigen::Vector2d pixel;
+};
+
+// Contrast (grey-level σ over the template area, from integral images) at
+// every pixel of the Mahalanobis window of pixel covariance `pix_cov`
+// around `centre` (half-axes hu, hv px, floored at min_window_px), most
+// contrasted first; false when the window leaves too little image.
+bool ContrastSpots(const TptFrame& frame, const Eigen::Vector2d& centre, const Eigen::Matrix2d& pix_cov, int hu,
+                   int hv, int th, const CreationOptions& co, std::vector<Spot>* spots_out) {
+  const int cu = static_cast<int>(std::lround(centre.x()));
+  const int cv_ = static_cast<int>(std::lround(centre.y()));
+  cv::Rect roi(cu - hu - th, cv_ - hv - th, 2 * (hu + th) + 1, 2 * (hv + th) + 1);
+  roi &= cv::Rect(0, 0, frame.camera.width, frame.camera.height);
+  std::vector<Spot>& spots = *spots_out;
+  spots.clear();
+  if (roi.width <= 2 * th + 1 || roi.height <= 2 * th + 1) return false;
+  cv::Mat sum, sqsum;
+  cv::integral(frame.pyramid[0](roi), sum, sqsum, CV_64F, CV_64F);
+  const double area = (2 * th + 1) * (2 * th + 1);
+  // Mahalanobis window with a floor of min_window_px.
+  Eigen::Matrix2d shape = pix_cov / (co.window_sigmas * co.window_sigmas);
+  shape += (co.min_window_px * co.min_window_px / 4.0) * Eigen::Matrix2d::Identity();
+  const Eigen::Matrix2d shape_inv = shape.inverse();
+  for (int y = th; y + th < roi.height; ++y)
+    for (int x = th; x + th < roi.width; ++x) {
+      const Eigen::Vector2d px(roi.x + x, roi.y + y);
+      const Eigen::Vector2d d = px - centre;
+      if (d.dot(shape_inv * d) > 1.0) continue;
+      const int x0 = x - th, y0 = y - th, x1 = x + th + 1, y1 = y + th + 1;
+      const double s1 = sum.at<double>(y1, x1) - sum.at<double>(y0, x1) - sum.at<double>(y1, x0) + sum.at<double>(y0, x0);
+      const double s2 =
+          sqsum.at<double>(y1, x1) - sqsum.at<double>(y0, x1) - sqsum.at<double>(y1, x0) + sqsum.at<double>(y0, x0);
+      const double mean = s1 / area;
+      const double var = std::max(0.0, s2 / area - mean * mean);
+      spots.push_back({std::sqrt(var), px});
+    }
+  std::sort(spots.begin(), spots.end(), [](const Spot& a, const Spot& b) { return a.contrast > b.contrast; });
+  return true;
+}
+
+}  // namespace
+
+struct TptLocalizer::CreationCandidate {
+  size_t landmark;
+  double range;
+  Eigen::Vector2d pixel;
+  double z_world;
+};
+
+std::vector<TptLocalizer::CreationCandidate> TptLocalizer::CreationCandidates(const Pose2& pose, double z_rover,
+                                                                              const TptFrame& frame) const {
+  const CreationOptions& co = options_.creation;
+  const Eigen::Vector3d eye = frame.level_from_camera.translation;
+  const CameraModel& cam = frame.camera;
+  const double margin = options_.tracker.template_half_px + options_.measure.window_px / 2 + 2;
+  const Projector predict{frame, z_rover};
+  std::vector<CreationCandidate> candidates;
   for (size_t i = 0; i < landmarks_.size(); ++i) {
     if (landmarks_[i].paired) continue;
     const Eigen::Vector2d xy = landmarks_[i].point.point_in_world;
@@ -651,184 +770,147 @@ void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) 
     Eigen::Vector2d px;
     double depth;
     if (!predict(pose, xy, z_world, &px, &depth)) continue;
-    if (px.x() < margin || px.y() < margin || px.x() > cam.width - 1 - margin ||
-        px.y() > cam.height - 1 - margin)
+    if (px.x() < margin || px.y() < margin || px.x() > cam.width - 1 - margin || px.y() > cam.height - 1 - margin)
       continue;
     candidates.push_back({i, range, px, z_world});
   }
   std::sort(candidates.begin(), candidates.end(),
-            [](const Candidate& a, const Candidate& b) { return a.range < b.range; });
+            [](const CreationCandidate& a, const CreationCandidate& b) { return a.range < b.range; });
+  return candidates;
+}
 
+bool TptLocalizer::CreateFeature(const loc::LocalizerInput& in, const TptFrame& frame, const Pose2& pose,
+                                 const Eigen::Matrix3d& pose_cov, double z_rover, const CreationCandidate& c,
+                                 std::string* failure) {
+  const CreationOptions& co = options_.creation;
+  const TrackerOptions& to = options_.tracker;
+  const TiePoint& lm = landmarks_[c.landmark].point;
+  // Where the landmark's rock can be (its σ, and the pose's heading acting
+  // at its range): a pose that cannot tell the rock from its neighbours
+  // pairs one of them, which then confirms the pose's own error, as does
+  // every feature created after it.
+  const double lm_var = lm.sigma_m * lm.sigma_m + co.created_sigma_m * co.created_sigma_m;
+  const Eigen::Matrix2d lm_cov =
+      (lm_var + options_.pose.landmark_extent_sigma_m * options_.pose.landmark_extent_sigma_m) *
+      Eigen::Matrix2d::Identity();
+  if (co.max_offset_sigmas *
+          loc::MaxSigma(loc::PointCovarianceInWorld(pose, pose_cov, pose.Inverse() * lm.point_in_world,
+                                                    Eigen::Matrix2d::Zero()) +
+                        lm_cov) >
+      co.max_gate_m) {
+    *failure = "pose too uncertain";
+    return false;
+  }
+  // Pixel covariance of the prediction: pose and landmark uncertainty, and
+  // the unknown height of the landmark.
+  Eigen::Matrix<double, 2, 6> j;
+  if (!PredictionJacobian(Projector{frame, z_rover}, pose, lm.point_in_world, c.z_world, &j)) return false;
+  Eigen::Matrix<double, 6, 6> cov6 = Eigen::Matrix<double, 6, 6>::Zero();
+  cov6.topLeftCorner<3, 3>() = pose_cov;
+  cov6(3, 3) = cov6(4, 4) = lm_var;
+  cov6(5, 5) = co.landmark_height_m * co.landmark_height_m;
+  const Eigen::Matrix2d pix_cov = j * cov6 * j.transpose();
+  const double au = co.window_sigmas * std::sqrt(pix_cov(0, 0));
+  const double av = co.window_sigmas * std::sqrt(pix_cov(1, 1));
+  if (au > co.max_window_px || av > co.max_window_px) {
+    *failure = "pose too uncertain";
+    return false;
+  }
+  const int hu = static_cast<int>(std::ceil(std::max(au, co.min_window_px)));
+  const int hv = static_cast<int>(std::ceil(std::max(av, co.min_window_px)));
+  const int th = to.template_half_px;
+  std::vector<Spot> spots;
+  if (!ContrastSpots(frame, c.pixel, pix_cov, hu, hv, th, co, &spots)) return false;
+  // The rock measured is taken within this gate: the pose's position, the
+  // landmark's σ and extent.
+  const Eigen::Matrix2d gate_inv =
+      (loc::PointCovarianceInWorld(pose, pose_cov, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Zero()) + lm_cov)
+          .inverse();
+  // The most contrasted spots (salient areas, apart from each other) are
+  // the candidates; of those that are rocks within the gate, the nearest to
+  // the landmark (Mahalanobis) is taken: in a rock field the most
+  // contrasted rock of the window is often a neighbour.
+  std::vector<Eigen::Vector2d> tried;
+  *failure = "no contrasted area";
+  double best_m2 = co.max_offset_sigmas * co.max_offset_sigmas;
+  LandmarkMeasurement best;
+  Eigen::Vector2d best_pixel;
+  bool found = false;
+  for (const Spot& s : spots) {
+    if (static_cast<int>(tried.size()) >= co.candidates || s.contrast < co.min_contrast) break;
+    bool near = false;
+    for (const auto& t : tried) near |= (t - s.pixel).norm() < th;
+    if (near) continue;
+    tried.push_back(s.pixel);
+    const LandmarkMeasurement m =
+        MeasureLandmark(frame, s.pixel, options_.measure, to.tracking_sigma_px, to.min_range_m, to.max_range_m);
+    if (!m.valid) {
+      if (!found) *failure = "no disparity";
+      continue;
+    }
+    if (!m.on_rock) {
+      if (!found) *failure = "no rock at the contrasted areas";
+      continue;
+    }
+    const Eigen::Vector2d off = pose * Eigen::Vector2d(m.point_in_level.head<2>()) - lm.point_in_world;
+    const double m2 = off.dot(gate_inv * off);
+    if (m2 > best_m2) {
+      if (!found) *failure = "rock too far from the landmark";
+      continue;
+    }
+    best_m2 = m2;
+    best = m;
+    best_pixel = s.pixel;
+    found = true;
+  }
+  if (!found) return false;
+  const Eigen::Matrix2d r_in = in.world_from_rover.rotation();
+  const LandmarkMeasurement& m = best;
+  auto f = std::make_unique<Feature>();
+  f->landmark = c.landmark;
+  f->from_operator = false;
+  const Eigen::Vector2d pixel = SnapToRock(frame, m, best_pixel);
+  f->anchor = MakeTemplate(frame.pyramid, pixel, m.depth_m, frame.frame, to);
+  f->pixel = pixel;
+  f->last_frame = frame.frame;
+  f->zncc = 1;
+  f->point_in_odom.head<2>() = in.world_from_rover * Eigen::Vector2d(m.point_in_level.head<2>());
+  f->point_in_odom.z() = m.point_in_level.z() + z_rover;
+  f->measurement_cov = r_in * m.covariance_xy * r_in.transpose();
+  f->identity_cov = co.created_sigma_m * co.created_sigma_m * Eigen::Matrix2d::Identity();
+  f->Observed(in);
+  f->first_in_odom = f->point_in_odom.head<2>();
+  f->distance_at_creation = in.distance_m;
+  // A new feature replaces the memory of an earlier one of the landmark.
+  features_.erase(std::remove_if(features_.begin(), features_.end(),
+                                 [&](const std::unique_ptr<Feature>& o) { return o->lost && o->landmark == c.landmark; }),
+                  features_.end());
+  features_.push_back(std::move(f));
+  landmarks_[c.landmark].paired = true;
+  return true;
+}
+
+void TptLocalizer::Create(const loc::LocalizerInput& in, const TptFrame& frame) {
+  const CreationOptions& co = options_.creation;
+  if (!co.enabled) return;
+  int active = 0;
+  for (const auto& f : features_) active += f->lost ? 0 : 1;
+  if (active >= co.max_features) return;
+  Eigen::Matrix3d pose_cov;
+  const Pose2 pose = BestPose(in, &pose_cov);
+  const double z_rover = RoverHeight(pose);
   int made = 0;
-  for (const Candidate& c : candidates) {
+  for (const CreationCandidate& c : CreationCandidates(pose, z_rover, frame)) {
     if (made >= co.max_new_per_frame || active >= co.max_features) break;
     ++stats_.creation_attempts;
-    const TiePoint& lm = landmarks_[c.landmark].point;
-    // Where the landmark's rock can be (its σ, and the pose's heading acting
-    // at its range): a pose that cannot tell the rock from its neighbours
-    // pairs one of them, which then confirms the pose's own error, as does
-    // every feature created after it.
-    const double lm_var = lm.sigma_m * lm.sigma_m + co.created_sigma_m * co.created_sigma_m;
-    const Eigen::Matrix2d lm_cov =
-        (lm_var + options_.pose.landmark_extent_sigma_m * options_.pose.landmark_extent_sigma_m) *
-        Eigen::Matrix2d::Identity();
-    if (co.max_offset_sigmas *
-            loc::MaxSigma(loc::PointCovarianceInWorld(pose, pose_cov, pose.Inverse() * lm.point_in_world,
-                                                      Eigen::Matrix2d::Zero()) +
-                          lm_cov) >
-        co.max_gate_m) {
-      ++stats_.creation_failures["pose too uncertain"];
-      continue;
-    }
-    // Pixel covariance of the prediction: pose and landmark uncertainty,
-    // and the unknown height of the landmark, by central differences.
-    Eigen::Matrix<double, 2, 6> j;
-    const double steps[6] = {1e-3, 1e-3, 1e-4, 1e-3, 1e-3, 1e-3};
-    bool ok = true;
-    for (int k = 0; k < 6 && ok; ++k) {
-      Pose2 pp = pose, pm = pose;
-      Eigen::Vector2d xp = lm.point_in_world, xm = lm.point_in_world;
-      double zp = c.z_world, zm = c.z_world;
-      const double s = steps[k];
-      if (k == 0) { pp.x += s; pm.x -= s; }
-      if (k == 1) { pp.y += s; pm.y -= s; }
-      if (k == 2) { pp.yaw += s; pm.yaw -= s; }
-      if (k == 3) { xp.x() += s; xm.x() -= s; }
-      if (k == 4) { xp.y() += s; xm.y() -= s; }
-      if (k == 5) { zp += s; zm -= s; }
-      Eigen::Vector2d a, b;
-      double d;
-      ok = predict(pp, xp, zp, &a, &d) && predict(pm, xm, zm, &b, &d);
-      j.col(k) = (a - b) / (2 * s);
-    }
-    if (!ok) continue;
-    Eigen::Matrix<double, 6, 6> cov6 = Eigen::Matrix<double, 6, 6>::Zero();
-    cov6.topLeftCorner<3, 3>() = pose_cov;
-    cov6(3, 3) = cov6(4, 4) = lm_var;
-    cov6(5, 5) = co.landmark_height_m * co.landmark_height_m;
-    const Eigen::Matrix2d pix_cov = j * cov6 * j.transpose();
-    const double au = co.window_sigmas * std::sqrt(pix_cov(0, 0));
-    const double av = co.window_sigmas * std::sqrt(pix_cov(1, 1));
-    if (au > co.max_window_px || av > co.max_window_px) {
-      ++stats_.creation_failures["pose too uncertain"];
-      continue;
-    }
-    const int hu = static_cast<int>(std::ceil(std::max(au, co.min_window_px)));
-    const int hv = static_cast<int>(std::ceil(std::max(av, co.min_window_px)));
-    // Contrast (grey-level σ over the template area) at every pixel of the
-    // window, from integral images.
-    const int th = to.template_half_px;
-    const int cu = static_cast<int>(std::lround(c.pixel.x()));
-    const int cv_ = static_cast<int>(std::lround(c.pixel.y()));
-    cv::Rect roi(cu - hu - th, cv_ - hv - th, 2 * (hu + th) + 1, 2 * (hv + th) + 1);
-    roi &= cv::Rect(0, 0, cam.width, cam.height);
-    if (roi.width <= 2 * th + 1 || roi.height <= 2 * th + 1) continue;
-    cv::Mat sum, sqsum;
-    cv::integral(frame.pyramid[0](roi), sum, sqsum, CV_64F, CV_64F);
-    const double area = (2 * th + 1) * (2 * th + 1);
-    // Mahalanobis window with a floor of min_window_px.
-    Eigen::Matrix2d shape = pix_cov / (co.window_sigmas * co.window_sigmas);
-    shape += (co.min_window_px * co.min_window_px / 4.0) * Eigen::Matrix2d::Identity();
-    const Eigen::Matrix2d shape_inv = shape.inverse();
-    struct Spot {
-      double contrast;
-      Eigen::Vector2d pixel;
-    };
-    std::vector<Spot> spots;
-    for (int y = th; y + th < roi.height; ++y)
-      for (int x = th; x + th < roi.width; ++x) {
-        const Eigen::Vector2d px(roi.x + x, roi.y + y);
-        const Eigen::Vector2d d = px - c.pixel;
-        if (d.dot(shape_inv * d) > 1.0) continue;
-        const int x0 = x - th, y0 = y - th, x1 = x + th + 1, y1 = y + th + 1;
-        const double s1 = sum.at<double>(y1, x1) - sum.at<double>(y0, x1) -
-                          sum.at<double>(y1, x0) + sum.at<double>(y0, x0);
-        const double s2 = sqsum.at<double>(y1, x1) - sqsum.at<double>(y0, x1) -
-                          sqsum.at<double>(y1, x0) + sqsum.at<double>(y0, x0);
-        const double mean = s1 / area;
-        const double var = std::max(0.0, s2 / area - mean * mean);
-        spots.push_back({std::sqrt(var), px});
-      }
-    std::sort(spots.begin(), spots.end(),
-              [](const Spot& a, const Spot& b) { return a.contrast > b.contrast; });
-    // The most contrasted spots (a few, apart from each other) whose
-    // back-projection is a rock near the landmark.
-    std::vector<Eigen::Vector2d> tried;
-    // The rock measured is taken within this gate: the pose's position, the
-    // landmark's σ and extent.
-    const Eigen::Matrix2d gate_inv =
-        (loc::PointCovarianceInWorld(pose, pose_cov, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Zero()) + lm_cov)
-            .inverse();
-    const Eigen::Matrix2d r_in = in.world_from_rover.rotation();
-    // The most contrasted spots (salient areas, apart from each other) are
-    // the candidates; of those that are rocks within the gate, the nearest
-    // to the landmark (Mahalanobis) is taken: in a rock field the most
-    // contrasted rock of the window is often a neighbour.
-    std::string failure = "no contrasted area";
-    double best_m2 = co.max_offset_sigmas * co.max_offset_sigmas;
-    LandmarkMeasurement best;
-    Eigen::Vector2d best_pixel;
-    bool found = false;
-    for (const Spot& s : spots) {
-      if (static_cast<int>(tried.size()) >= co.candidates || s.contrast < co.min_contrast) break;
-      bool near = false;
-      for (const auto& t : tried) near |= (t - s.pixel).norm() < th;
-      if (near) continue;
-      tried.push_back(s.pixel);
-      const LandmarkMeasurement m = MeasureLandmark(frame, s.pixel, options_.measure,
-                                                    to.tracking_sigma_px, to.min_range_m,
-                                                    to.max_range_m);
-      if (!m.valid) {
-        if (!found) failure = "no disparity";
-        continue;
-      }
-      if (!m.on_rock) {
-        if (!found) failure = "no rock at the contrasted areas";
-        continue;
-      }
-      const Eigen::Vector2d off = pose * Eigen::Vector2d(m.point_in_level.head<2>()) - lm.point_in_world;
-      const double m2 = off.dot(gate_inv * off);
-      if (m2 > best_m2) {
-        if (!found) failure = "rock too far from the landmark";
-        continue;
-      }
-      best_m2 = m2;
-      best = m;
-      best_pixel = s.pixel;
-      found = true;
-    }
-    bool created = false;
-    if (found) {
-      const LandmarkMeasurement& m = best;
-      auto f = std::make_unique<Feature>();
-      f->landmark = c.landmark;
-      f->from_operator = false;
-      const Eigen::Vector2d pixel = SnapToRock(frame, m, best_pixel);
-      f->anchor = MakeTemplate(frame.pyramid, pixel, m.depth_m, frame.frame, to);
-      f->pixel = pixel;
-      f->last_frame = frame.frame;
-      f->zncc = 1;
-      f->point_in_odom.head<2>() = in.world_from_rover * Eigen::Vector2d(m.point_in_level.head<2>());
-      f->point_in_odom.z() = m.point_in_level.z() + z_rover;
-      f->measurement_cov = r_in * m.covariance_xy * r_in.transpose();
-      f->identity_cov = co.created_sigma_m * co.created_sigma_m * Eigen::Matrix2d::Identity();
-      f->Observed(in);
-      f->first_in_odom = f->point_in_odom.head<2>();
-      f->distance_at_creation = in.distance_m;
-      // A new feature replaces the memory of an earlier one of the landmark.
-      features_.erase(std::remove_if(features_.begin(), features_.end(),
-                                     [&](const std::unique_ptr<Feature>& o) {
-                                       return o->lost && o->landmark == c.landmark;
-                                     }),
-                      features_.end());
-      features_.push_back(std::move(f));
-      landmarks_[c.landmark].paired = true;
+    std::string failure;
+    if (CreateFeature(in, frame, pose, pose_cov, z_rover, c, &failure)) {
       ++stats_.created;
       ++made;
       ++active;
-      created = true;
+    } else if (!failure.empty()) {
+      ++stats_.creation_failures[failure];
     }
-    if (!created) ++stats_.creation_failures[failure];
   }
 }
 

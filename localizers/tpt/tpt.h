@@ -13,6 +13,7 @@
 #include "core/rng.h"
 #include "localizers/common/localizer.h"
 #include "localizers/common/method.h"
+#include "localizers/common/rigid2d.h"
 #include "localizers/tpt/frame.h"
 #include "localizers/tpt/operator.h"
 #include "localizers/tpt/options.h"
@@ -90,7 +91,23 @@ class TptLocalizer : public loc::Localizer {
   void Start(const loc::LocalizerInput& in, const TptFrame& frame);
   void Track(const loc::LocalizerInput& in, const TptFrame& frame);
   loc::LocalizerEstimate Estimate(const loc::LocalizerInput& in);
+  // Estimate's steps: the tie-points of the fit (features seen now, and
+  // lost ones not too long ago) with their covariances; the features that
+  // break the constellation dropped; the fit without its outliers.
+  void CollectTies(const loc::LocalizerInput& in, std::vector<Feature*>* used,
+                   std::vector<loc::Correspondence2d>* corr) const;
+  void DropConstellationBreakers(const loc::LocalizerInput& in, std::vector<Feature*>* used,
+                                 std::vector<loc::Correspondence2d>* corr);
+  loc::Rigid2dFit FitWithoutOutliers(const loc::LocalizerInput& in, std::vector<Feature*>* used,
+                                     std::vector<loc::Correspondence2d>* corr);
   void Create(const loc::LocalizerInput& in, const TptFrame& frame);
+  // Create's steps: the unpaired landmarks in view, nearest first; a
+  // feature for one of them, or the reason why not.
+  struct CreationCandidate;
+  std::vector<CreationCandidate> CreationCandidates(const Pose2& pose, double z_rover, const TptFrame& frame) const;
+  bool CreateFeature(const loc::LocalizerInput& in, const TptFrame& frame, const Pose2& pose,
+                     const Eigen::Matrix3d& pose_cov, double z_rover, const CreationCandidate& c,
+                     std::string* failure);
   void Lose(Feature& f, const std::string& category, const std::string& reason);
   void ForgetOldMemories(double distance_m);
 
