@@ -119,6 +119,17 @@ class DicorLocalizer : public loc::Localizer {
   const Mosaic& last_mosaic() const { return mosaic_; }
 
  private:
+  // The mosaic turned and matched (Turned), and the steps of Process: the
+  // heading search over the turns the input's heading σ allows, and the
+  // confirmation of an optimum by the next layers.
+  struct Trial;
+  Trial Turned(const std::vector<MosaicLayer>& layers, const Pose2& about, double yaw, const Eigen::Vector2d& moved,
+               double mx, double my);
+  struct HeadingResult;
+  HeadingResult SearchHeading(const loc::LocalizerInput& in, const std::vector<MosaicLayer>& layers,
+                              const Pose2& about, int half, double wx, double wy);
+  std::string Confirm(const Eigen::Vector2d& shift);
+
   const DicorFactory& factory_;
   AcquisitionBuffer buffer_;
   DicorReport report_;
