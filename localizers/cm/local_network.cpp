@@ -155,26 +155,14 @@ void LocalNetwork::Update(const Pose2& odom_from_rover, const Eigen::Matrix3d& i
   Update(in, candidates, report);
 }
 
-void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<RockCandidate>& raw_candidates,
-                          LocalNetworkUpdateReport* report) {
+// The clocks advanced by this step's growth: the input's odometry error
+// model where known, else the drift options (and the input covariance's
+// growth with use_input_covariance).
+void LocalNetwork::AdvanceClocks(const loc::LocalizerInput& input) {
   const Pose2& odom_from_rover = input.world_from_rover;
   const Eigen::Matrix3d& input_cov = input.covariance;
   const double odometer_m = input.distance_m;
   const loc::OdometryErrorModel& odo = input.odometry;
-  if (odo.known && !(std::isfinite(odo.random_var_xy) && std::isfinite(odo.random_var_yaw) &&
-                     odo.scale_sigma >= 0 && odo.heading_rate_sigma >= 0 && std::isfinite(odo.scale_sigma) &&
-                     std::isfinite(odo.heading_rate_sigma)))
-    throw Error("LocalNetwork::Update: the input's odometry error model is not finite and >= 0");
-  const auto t0 = std::chrono::steady_clock::now();
-  for (size_t c = 0; c < raw_candidates.size(); ++c)
-    if (!raw_candidates[c].point_in_level.allFinite() || !(raw_candidates[c].sigma_m > 0))
-      throw Error("LocalNetwork::Update: candidate " + std::to_string(c) + " has a non-finite position or sigma");
-  const std::vector<RockCandidate> candidates = FuseFragments(raw_candidates, options_.fragment_radius_m);
-  if (!std::isfinite(odometer_m) || !std::isfinite(odom_from_rover.x) || !std::isfinite(odom_from_rover.y) ||
-      !std::isfinite(odom_from_rover.yaw))
-    throw Error("LocalNetwork::Update: non-finite input pose or odometer");
-  LocalNetworkUpdateReport rep;
-  rep.candidates = static_cast<int>(raw_candidates.size());
   const auto& d = options_.drift;
   if (started_) {
     const double ds = std::max(0.0, odometer_m - odometer_m_);
@@ -218,13 +206,16 @@ void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<Ro
   last_odometry_ = odo;
   odom_from_rover_ = odom_from_rover;
   if (odo.known && (odo.scale_sigma > 0 || odo.heading_rate_sigma > 0)) path_.push_back({odometer_m_, odom_from_rover});
+}
 
-  // Candidates in O; gate against the existing landmarks; greedy one-to-one
-  // by Mahalanobis distance.
+// Candidates (cand_pts: in O) gated against the existing landmarks; greedy
+// one-to-one by Mahalanobis distance. The candidates paired are marked in
+// *cand_used.
+std::vector<LocalNetwork::Pair> LocalNetwork::Associate(const std::vector<RockCandidate>& candidates,
+                                                        const std::vector<Eigen::Vector2d>& cand_pts,
+                                                        std::vector<char>* cand_used) const {
   std::vector<Pair> pairs;
-  std::vector<Eigen::Vector2d> cand_pts(candidates.size());
   for (size_t c = 0; c < candidates.size(); ++c) {
-    cand_pts[c] = odom_from_rover * candidates[c].point_in_level;
     for (size_t l = 0; l < landmarks_.size(); ++l) {
       const double var = RoverVariance(landmarks_[l]) + candidates[c].sigma_m * candidates[c].sigma_m;
       const double dist2 = (cand_pts[c] - landmarks_[l].point_in_odom).squaredNorm();
@@ -236,14 +227,22 @@ void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<Ro
   std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) {
     return a.m2 < b.m2 || (a.m2 == b.m2 && (a.cand < b.cand || (a.cand == b.cand && a.lm < b.lm)));
   });
-  std::vector<char> cand_used(candidates.size(), 0), lm_used(landmarks_.size(), 0);
+  cand_used->assign(candidates.size(), 0);
+  std::vector<char> lm_used(landmarks_.size(), 0);
   std::vector<Pair> chosen;
   for (const auto& p : pairs) {
-    if (cand_used[p.cand] || lm_used[p.lm]) continue;
-    cand_used[p.cand] = lm_used[p.lm] = 1;
+    if ((*cand_used)[p.cand] || lm_used[p.lm]) continue;
+    (*cand_used)[p.cand] = lm_used[p.lm] = 1;
     chosen.push_back(p);
   }
-  if (options_.correct_steps) CorrectStep(candidates, cand_pts, &chosen, &cand_used, &rep);
+  return chosen;
+}
+
+// Each pair's landmark takes its candidate (inverse-variance weighted, the
+// clocks restamped); each candidate not used becomes a landmark.
+void LocalNetwork::MergeAndCreate(const std::vector<RockCandidate>& candidates,
+                                  const std::vector<Eigen::Vector2d>& cand_pts, const std::vector<Pair>& chosen,
+                                  const std::vector<char>& cand_used, LocalNetworkUpdateReport* rep) {
   for (const auto& p : chosen) {
     LocalLandmark& l = landmarks_[p.lm];
     const RockCandidate& c = candidates[p.cand];
@@ -258,7 +257,7 @@ void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<Ro
     l.diameter_m = (l.diameter_m * l.observations + c.diameter_m) / (l.observations + 1);
     l.height_m = (l.height_m * l.observations + c.height_m) / (l.observations + 1);
     ++l.observations;
-    ++rep.merged;
+    ++rep->merged;
   }
   for (size_t c = 0; c < candidates.size(); ++c) {
     if (cand_used[c]) continue;
@@ -274,43 +273,47 @@ void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<Ro
     l.diameter_m = candidates[c].diameter_m;
     l.height_m = candidates[c].height_m;
     landmarks_.push_back(l);
-    ++rep.created;
+    ++rep->created;
   }
+}
 
-  // Landmarks closer than the fragment radius are one rock (seen as
-  // different fragments from different places): merged, inverse-variance
-  // weighted relative to the rover, keeping the older id.
-  if (options_.fragment_radius_m > 0) {
-    const double r2 = options_.fragment_radius_m * options_.fragment_radius_m;
-    for (size_t a = 0; a < landmarks_.size(); ++a)
-      for (size_t b = a + 1; b < landmarks_.size();) {
-        LocalLandmark &la = landmarks_[a], &lb = landmarks_[b];
-        if ((la.point_in_odom - lb.point_in_odom).squaredNorm() > r2) {
-          ++b;
-          continue;
-        }
-        const double va = RoverVariance(la), vb = RoverVariance(lb);
-        const LocalLandmark& recent = la.odometer_m >= lb.odometer_m ? la : lb;
-        LocalLandmark m = la;
-        m.point_in_odom = (la.point_in_odom / va + lb.point_in_odom / vb) / (1 / va + 1 / vb);
-        m.measurement_var = 1 / (1 / va + 1 / vb);
-        m.clock_var = clock_var_;
-        m.clock_heading_var = clock_heading_var_;
-        m.odometer_m = odometer_m_;
-        m.lever_m = recent.lever_m;
-        m.first_odometer_m = std::min(la.first_odometer_m, lb.first_odometer_m);
-        m.observations = la.observations + lb.observations;
-        m.diameter_m = std::max(la.diameter_m, lb.diameter_m);
-        m.height_m = std::max(la.height_m, lb.height_m);
-        // A landmark confirmed through a merge is not a new one if either was used.
-        m.counted = la.counted || lb.counted;
-        la = m;
-        landmarks_.erase(landmarks_.begin() + b);
-        ++rep.removed;
+// Landmarks closer than the fragment radius are one rock (seen as different
+// fragments from different places): merged, inverse-variance weighted
+// relative to the rover, keeping the older id.
+void LocalNetwork::FuseNearby(LocalNetworkUpdateReport* rep) {
+  if (!(options_.fragment_radius_m > 0)) return;
+  const double r2 = options_.fragment_radius_m * options_.fragment_radius_m;
+  for (size_t a = 0; a < landmarks_.size(); ++a)
+    for (size_t b = a + 1; b < landmarks_.size();) {
+      LocalLandmark &la = landmarks_[a], &lb = landmarks_[b];
+      if ((la.point_in_odom - lb.point_in_odom).squaredNorm() > r2) {
+        ++b;
+        continue;
       }
-  }
+      const double va = RoverVariance(la), vb = RoverVariance(lb);
+      const LocalLandmark& recent = la.odometer_m >= lb.odometer_m ? la : lb;
+      LocalLandmark m = la;
+      m.point_in_odom = (la.point_in_odom / va + lb.point_in_odom / vb) / (1 / va + 1 / vb);
+      m.measurement_var = 1 / (1 / va + 1 / vb);
+      m.clock_var = clock_var_;
+      m.clock_heading_var = clock_heading_var_;
+      m.odometer_m = odometer_m_;
+      m.lever_m = recent.lever_m;
+      m.first_odometer_m = std::min(la.first_odometer_m, lb.first_odometer_m);
+      m.observations = la.observations + lb.observations;
+      m.diameter_m = std::max(la.diameter_m, lb.diameter_m);
+      m.height_m = std::max(la.height_m, lb.height_m);
+      // A landmark confirmed through a merge is not a new one if either was used.
+      m.counted = la.counted || lb.counted;
+      la = m;
+      landmarks_.erase(landmarks_.begin() + b);
+      ++rep->removed;
+    }
+}
 
-  // Removal: unconfirmed and not seen again; too uncertain; too many.
+// Removal: unconfirmed and not seen again; too uncertain; too many (the
+// least recently seen first).
+void LocalNetwork::Prune(LocalNetworkUpdateReport* rep) {
   const double max_var = options_.max_relative_sigma_m * options_.max_relative_sigma_m;
   const double timeout_m =
       std::max(options_.unconfirmed_timeout_m, options_.unconfirmed_timeout_steps * longest_step_m_);
@@ -330,7 +333,37 @@ void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<Ro
     std::sort(landmarks_.begin(), landmarks_.end(),
               [](const LocalLandmark& a, const LocalLandmark& b) { return a.id < b.id; });
   }
-  rep.removed += static_cast<int>(before - landmarks_.size());
+  rep->removed += static_cast<int>(before - landmarks_.size());
+}
+
+void LocalNetwork::Update(const loc::LocalizerInput& input, const std::vector<RockCandidate>& raw_candidates,
+                          LocalNetworkUpdateReport* report) {
+  const Pose2& odom_from_rover = input.world_from_rover;
+  const double odometer_m = input.distance_m;
+  const loc::OdometryErrorModel& odo = input.odometry;
+  if (odo.known && !(std::isfinite(odo.random_var_xy) && std::isfinite(odo.random_var_yaw) &&
+                     odo.scale_sigma >= 0 && odo.heading_rate_sigma >= 0 && std::isfinite(odo.scale_sigma) &&
+                     std::isfinite(odo.heading_rate_sigma)))
+    throw Error("LocalNetwork::Update: the input's odometry error model is not finite and >= 0");
+  const auto t0 = std::chrono::steady_clock::now();
+  for (size_t c = 0; c < raw_candidates.size(); ++c)
+    if (!raw_candidates[c].point_in_level.allFinite() || !(raw_candidates[c].sigma_m > 0))
+      throw Error("LocalNetwork::Update: candidate " + std::to_string(c) + " has a non-finite position or sigma");
+  const std::vector<RockCandidate> candidates = FuseFragments(raw_candidates, options_.fragment_radius_m);
+  if (!std::isfinite(odometer_m) || !std::isfinite(odom_from_rover.x) || !std::isfinite(odom_from_rover.y) ||
+      !std::isfinite(odom_from_rover.yaw))
+    throw Error("LocalNetwork::Update: non-finite input pose or odometer");
+  LocalNetworkUpdateReport rep;
+  rep.candidates = static_cast<int>(raw_candidates.size());
+  AdvanceClocks(input);
+  std::vector<Eigen::Vector2d> cand_pts(candidates.size());
+  for (size_t c = 0; c < candidates.size(); ++c) cand_pts[c] = odom_from_rover * candidates[c].point_in_level;
+  std::vector<char> cand_used;
+  std::vector<Pair> chosen = Associate(candidates, cand_pts, &cand_used);
+  if (options_.correct_steps) CorrectStep(candidates, cand_pts, &chosen, &cand_used, &rep);
+  MergeAndCreate(candidates, cand_pts, chosen, cand_used, &rep);
+  FuseNearby(&rep);
+  Prune(&rep);
   rep.landmarks = static_cast<int>(landmarks_.size());
   rep.confirmed = NumConfirmed();
   rep.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

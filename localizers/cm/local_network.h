@@ -148,6 +148,17 @@ class LocalNetwork {
   };
   void CorrectStep(const std::vector<RockCandidate>& candidates, const std::vector<Eigen::Vector2d>& cand_pts,
                    std::vector<Pair>* chosen, std::vector<char>* cand_used, LocalNetworkUpdateReport* rep);
+  // Update's steps: the clocks advanced to the input; candidates paired
+  // with landmarks; pairs merged and the unpaired candidates made new
+  // landmarks; landmarks one rock apart fused; the stale, uncertain and
+  // surplus ones removed.
+  void AdvanceClocks(const loc::LocalizerInput& input);
+  std::vector<Pair> Associate(const std::vector<RockCandidate>& candidates, const std::vector<Eigen::Vector2d>& cand_pts,
+                              std::vector<char>* cand_used) const;
+  void MergeAndCreate(const std::vector<RockCandidate>& candidates, const std::vector<Eigen::Vector2d>& cand_pts,
+                      const std::vector<Pair>& chosen, const std::vector<char>& cand_used, LocalNetworkUpdateReport* rep);
+  void FuseNearby(LocalNetworkUpdateReport* rep);
+  void Prune(LocalNetworkUpdateReport* rep);
   LocalNetworkOptions options_;
   std::vector<LocalLandmark> landmarks_;
   int next_id_ = 0;
