@@ -69,21 +69,21 @@ double MedianDisparity(const cv::Mat1f& disparity, const Eigen::Vector2d& pixel,
   return values[n / 2];
 }
 
-std::vector<LandmarkMeasurement> MeasureLandmarkHypotheses(
-    const TptFrame& frame, const Eigen::Vector2d& pixel, const MeasureOptions& o, double sigma_px,
-    double min_depth_m, double max_depth_m, int max_hypotheses, const Eigen::Vector3d* expected,
-    double expected_sigma_m) {
-  std::vector<LandmarkMeasurement> out;
-  LandmarkMeasurement m;
-  const CameraModel& c = frame.camera;
-  const int u0 = static_cast<int>(std::lround(pixel.x()));
-  const int v0 = static_cast<int>(std::lround(pixel.y()));
-  const int w = o.window_px;
-  const int side = 2 * w + 1;
+namespace {
+
+// The window's points: level frame, their pixel (row * side + col of the
+// window) and depth.
+struct WindowPoints {
   std::vector<Eigen::Vector3d> pts;
-  std::vector<int> where;  // window index row * side + col of each point
+  std::vector<int> where;
   std::vector<double> depths;
-  pts.reserve(side * side);
+};
+
+WindowPoints PointsAround(const TptFrame& frame, int u0, int v0, int w, double min_depth_m, double max_depth_m) {
+  const CameraModel& c = frame.camera;
+  const int side = 2 * w + 1;
+  WindowPoints out;
+  out.pts.reserve(side * side);
   for (int v = v0 - w; v <= v0 + w; ++v)
     for (int u = u0 - w; u <= u0 + w; ++u) {
       if (u < 0 || v < 0 || u >= frame.disparity.cols || v >= frame.disparity.rows) continue;
@@ -91,117 +91,126 @@ std::vector<LandmarkMeasurement> MeasureLandmarkHypotheses(
       if (!(d > 0) || !std::isfinite(d)) continue;
       const double z = c.fx * c.baseline_m / d;
       if (z < min_depth_m || z > max_depth_m) continue;
-      pts.push_back(frame.level_from_camera * c.Unproject(u, v, z));
-      where.push_back((v - v0 + w) * side + (u - u0 + w));
-      depths.push_back(z);
+      out.pts.push_back(frame.level_from_camera * c.Unproject(u, v, z));
+      out.where.push_back((v - v0 + w) * side + (u - u0 + w));
+      out.depths.push_back(z);
     }
-  m.points = static_cast<int>(pts.size());
-  if (4 * m.points < side * side || m.points < 3) {
-    m.reason = "no disparity around the feature (" + std::to_string(m.points) + " of " +
-               std::to_string(side * side) + " px)";
-    out.push_back(m);
-    return out;
-  }
-  m.depth_m = Quantile(depths, 0.5);
-  // Ground plane z = a + b x + c y: the lowest well-supported plane. A
-  // deterministic RANSAC over point triples (slopes up to max_slope): support is
-  // the points within half min_protrusion_m of it, minus twice the points
-  // clearly below it (the ground is the lowest surface), then least squares
-  // on the support.
+  return out;
+}
+
+// A point's height above the plane z = a + b x + c y.
+inline double HeightAbove(const Eigen::Vector3d& plane, const Eigen::Vector3d& p) {
+  return p.z() - (plane(0) + plane(1) * p.x() + plane(2) * p.y());
+}
+
+// Ground plane z = a + b x + c y: the lowest well-supported plane. A
+// deterministic RANSAC over point triples (slopes up to max_slope): support
+// is the points within half min_protrusion_m of it, minus twice the points
+// clearly below it (the ground is the lowest surface), then least squares
+// on the support.
+Eigen::Vector3d FitGroundPlane(const std::vector<Eigen::Vector3d>& pts, const MeasureOptions& o) {
   const double band = 0.5 * o.min_protrusion_m;
   Eigen::Vector3d plane(Quantile([&] {
     std::vector<double> z;
     for (const auto& p : pts) z.push_back(p.z());
     return z;
   }(), 0.2), 0, 0);
-  auto height = [&](const Eigen::Vector3d& p) {
-    return p.z() - (plane(0) + plane(1) * p.x() + plane(2) * p.y());
+  const size_t n = pts.size();
+  // Subsample for scoring: at most ~300 points.
+  const size_t stride = std::max<size_t>(1, n / 300);
+  auto score = [&](const Eigen::Vector3d& pl) {
+    int s = 0;
+    for (size_t i = 0; i < n; i += stride) {
+      const double h = pts[i].z() - (pl(0) + pl(1) * pts[i].x() + pl(2) * pts[i].y());
+      if (std::abs(h) < band) s += 1;
+      else if (h < -2 * band) s -= 2;
+    }
+    return s;
   };
-  {
-    const size_t n = pts.size();
-    // Subsample for scoring: at most ~300 points.
-    const size_t stride = std::max<size_t>(1, n / 300);
-    auto score = [&](const Eigen::Vector3d& pl) {
-      int s = 0;
-      for (size_t i = 0; i < n; i += stride) {
-        const double h = pts[i].z() - (pl(0) + pl(1) * pts[i].x() + pl(2) * pts[i].y());
-        if (std::abs(h) < band) s += 1;
-        else if (h < -2 * band) s -= 2;
-      }
-      return s;
-    };
-    int best = score(plane);
-    uint64_t state = 0x9E3779B97F4A7C15ull;  // fixed: the same planes every call
-    for (int it = 0; it < 48; ++it) {
-      size_t idx[3];
-      for (auto& k : idx) {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        k = static_cast<size_t>(state % n);
-      }
-      Eigen::Matrix3d a;
-      Eigen::Vector3d b;
-      for (int r = 0; r < 3; ++r) {
-        a.row(r) << 1, pts[idx[r]].x(), pts[idx[r]].y();
-        b(r) = pts[idx[r]].z();
-      }
-      if (std::abs(a.determinant()) < 1e-6) continue;
-      const Eigen::Vector3d pl = a.partialPivLu().solve(b);
-      if (!pl.allFinite() || std::hypot(pl(1), pl(2)) > o.max_slope) continue;
-      const int s = score(pl);
-      if (s > best) {
-        best = s;
-        plane = pl;
-      }
+  int best = score(plane);
+  uint64_t state = 0x9E3779B97F4A7C15ull;  // fixed: the same planes every call
+  for (int it = 0; it < 48; ++it) {
+    size_t idx[3];
+    for (auto& k : idx) {
+      state ^= state << 13;
+      state ^= state >> 7;
+      state ^= state << 17;
+      k = static_cast<size_t>(state % n);
     }
-    Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d atb = Eigen::Vector3d::Zero();
-    int m_in = 0;
-    for (const auto& p : pts) {
-      if (std::abs(height(p)) >= band) continue;
-      const Eigen::Vector3d a(1, p.x(), p.y());
-      ata += a * a.transpose();
-      atb += a * p.z();
-      ++m_in;
+    Eigen::Matrix3d a;
+    Eigen::Vector3d b;
+    for (int r = 0; r < 3; ++r) {
+      a.row(r) << 1, pts[idx[r]].x(), pts[idx[r]].y();
+      b(r) = pts[idx[r]].z();
     }
-    if (m_in >= 10) {
-      const Eigen::Vector3d sol = ata.ldlt().solve(atb);
-      if (sol.allFinite() && std::hypot(sol(1), sol(2)) <= o.max_slope) plane = sol;
+    if (std::abs(a.determinant()) < 1e-6) continue;
+    const Eigen::Vector3d pl = a.partialPivLu().solve(b);
+    if (!pl.allFinite() || std::hypot(pl(1), pl(2)) > o.max_slope) continue;
+    const int s = score(pl);
+    if (s > best) {
+      best = s;
+      plane = pl;
     }
   }
-  // Blobs of points above the ground.
-  cv::Mat1b mask = cv::Mat1b::zeros(side, side);
-  std::vector<int> point_at(side * side, -1);
-  for (size_t i = 0; i < pts.size(); ++i) {
-    point_at[where[i]] = static_cast<int>(i);
-    if (height(pts[i]) > o.min_protrusion_m) mask(where[i] / side, where[i] % side) = 255;
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  int m_in = 0;
+  for (const auto& p : pts) {
+    if (std::abs(HeightAbove(plane, p)) >= band) continue;
+    const Eigen::Vector3d a(1, p.x(), p.y());
+    ata += a * a.transpose();
+    atb += a * p.z();
+    ++m_in;
   }
+  if (m_in >= 10) {
+    const Eigen::Vector3d sol = ata.ldlt().solve(atb);
+    if (sol.allFinite() && std::hypot(sol(1), sol(2)) <= o.max_slope) plane = sol;
+  }
+  return plane;
+}
+
+// The blobs of window points above the ground: the label image, and per
+// label its points, highest point and closeness score; the rocks (big and
+// high enough) by score, at most max_hypotheses.
+struct RockBlobs {
   cv::Mat1i labels;
-  const int n_labels = cv::connectedComponents(mask, labels, 8, CV_32S);
-  std::vector<int> count(n_labels, 0);
-  std::vector<double> max_h(n_labels, 0), sum_r(n_labels, 0), sum_c(n_labels, 0);
-  std::vector<Eigen::Vector2d> sum_xy(n_labels, Eigen::Vector2d::Zero());
-  std::vector<double> min_d2(n_labels, 1e18);  // px², nearest pixel of a blob to the centre
-  for (int r = 0; r < side; ++r)
-    for (int col = 0; col < side; ++col) {
-      const int l = labels(r, col);
-      if (l == 0) continue;
-      ++count[l];
-      max_h[l] = std::max(max_h[l], height(pts[point_at[r * side + col]]));
-      sum_r[l] += r;
-      sum_c[l] += col;
-      sum_xy[l] += pts[point_at[r * side + col]].head<2>();
-      min_d2[l] = std::min(min_d2[l], static_cast<double>((r - w) * (r - w) + (col - w) * (col - w)));
-    }
+  std::vector<double> max_h;
   struct Blob {
     int label;
     double score;
   };
   std::vector<Blob> blobs;
+};
+
+RockBlobs FindRockBlobs(const WindowPoints& wp, const std::vector<int>& point_at, int w, const Eigen::Vector3d& plane,
+                        const MeasureOptions& o, int max_hypotheses, const Eigen::Vector3d* expected,
+                        double expected_sigma_m) {
+  auto height = [&](const Eigen::Vector3d& p) { return HeightAbove(plane, p); };
+  const int side = 2 * w + 1;
+  RockBlobs rb;
+  cv::Mat1b mask = cv::Mat1b::zeros(side, side);
+  for (size_t i = 0; i < wp.pts.size(); ++i)
+    if (height(wp.pts[i]) > o.min_protrusion_m) mask(wp.where[i] / side, wp.where[i] % side) = 255;
+  const int n_labels = cv::connectedComponents(mask, rb.labels, 8, CV_32S);
+  std::vector<int> count(n_labels, 0);
+  rb.max_h.assign(n_labels, 0);
+  std::vector<double> sum_r(n_labels, 0), sum_c(n_labels, 0);
+  std::vector<Eigen::Vector2d> sum_xy(n_labels, Eigen::Vector2d::Zero());
+  std::vector<double> min_d2(n_labels, 1e18);  // px², nearest pixel of a blob to the centre
+  for (int r = 0; r < side; ++r)
+    for (int col = 0; col < side; ++col) {
+      const int l = rb.labels(r, col);
+      if (l == 0) continue;
+      ++count[l];
+      rb.max_h[l] = std::max(rb.max_h[l], height(wp.pts[point_at[r * side + col]]));
+      sum_r[l] += r;
+      sum_c[l] += col;
+      sum_xy[l] += wp.pts[point_at[r * side + col]].head<2>();
+      min_d2[l] = std::min(min_d2[l], static_cast<double>((r - w) * (r - w) + (col - w) * (col - w)));
+    }
   const double sigma = o.closeness_sigma_px;
   for (int l = 1; l < n_labels; ++l) {
-    if (count[l] < o.min_rock_points || max_h[l] < o.min_rock_height_m) continue;
+    if (count[l] < o.min_rock_points || rb.max_h[l] < o.min_rock_height_m) continue;
     // The rock the pixel is on or nearest to (in the image), or the one
     // nearest to where the tracked landmark is expected (on the ground).
     double score;
@@ -211,41 +220,78 @@ std::vector<LandmarkMeasurement> MeasureLandmarkHypotheses(
     } else {
       score = std::exp(-0.5 * min_d2[l] / (sigma * sigma));
     }
-    blobs.push_back({l, score * (1 + 1e-9 * count[l])});  // ties: the bigger blob
+    rb.blobs.push_back({l, score * (1 + 1e-9 * count[l])});  // ties: the bigger blob
   }
-  std::sort(blobs.begin(), blobs.end(), [](const Blob& x, const Blob& y) {
+  std::sort(rb.blobs.begin(), rb.blobs.end(), [](const RockBlobs::Blob& x, const RockBlobs::Blob& y) {
     return x.score != y.score ? x.score > y.score : x.label < y.label;
   });
-  if (static_cast<int>(blobs.size()) > max_hypotheses) blobs.resize(max_hypotheses);
+  if (static_cast<int>(rb.blobs.size()) > max_hypotheses) rb.blobs.resize(max_hypotheses);
+  return rb;
+}
+
+// The stereo error of a level-frame point at its depth (σ_px across, σ_d
+// along the ray), on the ground plane.
+Eigen::Matrix2d StereoCovarianceXy(const TptFrame& frame, const Eigen::Vector3d& point_in_level, double sigma_px,
+                                   double sigma_disparity_px, double min_depth_m) {
+  const CameraModel& c = frame.camera;
+  const Eigen::Vector3d p_c = frame.level_from_camera.Inverse() * point_in_level;
+  const double z = std::max(p_c.z(), min_depth_m);
+  const double d = c.fx * c.baseline_m / z;
+  Eigen::Matrix3d j;
+  j.col(0) = Eigen::Vector3d(z / c.fx, 0, 0);
+  j.col(1) = Eigen::Vector3d(0, z / c.fy, 0);
+  j.col(2) = -p_c / d;
+  const Eigen::Vector3d sig(sigma_px, sigma_px, sigma_disparity_px);
+  const Eigen::Matrix3d cov_c = j * sig.cwiseAbs2().asDiagonal() * j.transpose();
+  const Eigen::Matrix3d r = frame.level_from_camera.rotation.toRotationMatrix();
+  return (r * cov_c * r.transpose()).topLeftCorner<2, 2>();
+}
+
+}  // namespace
+
+std::vector<LandmarkMeasurement> MeasureLandmarkHypotheses(
+    const TptFrame& frame, const Eigen::Vector2d& pixel, const MeasureOptions& o, double sigma_px,
+    double min_depth_m, double max_depth_m, int max_hypotheses, const Eigen::Vector3d* expected,
+    double expected_sigma_m) {
+  std::vector<LandmarkMeasurement> out;
+  LandmarkMeasurement m;
+  const int u0 = static_cast<int>(std::lround(pixel.x()));
+  const int v0 = static_cast<int>(std::lround(pixel.y()));
+  const int w = o.window_px;
+  const int side = 2 * w + 1;
+  const WindowPoints wp = PointsAround(frame, u0, v0, w, min_depth_m, max_depth_m);
+  const std::vector<Eigen::Vector3d>& pts = wp.pts;
+  m.points = static_cast<int>(pts.size());
+  if (4 * m.points < side * side || m.points < 3) {
+    m.reason = "no disparity around the feature (" + std::to_string(m.points) + " of " +
+               std::to_string(side * side) + " px)";
+    out.push_back(m);
+    return out;
+  }
+  m.depth_m = Quantile(wp.depths, 0.5);
+  const Eigen::Vector3d plane = FitGroundPlane(pts, o);
+  auto height = [&](const Eigen::Vector3d& p) { return HeightAbove(plane, p); };
+  std::vector<int> point_at(side * side, -1);
+  for (size_t i = 0; i < pts.size(); ++i) point_at[wp.where[i]] = static_cast<int>(i);
+  const RockBlobs rb = FindRockBlobs(wp, point_at, w, plane, o, max_hypotheses, expected, expected_sigma_m);
 
   const Eigen::Vector3d eye = frame.level_from_camera.translation;
-  // Stereo error of a point at its depth: σ_px across, σ_d along the ray.
   auto finish = [&](LandmarkMeasurement h) {
-    const Eigen::Vector3d p_c = frame.level_from_camera.Inverse() * h.point_in_level;
-    const double z = std::max(p_c.z(), min_depth_m);
-    const double d = c.fx * c.baseline_m / z;
-    Eigen::Matrix3d j;
-    j.col(0) = Eigen::Vector3d(z / c.fx, 0, 0);
-    j.col(1) = Eigen::Vector3d(0, z / c.fy, 0);
-    j.col(2) = -p_c / d;
-    const Eigen::Vector3d sig(sigma_px, sigma_px, o.sigma_disparity_px);
-    const Eigen::Matrix3d cov_c = j * sig.cwiseAbs2().asDiagonal() * j.transpose();
-    const Eigen::Matrix3d r = frame.level_from_camera.rotation.toRotationMatrix();
-    h.covariance_xy = (r * cov_c * r.transpose()).topLeftCorner<2, 2>();
+    h.covariance_xy = StereoCovarianceXy(frame, h.point_in_level, sigma_px, o.sigma_disparity_px, min_depth_m);
     h.valid = true;
     out.push_back(h);
   };
-  for (const Blob& blob : blobs) {
+  for (const RockBlobs::Blob& blob : rb.blobs) {
     LandmarkMeasurement h = m;
     h.on_rock = true;
     h.score = blob.score;
     // The rock's top: its points at least top_fraction of its height up
     // (a rock's top is over its centre; its visible face is not).
     std::vector<Eigen::Vector3d> rock;
-    const double top = std::max(o.min_protrusion_m, o.top_fraction * max_h[blob.label]);
+    const double top = std::max(o.min_protrusion_m, o.top_fraction * rb.max_h[blob.label]);
     for (int r = 0; r < side; ++r)
       for (int col = 0; col < side; ++col)
-        if (labels(r, col) == blob.label) {
+        if (rb.labels(r, col) == blob.label) {
           const Eigen::Vector3d& p = pts[point_at[r * side + col]];
           if (height(p) >= top) rock.push_back(p);
         }
