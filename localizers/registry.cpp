@@ -8,8 +8,8 @@
 namespace alper::loc {
 namespace {
 
-std::vector<Method>& Registry() {
-  static std::vector<Method> methods = {
+std::deque<Method>& Registry() {
+  static std::deque<Method> methods = {
       DeadReckoningMethod(),
       cm::CmMethod(),
       dicor::DicorMethod(),
@@ -20,7 +20,7 @@ std::vector<Method>& Registry() {
 
 }  // namespace
 
-const std::vector<Method>& Methods() { return Registry(); }
+const std::deque<Method>& Methods() { return Registry(); }
 
 const Method& FindMethod(const std::string& name) {
   for (const Method& m : Methods())

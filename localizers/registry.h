@@ -1,8 +1,8 @@
 #pragma once
 
+#include <deque>
 #include <memory>
 #include <string>
-#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -15,10 +15,12 @@ namespace alper::loc {
 // (localizers/registry.cpp: dr, cm, dicor, tpt), then any registered at run
 // time. Adding a method is a folder that builds its `Method` and one line in
 // registry.cpp.
-const std::vector<Method>& Methods();
+// A deque: a method found stays where it is when another is registered.
+const std::deque<Method>& Methods();
 const Method& FindMethod(const std::string& name);  // throws listing the known ones
 // Adds a method (e.g. a test's); throws on an empty name, a name already
-// taken or a missing factory. Not thread-safe: register before running.
+// taken or a missing factory. Not thread-safe: register before running
+// campaigns.
 void RegisterMethod(Method method);
 std::unique_ptr<LocalizerFactory> MakeFactory(const std::string& method, const Dataset& dataset,
                                               const nlohmann::json& options);
