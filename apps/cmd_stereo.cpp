@@ -24,10 +24,6 @@
 namespace alper::apps {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double Since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
 
 stereo::StereoOptions LoadOptions(const std::string& path) {
   if (path.empty()) return {};

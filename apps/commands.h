@@ -1,5 +1,6 @@
 #pragma once
 
+#include <chrono>
 #include <sstream>
 #include <string>
 #include <type_traits>
@@ -27,6 +28,10 @@ void AddStereoBenchCommand(CLI::App& app);  // bench stereo (apps/bench/bench_st
 void AddDicorBenchCommand(CLI::App& app);  // bench dicor (apps/bench/bench_dicor.cpp)
 void AddTptBenchCommand(CLI::App& app);  // bench tpt (apps/bench/bench_tpt.cpp)
 void AddSlurmCommands(CLI::App& app);  // slurm campaign|datasets|status|resubmit (apps/cmd_slurm.cpp)
+
+// The commands' clock, and the seconds elapsed on it since t0.
+using Clock = std::chrono::steady_clock;
+inline double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // Registers a benchmark under `alper bench <name>`.
 CLI::App* BenchSubcommand(CLI::App& app, const std::string& name, const std::string& description);

@@ -38,7 +38,6 @@ cm::CmOptions LoadOptions(const std::string& path) {
 }
 
 void RunTiming(const BenchCmArgs& a) {
-  using Clock = std::chrono::steady_clock;
   const cm::CmOptions options = LoadOptions(a.config);
   // The standard input: a fixed synthetic scene (the paper-like 4 m rock
   // field: one 0.2-1 m rock per 16 m^2), its DEMs rendered before timing;

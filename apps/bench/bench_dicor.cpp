@@ -27,8 +27,6 @@ namespace alper::apps {
 namespace {
 
 namespace synth = dicor::synth;
-using Clock = std::chrono::steady_clock;
-double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 struct BenchDicorArgs {
   int repeat = 10;

@@ -19,11 +19,6 @@
 namespace alper::apps {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double Since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
 // Out of line so that callgrind reports its inclusive cost on its own.
 __attribute__((noinline)) void BareSgbm(cv::StereoSGBM& sgbm, const cv::Mat& left,
                                         const cv::Mat& right, cv::Mat* d16) {

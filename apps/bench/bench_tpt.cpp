@@ -21,10 +21,7 @@
 namespace alper::apps {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double Ms(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
+double Ms(Clock::time_point t0) { return 1e3 * Since(t0); }
 
 struct BenchArgs {
   std::string dataset;

@@ -157,7 +157,7 @@ class Matcher {
   Matcher(const LocalConstellation& local, const OrbitalNetwork& orbital, TripletIndex* index,
           const Eigen::Matrix3d& input_cov, const ConstellationMatchingOptions& o, MatchMemory* memory)
       : local_(local), orbital_(orbital), index_(index), input_cov_(input_cov), o_(o), memory_(memory),
-        n_(static_cast<int>(local.size())) {}
+        n_(static_cast<int>(local.size())), terms_(n_), found_(n_), took_(n_) {}
 
   bool Run(ConstellationMatchingReport* report_out);
 
@@ -618,9 +618,6 @@ double Matcher::ScoreBounded(const Eigen::Vector2d& t, double ct, double st, con
     for (size_t i = g.order.size(); i-- > 0;) g.order_tail[i] = g.order_tail[i + 1] + std::max(g.upper[g.order[i]], 0.0);
     g.ordered = true;
   }
-  terms_.resize(n_);
-  found_.resize(n_);
-  took_.resize(n_);
   double s = 0;
   for (size_t i = 0; i < g.order.size(); ++i) {
     const int m = g.order[i];

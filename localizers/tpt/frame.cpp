@@ -194,7 +194,6 @@ RockBlobs FindRockBlobs(const WindowPoints& wp, const std::vector<int>& point_at
   const int n_labels = cv::connectedComponents(mask, rb.labels, 8, CV_32S);
   std::vector<int> count(n_labels, 0);
   rb.max_h.assign(n_labels, 0);
-  std::vector<double> sum_r(n_labels, 0), sum_c(n_labels, 0);
   std::vector<Eigen::Vector2d> sum_xy(n_labels, Eigen::Vector2d::Zero());
   std::vector<double> min_d2(n_labels, 1e18);  // px², nearest pixel of a blob to the centre
   for (int r = 0; r < side; ++r)
@@ -203,8 +202,6 @@ RockBlobs FindRockBlobs(const WindowPoints& wp, const std::vector<int>& point_at
       if (l == 0) continue;
       ++count[l];
       rb.max_h[l] = std::max(rb.max_h[l], height(wp.pts[point_at[r * side + col]]));
-      sum_r[l] += r;
-      sum_c[l] += col;
       sum_xy[l] += wp.pts[point_at[r * side + col]].head<2>();
       min_d2[l] = std::min(min_d2[l], static_cast<double>((r - w) * (r - w) + (col - w) * (col - w)));
     }
