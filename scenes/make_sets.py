@@ -5,7 +5,8 @@ scenes/heldout/*.json and scenes/sets/*.json.
 Re-run after changing the study design; the JSON files are committed.
 Table 1 of the paper: sun inclination 20 / 45 / 90 deg x mean rock-to-rock
 distance 2 / 4 / 6 m x relief flat / hilly / cratered (27 scenes, one seed, a
-40 m straight continuous traverse each). paper17: 17 datasets around a
+30 m straight continuous traverse each, 100 stereo pairs: the 27 render in
+about 1.5 h on 2 cores). paper17: 17 datasets around a
 nominal scene (sun 45 deg, 4 m, flat, 40 m straight, continuous), varying one
 or two factors at a time and the trajectory (straight, arc, random turns,
 waypoints; continuous or panorama; 15-40 m). See docs/generator.md.
@@ -22,7 +23,7 @@ def write(path, obj):
         f.write("\n")
 
 
-def scene(name, seed, sun, dist, relief, traj=None, acq=None, comment=""):
+def scene(name, seed, sun, dist, relief, traj, acq=None, comment=""):
     s = {"_comment": comment, "name": name, "seed": seed,
          "terrain": {"relief": relief},
          # The spacing reading with uniform sizes is the one that fits the
@@ -30,18 +31,21 @@ def scene(name, seed, sun, dist, relief, traj=None, acq=None, comment=""):
          "rocks": {"mean_distance_m": dist, "distance_meaning": "spacing",
                    "size_law": "uniform"},
          "sun": {"rover": {"elevation_deg": sun}, "orbital": {"elevation_deg": 45}},
-         "trajectory": traj or {"type": "straight", "length_m": 40.0, "heading_deg": 30}}
+         "trajectory": traj}
     if acq:
         s["acquisition"] = acq
     return s
 
 
+# One seed and one path for every cell: the factors change, the terrain's
+# noise does not.
+T1_TRAJ = {"type": "straight", "length_m": 30.0, "heading_deg": 30}
 table1 = []
 for sun in (20, 45, 90):
     for dist in (2, 4, 6):
         for relief in ("flat", "hilly", "cratered"):
             name = "t1_sun%02d_d%d_%s" % (sun, dist, relief)
-            write("table1/%s.json" % name, scene(name, 1, sun, dist, relief,
+            write("table1/%s.json" % name, scene(name, 1, sun, dist, relief, T1_TRAJ,
                                                  comment="Paper Table 1 cell: sun %d deg, mean rock distance %d m, %s" % (sun, dist, relief)))
             table1.append("table1/%s.json" % name)
 
@@ -82,6 +86,8 @@ GEN = {
         ("flat_d3_sun35_turns", 7101, 35, 3, "flat", {"type": "random_turns", "length_m": 30.0, "heading_deg": 250}, None),
         ("hilly_d4_sun55_straight", 7102, 55, 4, "hilly", {"type": "straight", "length_m": 30.0, "heading_deg": 160}, None),
         ("cratered_d3_sun40_arc", 7103, 40, 3, "cratered", {"type": "arc", "length_m": 30.0, "arc_radius_m": 22.0, "heading_deg": 80}, None),
+        ("flat_d2_sun50_straight", 7104, 50, 2, "flat", {"type": "straight", "length_m": 30.0, "heading_deg": 35}, None),
+        ("flat_d3_sun75_turns", 7105, 75, 3, "flat", {"type": "random_turns", "length_m": 30.0, "heading_deg": 120}, None),
     ],
     "heldout": [
         ("flat_d2.5_sun70_arc", 8201, 70, 2.5, "flat", {"type": "arc", "length_m": 30.0, "arc_radius_m": 18.0, "arc_left": False, "heading_deg": 300}, None),
@@ -90,13 +96,20 @@ GEN = {
         ("hilly_d6_sun50_straight", 8204, 50, 6, "hilly", {"type": "straight", "length_m": 30.0, "heading_deg": 105}, None),
     ],
 }
+NOTES = {
+    "flat_d2_sun50_straight": "the dense cell, where chance alignments are likeliest",
+    "flat_d3_sun75_turns": "high sun: short shadows, little shading",
+}
 gen_sets = {}
 for set_name, cells in GEN.items():
     gen_sets[set_name] = []
     for tag, seed, sun, dist, relief, traj, acq in cells:
         name = "%s_%s" % (set_name, tag.replace(".", "p"))
-        write("%s/%s.json" % (set_name, name), scene(name, seed, sun, dist, relief, traj, acq,
-                                                 comment="Generalisation set '%s': %s, sun %d deg, one rock per %g m x %g m, %s" % (set_name, relief, sun, dist, dist, traj["type"])))
+        comment = "Generalisation set '%s': %s, sun %d deg, one rock per %g m x %g m, %s" % (
+            set_name, relief, sun, dist, dist, traj["type"])
+        if tag in NOTES:
+            comment += " (%s)" % NOTES[tag]
+        write("%s/%s.json" % (set_name, name), scene(name, seed, sun, dist, relief, traj, acq, comment=comment))
         gen_sets[set_name].append("%s/%s.json" % (set_name, name))
 
 write("sets/table1.json", {"_comment": "Paper Table 1 matrix (27 scenes)", "scenes": table1})
