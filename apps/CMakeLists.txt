@@ -19,6 +19,7 @@ add_executable(alper
   cmd_methods.cpp
   cmd_regress.cpp
   cmd_slurm.cpp
+  cmd_study.cpp
   util.cpp
 )
 target_include_directories(alper PRIVATE ${CMAKE_SOURCE_DIR})

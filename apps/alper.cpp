@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   alper::apps::AddMethodsCommand(app);
   alper::apps::AddRegressCommand(app);
   alper::apps::AddSlurmCommands(app);
+  alper::apps::AddStudyCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

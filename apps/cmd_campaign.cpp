@@ -149,7 +149,7 @@ void AddCampaignCommands(CLI::App& app) {
   auto* report = app.add_subcommand("report", "Tables (summary.md) and figures from a campaign");
   report->add_option("DIR", *report_dir, "campaign output folder")->required();
   report->callback([report_dir] {
-    const int status = RunProgram({"/usr/bin/python3", SourceDir() + "/scripts/report.py", *report_dir});
+    const int status = RunProgram({kPython, SourceDir() + "/scripts/report.py", *report_dir});
     if (status != 0) throw CLI::RuntimeError(status);
   });
 }

@@ -10,8 +10,6 @@
 namespace alper::apps {
 namespace {
 
-constexpr const char* kPython = "/usr/bin/python3";  // Blender's Python: Debian's system one
-
 void AddPassThrough(CLI::App* cmd, const std::vector<std::string>& prefix) {
   cmd->allow_extras();
   cmd->prefix_command();

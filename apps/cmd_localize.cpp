@@ -128,7 +128,7 @@ void AddLocalizeCommand(CLI::App& app) {
     }
     SaveJsonFileAtomic(a->out + "/summary.json", summary);
     if (a->plot) {
-      const int status = RunProgram({"/usr/bin/python3", SourceDir() + "/scripts/plot_localize.py",
+      const int status = RunProgram({kPython, SourceDir() + "/scripts/plot_localize.py",
                                      a->dataset, a->out});
       if (status != 0) throw CLI::RuntimeError(status);
     }

@@ -54,7 +54,7 @@ void AddRegressCommand(CLI::App& app) {
       const std::string scene = src + "/" + s.get<std::string>();
       const std::string name = fs::path(scene).stem().string();
       std::printf("regress: dataset %s\n", name.c_str());
-      const int status = RunProgram({"/usr/bin/python3", src + "/generator/cli.py", "generate",
+      const int status = RunProgram({kPython, src + "/generator/cli.py", "generate",
                                      "--scene", scene, "--out", work + "/" + name});
       if (status != 0) throw Error("regress: generating " + scene + " failed (status " + std::to_string(status) + ")");
       campaign_json["datasets"].push_back(name);

@@ -33,8 +33,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kPython = "/usr/bin/python3";  // as in cmd_generate.cpp
-
 std::string Absolute(const std::string& p) { return fs::absolute(p).lexically_normal().string(); }
 
 // 'text' for bash, with embedded single quotes escaped.
@@ -420,15 +418,6 @@ struct SlurmDatasetsArgs {
   int max_parallel = 0;
   bool wait = false, dry_run = false;
 };
-
-// The generator's plan of a set: {scene, out, name, complete} per dataset.
-nlohmann::json PlanSet(const std::string& set, const std::string& root) {
-  std::string out;
-  const int status = RunProgram(
-      {kPython, SourceDir() + "/generator/cli.py", "datasets", "plan", "--set", set, "--root", root}, &out);
-  if (status != 0) throw Error("slurm datasets: the generator could not plan set '" + set + "' (above)");
-  return nlohmann::json::parse(out);
-}
 
 void SlurmDatasets(const SlurmDatasetsArgs& a, const std::vector<std::string>& sbatch_args) {
   if (a.max_parallel < 0) throw Error("slurm datasets: --max-parallel: expected an integer >= 0");

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 namespace alper::apps {
 
@@ -27,6 +28,7 @@ void AddStereoCommands(CLI::App& app);  // stereo, stereo-pair, stereo-eval
 void AddStereoBenchCommand(CLI::App& app);  // bench stereo (apps/bench/bench_stereo.cpp)
 void AddDicorBenchCommand(CLI::App& app);  // bench dicor (apps/bench/bench_dicor.cpp)
 void AddTptBenchCommand(CLI::App& app);  // bench tpt (apps/bench/bench_tpt.cpp)
+void AddStudyCommand(CLI::App& app);  // study run (apps/cmd_study.cpp)
 void AddSlurmCommands(CLI::App& app);  // slurm campaign|datasets|status|resubmit (apps/cmd_slurm.cpp)
 
 // The commands' clock, and the seconds elapsed on it since t0.
@@ -59,6 +61,14 @@ CLI::Option* AddListOption(CLI::App* cmd, const std::string& name, std::vector<T
       },
       description);
 }
+
+// The Python that runs the generator and the plot scripts: Debian's system
+// one, which is Blender's.
+inline constexpr const char* kPython = "/usr/bin/python3";
+
+// The generator's plan of a scene set (`cli.py datasets plan`): {set, root,
+// datasets: [{scene, out, name, complete}]}.
+nlohmann::json PlanSet(const std::string& set, const std::string& root);
 
 // Runs a program with arguments (no shell); returns its exit status. With
 // `output`, the program's standard output is captured there instead of shown.

@@ -18,6 +18,14 @@
 
 namespace alper::apps {
 
+nlohmann::json PlanSet(const std::string& set, const std::string& root) {
+  std::string out;
+  const int status =
+      RunProgram({kPython, SourceDir() + "/generator/cli.py", "datasets", "plan", "--set", set, "--root", root}, &out);
+  if (status != 0) throw Error("the generator could not plan set '" + set + "' (above)");
+  return nlohmann::json::parse(out);
+}
+
 std::string SourceDir() {
   const char* env = std::getenv("ALPER_SOURCE_DIR");
   return env && *env ? env : ALPER_SOURCE_DIR;

@@ -327,13 +327,22 @@ CampaignResult RunCampaign(const CampaignConfig& config, const CampaignOptions& 
   // no time; a CM campaign's widest noise comes last and takes half of it).
   // A run's rows do not depend on when it runs (its streams are its id's).
   pending = InterleavedOrder(pending);
-  // Factories for the (dataset, method) pairs this shard needs.
+  // Factories for the (dataset, method) pairs this shard needs. Datasets are
+  // prepared in parallel (their caches are their own), each one's methods in
+  // turn: a factory's serial parts overlap with another dataset's.
   std::map<std::pair<size_t, size_t>, std::unique_ptr<loc::LocalizerFactory>> factories;
   for (size_t id : pending) {
     const RunKey k = DecodeRunId(config, id);
-    auto& f = factories[{k.dataset, k.method}];
-    if (!f) f = loc::MakeFactory(config.methods[k.method].method, datasets[k.dataset], config.methods[k.method].options);
+    factories[{k.dataset, k.method}];
   }
+  std::vector<size_t> needed;
+  for (const auto& [key, f] : factories)
+    if (needed.empty() || needed.back() != key.first) needed.push_back(key.first);
+  ParallelFor(needed.size(), opt.threads, [&](size_t i) {
+    for (auto it = factories.lower_bound({needed[i], 0}); it != factories.end() && it->first.first == needed[i]; ++it)
+      it->second = loc::MakeFactory(config.methods[it->first.second].method, datasets[needed[i]],
+                                    config.methods[it->first.second].options);
+  });
 
   CsvWriter writer(runs_path, RunColumns(), /*append=*/true);
   std::mutex write_mutex;

@@ -112,9 +112,24 @@ for set_name, cells in GEN.items():
         write("%s/%s.json" % (set_name, name), scene(name, seed, sun, dist, relief, traj, acq, comment=comment))
         gen_sets[set_name].append("%s/%s.json" % (set_name, name))
 
+# The study test's two cells: the tiny scene at two suns and spacings.
+with open(os.path.join(HERE, "tiny.json")) as f:
+    TINY = json.load(f)
+study_tiny = []
+for sun, dist in ((20, 2.0), (90, 3.0)):
+    name = "study_tiny_sun%02d_d%g" % (sun, dist)
+    cell = json.loads(json.dumps(TINY))
+    cell.update({"_comment": "Study test cell: the tiny scene at sun %d deg, one rock per %g m" % (sun, dist),
+                 "name": name})
+    cell["rocks"]["mean_distance_m"] = dist
+    cell["sun"] = {"rover": {"elevation_deg": sun}}
+    write("study_tiny/%s.json" % name, cell)
+    study_tiny.append("study_tiny/%s.json" % name)
+
 write("sets/table1.json", {"_comment": "Paper Table 1 matrix (27 scenes)", "scenes": table1})
 write("sets/paper17.json", {"_comment": "17-dataset paper set (docs/generator.md)", "scenes": paper})
 write("sets/default.json", {"_comment": "the embedded default scene", "scenes": ["default.json"]})
 write("sets/train.json", {"_comment": "generalisation: the scenes parameters are chosen on", "scenes": gen_sets["train"]})
 write("sets/heldout.json", {"_comment": "generalisation: the scenes figures are reported on, never tuned on", "scenes": gen_sets["heldout"]})
 write("sets/tiny.json", {"_comment": "tiny test scene", "scenes": ["tiny.json"]})
+write("sets/study_tiny.json", {"_comment": "the study test's two tiny cells", "scenes": study_tiny})

@@ -143,17 +143,27 @@ def figure_error_vs_noise(summary, out_dir):
 
 
 def figure_repartition(summary, out_dir):
-    """Figure 9: error repartition per method."""
+    """Figure 9: where the runs of each method end, as shares of the runs: the
+    error classes of the estimates and, on its own, no estimate (a method
+    that estimates in half of its runs is not all green)."""
     methods = list(summary["methods"])
     if not methods:
         return []
-    keys = [("below_threshold", "< 1.25 m", "#2a9d3a"), ("threshold_to_3m", "1.25–3 m", "#e9c46a"),
+    keys = [("below_threshold", f"< {summary['success_threshold_m']:g} m", "#2a9d3a"),
+            ("threshold_to_3m", f"{summary['success_threshold_m']:g}–3 m", "#e9c46a"),
             ("3_to_10m", "3–10 m", "#f4a261"), ("above_10m", "> 10 m", "#c1440e")]
+
+    def shares(m):
+        s = summary["methods"][m]
+        rate = s["estimation_rate"]
+        return [100 * rate * s["repartition"][k] for k, _, _ in keys] + [100 * (1 - rate)]
+
+    classes = keys + [("none", "no estimate", "#bbbbbb")]
     fig, ax = plt.subplots(figsize=(2.5 + 1.6 * len(methods), 3.8))
     xs = list(range(len(methods)))
     bottom = [0.0] * len(methods)
-    for key, label, color in keys:
-        vals = [100 * summary["methods"][m]["repartition"][key] for m in methods]
+    for c, (key, label, color) in enumerate(classes):
+        vals = [shares(m)[c] for m in methods]
         ax.bar(xs, vals, bottom=bottom, width=0.6, label=label, color=color)
         for x, b, v in zip(xs, bottom, vals):
             if v >= 6:
@@ -162,12 +172,11 @@ def figure_repartition(summary, out_dir):
     # The shares under each bar too: a 0.5 % slice is a line on the bar.
     ax.set_xticks(xs)
     ax.set_xticklabels([
-        f"{m} ({summary['methods'][m]['estimates']} estimates)\n" +
-        " / ".join(f"{100 * summary['methods'][m]['repartition'][k]:.1f}" for k, _, _ in keys) + " %"
+        f"{m} ({summary['methods'][m]['runs']} runs)\n" + " / ".join(f"{v:.1f}" for v in shares(m)) + " %"
         for m in methods], fontsize=8)
     ax.set_ylim(0, 100)
-    ax.set_ylabel("share of estimates (%)")
-    ax.set_title("Repartition of the pose estimation errors", fontsize=10)
+    ax.set_ylabel("share of the runs (%)")
+    ax.set_title("Where the runs end: error of the estimate, or none", fontsize=10)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "error_repartition.png"), dpi=110)
@@ -219,6 +228,98 @@ def figure_terrain_deviation(runs, thr, out_dir):
         plt.close(fig)
         files.append(name)
     return files
+
+
+RELIEF, SPACING, SUN = "scene.terrain.relief", "scene.rocks.mean_distance_m", "scene.sun.rover.elevation_deg"
+
+
+def study_cells(runs):
+    """Per method, the runs of each (relief, rock spacing, sun) cell, when the
+    campaign covers more than one cell of the Table 1 grid."""
+    by_method = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        t = dict(kv.partition("=")[::2] for kv in r["terrain"].split("|") if kv)
+        if not all(k in t for k in (RELIEF, SPACING, SUN)):
+            return {}
+        by_method[r["method"]][(t[RELIEF], float(t[SPACING]), float(t[SUN]))].append(r)
+    cells = {c for m in by_method.values() for c in m}
+    return by_method if len(cells) > 1 else {}
+
+
+def cell_rates(rs, thr):
+    """(estimates, successes, runs) of a cell."""
+    est = [r for r in rs if r["estimated"]]
+    return len(est), sum(r["error_xy_m"] <= thr for r in est), len(rs)
+
+
+def relief_order(reliefs):
+    known = ["flat", "hilly", "cratered"]
+    return sorted(reliefs, key=lambda x: (known.index(x) if x in known else len(known), x))
+
+
+def figure_study_heatmaps(runs, thr, out_dir):
+    """Heatmaps of the study grid, per localiser: estimation rate, success over
+    the runs and success over the estimates on rock spacing x sun, one panel
+    per relief, with the counts in the cells."""
+    files, md = [], []
+    for method, cells in study_cells(runs).items():
+        reliefs = relief_order({c[0] for c in cells})
+        spacings = sorted({c[1] for c in cells})
+        suns = sorted({c[2] for c in cells})
+        metrics = [("estimation rate", lambda e, s, n: (e, n)),
+                   ("success, of the runs", lambda e, s, n: (s, n)),
+                   ("success, of the estimates", lambda e, s, n: (s, e))]
+        fig, axes = plt.subplots(len(metrics), len(reliefs), squeeze=False, layout="constrained",
+                                 figsize=(1.6 + 1.1 * len(spacings) * len(reliefs), 1.0 + 0.85 * len(suns) * len(metrics)))
+        image = None
+        for row, (label, share) in enumerate(metrics):
+            for col, relief in enumerate(reliefs):
+                ax = axes[row][col]
+                grid = [[float("nan")] * len(spacings) for _ in suns]
+                for i, sun in enumerate(suns):
+                    for j, sp in enumerate(spacings):
+                        rs = cells.get((relief, sp, sun))
+                        if not rs:
+                            ax.text(j, i, "no runs", ha="center", va="center", fontsize=6, color="grey")
+                            continue
+                        num, den = share(*cell_rates(rs, thr))
+                        if den:
+                            grid[i][j] = 100 * num / den
+                        ax.text(j, i, (f"{100 * num / den:.0f} %\n" if den else "–\n") + f"{num}/{den}",
+                                ha="center", va="center", fontsize=7)
+                image = ax.imshow(grid, cmap="RdYlGn", vmin=0, vmax=100, origin="lower", aspect="auto")
+                ax.set_xticks(range(len(spacings)))
+                ax.set_xticklabels([f"{x:g}" for x in spacings], fontsize=7)
+                ax.set_yticks(range(len(suns)))
+                ax.set_yticklabels([f"{x:g}" for x in suns], fontsize=7)
+                if row == len(metrics) - 1:
+                    ax.set_xlabel("rock spacing (m)", fontsize=8)
+                if col == 0:
+                    ax.set_ylabel("sun elevation (deg)", fontsize=8)
+                ax.set_title(f"{relief}: {label}", fontsize=8)
+        fig.colorbar(image, ax=axes, shrink=0.6, label="%")
+        fig.suptitle(f"{method.upper()}: the study grid (success = error ≤ {thr:g} m)", fontsize=10)
+        name = f"study_heatmaps_{method}.png"
+        fig.savefig(os.path.join(out_dir, name), dpi=110)
+        plt.close(fig)
+        files.append(name)
+        md += [f"### {method}: estimation / success over the runs, per cell", "",
+               f"Rows: rover sun elevation (deg); columns: rock spacing (m); success = error ≤ {thr:g} m.", ""]
+        for relief in reliefs:
+            md += [f"{relief}:", "", "| sun \\ spacing | " + " | ".join(f"{x:g}" for x in spacings) + " |",
+                   "|---" * (len(spacings) + 1) + "|"]
+            for sun in suns:
+                line = []
+                for sp in spacings:
+                    rs = cells.get((relief, sp, sun))
+                    if rs:
+                        e, s, n = cell_rates(rs, thr)
+                        line.append(f"{100 * e / n:.0f} % / {100 * s / n:.0f} %")
+                    else:
+                        line.append("–")
+                md.append(f"| {sun:g} | " + " | ".join(line) + " |")
+            md.append("")
+    return files, md
 
 
 def figure_tpt_feature_noise(runs, out_dir):
@@ -324,11 +425,13 @@ def main():
         if len(m.get("per_dataset", {})) > 1:
             md += metrics_table(f"{method}: per dataset",
                                 [(os.path.basename(d.rstrip("/")) or d, g) for d, g in m["per_dataset"].items()])
+    study_figures, study_md = figure_study_heatmaps(runs, thr, out_dir)
+    md += study_md
     trajectory_figures, trajectory_md = figure_trajectory_end(runs, out_dir)
     md += trajectory_md
     figures = (figure_error_vs_noise(summary, out_dir) + figure_repartition(summary, out_dir)
                + figure_terrain_deviation(runs, thr, out_dir) + figure_tpt_feature_noise(runs, out_dir)
-               + trajectory_figures)
+               + study_figures + trajectory_figures)
     md += ["## Figures", ""] + [f"![{f}]({f})" for f in figures]
     with open(os.path.join(out_dir, "summary.md"), "w") as f:
         f.write("\n".join(md) + "\n")

@@ -1,0 +1,133 @@
+// `alper study run`: a study from one command. It renders the datasets of a
+// scene set that are missing (the generator skips complete ones and resumes
+// a cut render), runs the campaign on them (resuming the rows already in the
+// folder), and writes the report. Every stage resumes where a kill left it,
+// so a second run with everything complete only re-reports.
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <set>
+#include <string>
+
+#include "apps/commands.h"
+#include "campaign/config.h"
+#include "campaign/runner.h"
+#include "core/error.h"
+#include "core/json_io.h"
+
+namespace fs = std::filesystem;
+
+namespace alper::apps {
+namespace {
+
+struct StudyArgs {
+  std::string study_path, out, root;
+  int threads = 0;
+  int jobs = 1;
+};
+
+struct Study {
+  std::string scene_set;
+  nlohmann::json campaign;  // a campaign config without datasets
+};
+
+Study LoadStudy(const std::string& path) {
+  const nlohmann::json j = LoadJsonFile(path);
+  if (!j.is_object()) throw Error(path + ": expected a JSON object with 'scene_set' and 'campaign'");
+  static const std::set<std::string> known = {"description", "scene_set", "campaign", "_comment"};
+  for (const auto& [key, value] : j.items())
+    if (!known.count(key))
+      throw Error(path + ": unknown key '" + key + "' (expected description, scene_set, campaign)");
+  Study s;
+  const auto* set = JsonFind(j, "scene_set");
+  if (!set || !set->is_string() || set->get<std::string>().empty())
+    throw Error(path + ": key 'scene_set' must name a set of scenes/sets/ (e.g. \"table1\")");
+  s.scene_set = set->get<std::string>();
+  const auto* campaign = JsonFind(j, "campaign");
+  if (!campaign || !campaign->is_object())
+    throw Error(path + ": key 'campaign' must be a campaign config object (docs/campaigns.md)");
+  for (const char* key : {"datasets", "datasets_root"})
+    if (campaign->contains(key))
+      throw Error(path + ": campaign." + key + ": a study's datasets are its scene set's; remove the key");
+  s.campaign = *campaign;
+  return s;
+}
+
+// A study folder holds one study: a rerun with another study file is refused
+// before anything is rendered or written.
+void ClaimFolder(const std::string& out, const std::string& study_path, const nlohmann::json& study) {
+  const fs::path copy = fs::path(out) / "study.json";
+  if (fs::exists(copy)) {
+    if (LoadJsonFile(copy.string()) != study)
+      throw Error(copy.string() + ": this folder holds another study than " + study_path +
+                  "; use another --out (nothing was written)");
+    return;
+  }
+  for (const char* name : {"runs.csv", "summary.json", "config.json"})
+    if (fs::exists(fs::path(out) / name))
+      throw Error((fs::path(out) / name).string() + ": this folder holds a campaign that is not a study's; "
+                  "use another --out (nothing was written)");
+  fs::create_directories(out);
+  SaveJsonFileAtomic(copy.string(), study);
+}
+
+void RunStudy(const StudyArgs& a) {
+  const auto t0 = Clock::now();
+  const Study study = LoadStudy(a.study_path);
+  const std::string root = fs::absolute(a.root.empty() ? SourceDir() + "/datasets" : a.root).string();
+  // The campaign is validated before the first render: a typo in a method
+  // option must not cost two hours of Blender first.
+  nlohmann::json campaign_json = study.campaign;
+  const nlohmann::json plan = PlanSet(study.scene_set, root);
+  campaign_json["datasets"] = nlohmann::json::array();
+  for (const auto& d : plan.at("datasets")) campaign_json["datasets"].push_back(d.at("name"));
+  campaign_json["datasets_root"] = root;
+  const campaign::CampaignConfig config = campaign::CampaignConfig::FromJson(campaign_json, a.study_path);
+  ClaimFolder(a.out, a.study_path, LoadJsonFile(a.study_path));
+
+  size_t missing = 0;
+  for (const auto& d : plan.at("datasets")) missing += !d.at("complete").get<bool>();
+  std::printf("study: set %s, %zu datasets (%zu to render) in %s\n", study.scene_set.c_str(),
+              plan.at("datasets").size(), missing, root.c_str());
+  std::fflush(stdout);
+  if (missing) {
+    const int status = RunProgram({kPython, SourceDir() + "/generator/cli.py", "datasets", "build", "--set",
+                                   study.scene_set, "--root", root, "--jobs", std::to_string(a.jobs)});
+    if (status != 0) throw Error("study: rendering set '" + study.scene_set + "' failed (above); rerun to resume");
+  }
+  const double t_render = Since(t0);
+
+  std::printf("study: campaign of %zu runs -> %s\n", config.TotalRuns(), a.out.c_str());
+  std::fflush(stdout);
+  campaign::CampaignOptions opt;
+  opt.out_dir = a.out;
+  opt.threads = a.threads;
+  opt.resume = true;  // the folder is this study's (ClaimFolder): its rows are kept
+  const auto r = campaign::RunCampaign(config, opt);
+  const double t_campaign = Since(t0) - t_render;
+
+  const int status = RunProgram({kPython, SourceDir() + "/scripts/report.py", a.out});
+  if (status != 0) throw Error("study: the report failed (above); `alper report " + a.out + "` retries it");
+  std::printf("study: done in %.1f s (render %.1f s, campaign %.1f s: %zu runs now, %zu kept), report %s/summary.md\n",
+              Since(t0), t_render, t_campaign, r.runs_done, r.runs_skipped, a.out.c_str());
+}
+
+}  // namespace
+
+void AddStudyCommand(CLI::App& app) {
+  auto a = std::make_shared<StudyArgs>();
+  auto* study = app.add_subcommand("study", "A study over a scene set: render, campaign, report");
+  study->require_subcommand(1);
+  auto* run = study->add_subcommand(
+      "run", "Render the set's missing datasets, run the campaign (resuming), write the report");
+  run->add_option("STUDY", a->study_path, "study JSON: scene_set and campaign (docs/campaigns.md)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  run->add_option("--out", a->out, "study folder: study.json, runs.csv, summary.md, figures")->required();
+  run->add_option("--root", a->root, "datasets folder (default: <repository>/datasets)");
+  run->add_option("--threads", a->threads, "campaign threads (default: all cores)");
+  run->add_option("--jobs", a->jobs, "datasets rendered at once")->check(CLI::PositiveNumber)->capture_default_str();
+  run->callback([a] { RunStudy(*a); });
+}
+
+}  // namespace alper::apps
