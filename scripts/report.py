@@ -239,9 +239,11 @@ def study_cells(runs):
     by_method = defaultdict(lambda: defaultdict(list))
     for r in runs:
         t = dict(kv.partition("=")[::2] for kv in r["terrain"].split("|") if kv)
-        if not all(k in t for k in (RELIEF, SPACING, SUN)):
+        try:
+            cell = (t[RELIEF], float(t[SPACING]), float(t[SUN]))
+        except (KeyError, ValueError):  # a characteristic not in the campaign, or "?" (not in a manifest)
             return {}
-        by_method[r["method"]][(t[RELIEF], float(t[SPACING]), float(t[SUN]))].append(r)
+        by_method[r["method"]][cell].append(r)
     cells = {c for m in by_method.values() for c in m}
     return by_method if len(cells) > 1 else {}
 
