@@ -23,6 +23,7 @@
 #include "campaign/config.h"
 #include "localizers/registry.h"
 #include "campaign/runner.h"
+#include "campaign/study.h"
 #include "core/dataset.h"
 #include "core/error.h"
 #include "core/file_util.h"
@@ -138,7 +139,7 @@ void WaitForJobs(const std::vector<long>& jobs) {
 std::vector<long> RecordedJobs(const nlohmann::json& record) {
   std::vector<long> jobs;
   for (const auto& s : record.value("submissions", nlohmann::json::array()))
-    for (const char* key : {"array_job", "merge_job"})
+    for (const char* key : {"array_job", "merge_job", "report_job"})
       if (s.contains(key) && s[key].is_number_integer()) jobs.push_back(s[key].get<long>());
   return jobs;
 }
@@ -185,13 +186,14 @@ std::string ArraySpec(const std::vector<int>& indices, int max_parallel) {
 // ---------------------------------------------------------------- campaign
 
 struct CampaignPaths {
-  std::string out, slurm, config, array_script, merge_script, record, logs;
+  std::string out, slurm, config, array_script, merge_script, report_script, record, logs;
   std::string Shard(int k) const { return out + "/shards/" + std::to_string(k); }
   explicit CampaignPaths(const std::string& o) : out(Absolute(o)) {
     slurm = out + "/slurm";
     config = slurm + "/config.json";
     array_script = slurm + "/campaign-array.sh";
     merge_script = slurm + "/merge.sh";
+    report_script = slurm + "/report.sh";
     record = slurm + "/submit.json";
     logs = slurm + "/logs";
   }
@@ -264,8 +266,10 @@ void PrintCampaignState(const CampaignPaths& p, const CampaignState& st) {
 
 // Submits the array tasks `indices` (none: only the merge job) and the merge
 // job after them; appends the submission to the record.
+// With `after_job`, the array waits for that job (a study's renders). With
+// record.report, a report job follows the merge.
 void SubmitCampaign(const CampaignPaths& p, nlohmann::json& record, const std::vector<int>& indices,
-                    int max_parallel, const std::vector<std::string>& extra_args) {
+                    int max_parallel, const std::vector<std::string>& extra_args, long after_job = 0) {
   std::vector<std::string> args = record.at("sbatch_args").get<std::vector<std::string>>();
   args.insert(args.end(), extra_args.begin(), extra_args.end());
   nlohmann::json sub = {{"time", Now()}, {"indices", indices}, {"sbatch_args", args}};
@@ -273,6 +277,11 @@ void SubmitCampaign(const CampaignPaths& p, nlohmann::json& record, const std::v
   if (!indices.empty()) {
     std::vector<std::string> array_args = args;
     array_args.push_back("--array=" + ArraySpec(indices, max_parallel));
+    if (after_job > 0) {
+      array_args.push_back("--dependency=afterok:" + std::to_string(after_job));
+      array_args.push_back("--kill-on-invalid-dep=yes");
+      sub["after_job"] = after_job;
+    }
     const long array_job = Sbatch(array_args, p.array_script);
     sub["array_job"] = array_job;
     record["submissions"].push_back(sub);  // recorded at once: the merge submission may fail
@@ -290,6 +299,14 @@ void SubmitCampaign(const CampaignPaths& p, nlohmann::json& record, const std::v
   if (indices.empty()) record["submissions"].push_back(sub);
   else record["submissions"].back() = sub;
   SaveJsonFileAtomic(p.record, record);
+  if (!record.value("report", false)) return;
+  std::vector<std::string> report_args = args;
+  report_args.push_back("--dependency=afterok:" + std::to_string(merge_job));
+  report_args.push_back("--kill-on-invalid-dep=yes");
+  const long report_job = Sbatch(report_args, p.report_script);
+  record["submissions"].back()["report_job"] = report_job;
+  SaveJsonFileAtomic(p.record, record);
+  std::printf("slurm: report job %ld -> %s/summary.md\n", report_job, p.out.c_str());
 }
 
 // After --wait: the state, and an error naming what to do if it is not done.
@@ -302,6 +319,9 @@ void FinishWait(const CampaignPaths& p, const nlohmann::json& record) {
   if (!st.merged)
     throw Error("the campaign's jobs ended without a complete result (logs: " + p.logs +
                 "); `alper slurm resubmit " + p.out + "` reruns only the unfinished shards");
+  if (record.value("report", false) && !fs::is_regular_file(p.out + "/summary.md"))
+    throw Error("the report job wrote no " + p.out + "/summary.md (logs: " + p.logs + "); `alper report " +
+                p.out + "` retries it");
 }
 
 struct SlurmCampaignArgs {
@@ -310,18 +330,20 @@ struct SlurmCampaignArgs {
   bool wait = false, dry_run = false;
 };
 
-void SlurmCampaign(const SlurmCampaignArgs& a, const std::vector<std::string>& sbatch_args) {
-  if (a.config.empty()) throw Error("slurm campaign: --config is required");
-  if (a.out.empty()) throw Error("slurm campaign: --out is required");
-  if (a.tasks < 1) throw Error("slurm campaign: --tasks " + std::to_string(a.tasks) + ": expected an integer >= 1");
-  if (a.max_parallel < 0) throw Error("slurm campaign: --max-parallel: expected an integer >= 0");
-  if (!fs::is_regular_file(a.config)) throw Error("slurm campaign: --config " + a.config + ": no such file");
+void CheckCampaignArgs(const SlurmCampaignArgs& a, const std::vector<std::string>& sbatch_args,
+                       const std::string& what) {
+  if (a.out.empty()) throw Error(what + ": --out is required");
+  if (a.tasks < 1) throw Error(what + ": --tasks " + std::to_string(a.tasks) + ": expected an integer >= 1");
+  if (a.max_parallel < 0) throw Error(what + ": --max-parallel: expected an integer >= 0");
   CheckSbatchArgs(sbatch_args);
   if (!a.dry_run) RequireSlurm();
-  // Validate the whole campaign before anything is written or submitted.
-  const auto config = campaign::CampaignConfig::FromJson(LoadJsonFile(a.config), a.config);
+}
+
+// Writes the scripts of a validated campaign and submits them (after
+// `after_job` when > 0; with a report job after the merge when `report`).
+void SubmitNewCampaign(const campaign::CampaignConfig& config, const SlurmCampaignArgs& a,
+                       const std::vector<std::string>& sbatch_args, long after_job, bool report) {
   for (const auto& m : config.methods) loc::FindMethod(m.method);
-  for (size_t i = 0; i < config.datasets.size(); ++i) Dataset::Open(config.DatasetPath(i));
   if (static_cast<size_t>(a.tasks) > config.TotalRuns())
     throw Error("slurm campaign: --tasks " + std::to_string(a.tasks) + " exceeds the campaign's " +
                 std::to_string(config.TotalRuns()) + " runs (a task would have nothing to do)");
@@ -352,9 +374,14 @@ void SlurmCampaign(const SlurmCampaignArgs& a, const std::vector<std::string>& s
                          "--chdir=" + cwd},
                         "exec " + Quote(alper) + " campaign merge --out " + Quote(p.out) + " " +
                             JoinQuoted(shard_dirs) + "\n"));
+  if (report)
+    WriteScript(p.report_script,
+                JobScript("ALPER study: the report of the merged campaign.",
+                          {"--job-name=alper-report", "--output=" + p.logs + "/report.%j.log", "--chdir=" + cwd},
+                          "exec " + Quote(alper) + " report " + Quote(p.out) + "\n"));
   nlohmann::json record = {{"kind", "campaign"},   {"config", p.config}, {"tasks", a.tasks},
                            {"runs", config.TotalRuns()}, {"cwd", cwd},   {"sbatch_args", sbatch_args},
-                           {"submissions", nlohmann::json::array()}};
+                           {"report", report},     {"submissions", nlohmann::json::array()}};
   std::vector<int> all;
   for (int k = 0; k < a.tasks; ++k) all.push_back(k);
   if (a.dry_run) {  // no record: a real submission may follow
@@ -370,8 +397,18 @@ void SlurmCampaign(const SlurmCampaignArgs& a, const std::vector<std::string>& s
   SaveJsonFileAtomic(p.record, record);
   std::printf("slurm campaign: %zu runs in %d tasks\n", config.TotalRuns(), a.tasks);
   record["max_parallel"] = a.max_parallel;
-  SubmitCampaign(p, record, all, a.max_parallel, {});
+  SubmitCampaign(p, record, all, a.max_parallel, {}, after_job);
   if (a.wait) FinishWait(p, record);
+}
+
+void SlurmCampaign(const SlurmCampaignArgs& a, const std::vector<std::string>& sbatch_args) {
+  if (a.config.empty()) throw Error("slurm campaign: --config is required");
+  CheckCampaignArgs(a, sbatch_args, "slurm campaign");
+  if (!fs::is_regular_file(a.config)) throw Error("slurm campaign: --config " + a.config + ": no such file");
+  // Validate the whole campaign before anything is written or submitted.
+  const auto config = campaign::CampaignConfig::FromJson(LoadJsonFile(a.config), a.config);
+  for (size_t i = 0; i < config.datasets.size(); ++i) Dataset::Open(config.DatasetPath(i));
+  SubmitNewCampaign(config, a, sbatch_args, 0, false);
 }
 
 nlohmann::json LoadCampaignRecord(const CampaignPaths& p) {
@@ -419,7 +456,8 @@ struct SlurmDatasetsArgs {
   bool wait = false, dry_run = false;
 };
 
-void SlurmDatasets(const SlurmDatasetsArgs& a, const std::vector<std::string>& sbatch_args) {
+// Returns the array job's id, or 0 when nothing was submitted.
+long SlurmDatasets(const SlurmDatasetsArgs& a, const std::vector<std::string>& sbatch_args) {
   if (a.max_parallel < 0) throw Error("slurm datasets: --max-parallel: expected an integer >= 0");
   CheckSbatchArgs(sbatch_args);
   if (!a.dry_run) RequireSlurm();
@@ -442,7 +480,7 @@ void SlurmDatasets(const SlurmDatasetsArgs& a, const std::vector<std::string>& s
               todo.size(), root.c_str());
   if (todo.empty()) {
     std::printf("slurm datasets: nothing to submit\n");
-    return;
+    return 0;
   }
   fs::create_directories(work + "/logs");
   const std::string alper = SelfExe();
@@ -467,7 +505,7 @@ void SlurmDatasets(const SlurmDatasetsArgs& a, const std::vector<std::string>& s
     std::printf("slurm datasets: dry run; script %s:\n  sbatch --array=%s %s%s\n", script.c_str(),
                 spec.c_str(), (JoinQuoted(sbatch_args) + (sbatch_args.empty() ? "" : " ")).c_str(),
                 script.c_str());
-    return;
+    return 0;
   }
   std::vector<std::string> args = sbatch_args;
   args.push_back("--array=" + spec);
@@ -478,10 +516,11 @@ void SlurmDatasets(const SlurmDatasetsArgs& a, const std::vector<std::string>& s
                                    {"sbatch_args", sbatch_args}});
   SaveJsonFileAtomic(record_path, record);
   std::printf("slurm: array job %ld: %zu dataset(s) (logs: %s/logs)\n", job, todo.size(), work.c_str());
-  if (!a.wait) return;
+  if (!a.wait) return job;
   WaitForJobs({job});
   size_t left = 0;
-  for (const auto& d : PlanSet(a.set, root).at("datasets"))
+  const nlohmann::json after = PlanSet(a.set, root);  // named: a range-for over a temporary's member dangles
+  for (const auto& d : after.at("datasets"))
     if (!d.at("complete").get<bool>()) {
       ++left;
       std::printf("  %s: not complete\n", d.at("name").get<std::string>().c_str());
@@ -490,7 +529,40 @@ void SlurmDatasets(const SlurmDatasetsArgs& a, const std::vector<std::string>& s
     throw Error(std::to_string(left) + " dataset(s) of set " + a.set + " not complete after the jobs ended "
                 "(logs: " + work + "/logs); the same command resubmits only those");
   std::printf("set %s: all %zu datasets complete\n", a.set.c_str(), plan.at("datasets").size());
+  return job;
 }
+
+// ---------------------------------------------------------------- study
+
+struct SlurmStudyArgs {
+  std::string study, root;
+  SlurmCampaignArgs campaign;
+};
+
+// The study as jobs: an array rendering the set's unfinished datasets, the
+// campaign's shard array after it, the merge, then the report.
+void SlurmStudy(const SlurmStudyArgs& a, const std::vector<std::string>& sbatch_args) {
+  CheckCampaignArgs(a.campaign, sbatch_args, "slurm study");
+  const auto study = campaign::StudyConfig::Load(a.study);
+  const std::string root = Absolute(a.root.empty() ? SourceDir() + "/datasets" : a.root);
+  const nlohmann::json plan = PlanSet(study.scene_set, root);
+  std::vector<std::string> names;
+  for (const auto& d : plan.at("datasets")) names.push_back(d.at("name"));
+  const auto config = study.Campaign(names, root, a.study);
+  const CampaignPaths p(a.campaign.out);
+  if (fs::exists(p.record))
+    throw Error(p.record + ": this study was submitted already; `alper slurm status " + p.out +
+                "` shows it, `alper slurm resubmit " + p.out + "` reruns what is unfinished");
+  campaign::ClaimStudyFolder(p.out, study, a.study);
+  SlurmDatasetsArgs da;
+  da.set = study.scene_set;
+  da.root = root;
+  da.max_parallel = a.campaign.max_parallel;
+  da.dry_run = a.campaign.dry_run;
+  const long render_job = SlurmDatasets(da, sbatch_args);
+  SubmitNewCampaign(config, a.campaign, sbatch_args, render_job, true);
+}
+
 
 }  // namespace
 
@@ -524,6 +596,20 @@ void AddSlurmCommands(CLI::App& app) {
   datasets->add_flag("--dry-run", da->dry_run, "write the script and print the sbatch call, submit nothing");
   datasets->allow_extras();
   datasets->callback([da, datasets] { SlurmDatasets(*da, datasets->remaining()); });
+
+  auto sa = std::make_shared<SlurmStudyArgs>();
+  auto* study = slurm->add_subcommand(
+      "study", "Submit a study: the set's unfinished datasets as an array, the campaign's shard "
+               "array after it, the merge, then the report (docs/campaigns.md)." + extras);
+  study->add_option("STUDY", sa->study, "study JSON: scene_set and campaign")->required();
+  study->add_option("--out", sa->campaign.out, "study folder: merged result, report, shards/K, slurm/");
+  study->add_option("--root", sa->root, "datasets folder (default: datasets/ of the source tree)");
+  study->add_option("--tasks", sa->campaign.tasks, "campaign array tasks N");
+  study->add_option("--max-parallel", sa->campaign.max_parallel, "at most this many tasks at once (0: no limit)");
+  study->add_flag("--wait", sa->campaign.wait, "wait for the jobs; fail unless the report is written");
+  study->add_flag("--dry-run", sa->campaign.dry_run, "write the scripts and print the sbatch calls, submit nothing");
+  study->allow_extras();
+  study->callback([sa, study] { SlurmStudy(*sa, study->remaining()); });
 
   auto status_dir = std::make_shared<std::string>();
   auto* status = slurm->add_subcommand("status", "Runs done per shard of a submitted campaign, its jobs");

@@ -6,12 +6,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
-#include <set>
 #include <string>
+#include <vector>
 
 #include "apps/commands.h"
 #include "campaign/config.h"
 #include "campaign/runner.h"
+#include "campaign/study.h"
 #include "core/error.h"
 #include "core/json_io.h"
 
@@ -26,64 +27,17 @@ struct StudyArgs {
   int jobs = 1;
 };
 
-struct Study {
-  std::string scene_set;
-  nlohmann::json campaign;  // a campaign config without datasets
-};
-
-Study LoadStudy(const std::string& path) {
-  const nlohmann::json j = LoadJsonFile(path);
-  if (!j.is_object()) throw Error(path + ": expected a JSON object with 'scene_set' and 'campaign'");
-  static const std::set<std::string> known = {"description", "scene_set", "campaign", "_comment"};
-  for (const auto& [key, value] : j.items())
-    if (!known.count(key))
-      throw Error(path + ": unknown key '" + key + "' (expected description, scene_set, campaign)");
-  Study s;
-  const auto* set = JsonFind(j, "scene_set");
-  if (!set || !set->is_string() || set->get<std::string>().empty())
-    throw Error(path + ": key 'scene_set' must name a set of scenes/sets/ (e.g. \"table1\")");
-  s.scene_set = set->get<std::string>();
-  const auto* campaign = JsonFind(j, "campaign");
-  if (!campaign || !campaign->is_object())
-    throw Error(path + ": key 'campaign' must be a campaign config object (docs/campaigns.md)");
-  for (const char* key : {"datasets", "datasets_root"})
-    if (campaign->contains(key))
-      throw Error(path + ": campaign." + key + ": a study's datasets are its scene set's; remove the key");
-  s.campaign = *campaign;
-  return s;
-}
-
-// A study folder holds one study: a rerun with another study file is refused
-// before anything is rendered or written.
-void ClaimFolder(const std::string& out, const std::string& study_path, const nlohmann::json& study) {
-  const fs::path copy = fs::path(out) / "study.json";
-  if (fs::exists(copy)) {
-    if (LoadJsonFile(copy.string()) != study)
-      throw Error(copy.string() + ": this folder holds another study than " + study_path +
-                  "; use another --out (nothing was written)");
-    return;
-  }
-  for (const char* name : {"runs.csv", "summary.json", "config.json"})
-    if (fs::exists(fs::path(out) / name))
-      throw Error((fs::path(out) / name).string() + ": this folder holds a campaign that is not a study's; "
-                  "use another --out (nothing was written)");
-  fs::create_directories(out);
-  SaveJsonFileAtomic(copy.string(), study);
-}
-
 void RunStudy(const StudyArgs& a) {
   const auto t0 = Clock::now();
-  const Study study = LoadStudy(a.study_path);
+  const auto study = campaign::StudyConfig::Load(a.study_path);
   const std::string root = fs::absolute(a.root.empty() ? SourceDir() + "/datasets" : a.root).string();
   // The campaign is validated before the first render: a typo in a method
   // option must not cost two hours of Blender first.
-  nlohmann::json campaign_json = study.campaign;
   const nlohmann::json plan = PlanSet(study.scene_set, root);
-  campaign_json["datasets"] = nlohmann::json::array();
-  for (const auto& d : plan.at("datasets")) campaign_json["datasets"].push_back(d.at("name"));
-  campaign_json["datasets_root"] = root;
-  const campaign::CampaignConfig config = campaign::CampaignConfig::FromJson(campaign_json, a.study_path);
-  ClaimFolder(a.out, a.study_path, LoadJsonFile(a.study_path));
+  std::vector<std::string> names;
+  for (const auto& d : plan.at("datasets")) names.push_back(d.at("name"));
+  const campaign::CampaignConfig config = study.Campaign(names, root, a.study_path);
+  campaign::ClaimStudyFolder(a.out, study, a.study_path);
 
   size_t missing = 0;
   for (const auto& d : plan.at("datasets")) missing += !d.at("complete").get<bool>();
@@ -102,7 +56,7 @@ void RunStudy(const StudyArgs& a) {
   campaign::CampaignOptions opt;
   opt.out_dir = a.out;
   opt.threads = a.threads;
-  opt.resume = true;  // the folder is this study's (ClaimFolder): its rows are kept
+  opt.resume = true;  // the folder is this study's (ClaimStudyFolder): its rows are kept
   const auto r = campaign::RunCampaign(config, opt);
   const double t_campaign = Since(t0) - t_render;
 

@@ -4,6 +4,7 @@ add_dependencies(campaign_runner_test alper)
 alper_add_test(campaign localize_test SOURCES localize_test.cpp LIBS alper_campaign alper_test_support)
 alper_add_test(campaign regress_test SOURCES regress_test.cpp LIBS alper_campaign)
 alper_add_test(campaign metrics_test SOURCES metrics_test.cpp LIBS alper_campaign)
+alper_add_test(campaign study_config_test SOURCES study_config_test.cpp LIBS alper_campaign alper_test_support)
 # `alper study run` end to end: renders two tiny cells with Blender, kills
 # the study during each stage and resumes it.
 add_test(NAME campaign/study

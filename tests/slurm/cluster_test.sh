@@ -10,7 +10,9 @@
 #     `alper slurm resubmit` reruns only tasks 0 and 2, finished shard 1 is
 #     not touched, kept runs are not redone, and the result is again identical;
 #  3. `alper slurm datasets --set tiny` renders the tiny scene through Slurm
-#     (files byte-identical to the local fixture) and skips complete datasets.
+#     (files byte-identical to the local fixture) and skips complete datasets;
+#  4. `alper slurm study` on two tiny cells: render array, campaign array,
+#     merge and report jobs; `alper study run` on them gives the same rows.
 # Exit 77 (CTest: skipped) only when the daemons cannot start here.
 #   cluster_test.sh ALPER SOURCE_DIR TINY_DATASET WORK_DIR
 set -euo pipefail
@@ -188,5 +190,44 @@ EOF
 "$ALPER" slurm datasets --set tiny --root roots/new >dagain.txt
 grep -q "nothing to submit" dagain.txt && ok "second run: nothing to submit" || bad "second run: $(cat dagain.txt)"
 
-echo "figures: array of 3 tasks + merge $array_s s on $(nproc) CPUs (cold cache); local campaign $local_s s (1 thread, warm cache); tiny scene through Slurm $render_s s"
+# -- 4. a study through Slurm: render array, campaign array after it, merge,
+# report; then `alper study run` on the rendered datasets gives the same rows.
+cat >study.json <<EOF
+{"scene_set": "study_tiny",
+ "campaign": {"methods": ["dr", "cm"], "noise": [{"initial_offset_m": 2, "step_error_m": 0.02}],
+              "runs_per_config": 6, "segment_length_m": [1, 2], "seed": 4}}
+EOF
+t0=$(now)
+if "$ALPER" slurm study study.json --out study_array --root roots/study --tasks 2 --wait >study.txt 2>&1; then
+  ok "study ran through Slurm"
+else
+  bad "study through Slurm failed: $(tail -n 3 study.txt)"
+fi
+t1=$(now)
+study_s=$(secs "$t0" "$t1")
+cat study.txt
+grep -q "array job .*: 2 dataset(s)" study.txt && grep -q "report job" study.txt &&
+  ok "render array, campaign array, merge and report jobs submitted" || bad "study jobs: $(cat study.txt)"
+[ -f study_array/summary.md ] && [ -f study_array/study_heatmaps_cm.png ] && ok "the report job wrote summary.md and the heatmaps" ||
+  bad "no report in study_array: $(ls study_array)"
+"$ALPER" study run study.json --out study_local --root roots/study --threads 1 >study_local.txt 2>&1 ||
+  { cat study_local.txt; exit 1; }
+grep -q "(0 to render)" study_local.txt && ok "the local study found the Slurm-rendered datasets complete" ||
+  bad "local study: $(head -n 3 study_local.txt)"
+if msg=$($PY - study_local study_array <<'EOF'
+import csv, sys
+def rows(d):
+    with open(d + "/runs.csv") as f:
+        r = list(csv.DictReader(f))
+    for x in r:
+        x.pop("runtime_ms")
+    return r
+a, b = (rows(d) for d in sys.argv[1:3])
+assert len(a) == len(b) == 24, "%d rows vs %d" % (len(a), len(b))
+assert a == b, "rows differ"
+print("%d rows identical" % len(a))
+EOF
+); then ok "Slurm study == local study: $msg"; else bad "Slurm study != local study: $msg"; fi
+
+echo "figures: array of 3 tasks + merge $array_s s on $(nproc) CPUs (cold cache); local campaign $local_s s (1 thread, warm cache); tiny scene through Slurm $render_s s; two-cell study through Slurm $study_s s"
 finish slurm/cluster
