@@ -112,6 +112,22 @@ for set_name, cells in GEN.items():
         write("%s/%s.json" % (set_name, name), scene(name, seed, sun, dist, relief, traj, acq, comment=comment))
         gen_sets[set_name].append("%s/%s.json" % (set_name, name))
 
+# Sun sensitivity against the soil's albedo contrast: the Table 1 flat,
+# 4 m cells (albedo variation 0.35, dust patches 1) beside the same scene
+# with less albedo contrast (0.1, 0.3) and none (0, 0), where shading and
+# shadows alone carry the rover-orbital match.
+sun_albedo = []
+for sun in (20, 45, 90):
+    sun_albedo.append("table1/t1_sun%02d_d4_flat.json" % sun)
+    for tag, variation, dust in (("low", 0.1, 0.3), ("none", 0.0, 0.0)):
+        name = "sa_sun%02d_d4_flat_albedo_%s" % (sun, tag)
+        cell = scene(name, 1, sun, 4, "flat", T1_TRAJ,
+                     comment="Sun x albedo cell: the Table 1 cell sun %d deg, 4 m, flat, with soil albedo variation %g "
+                             "and dust patches %g" % (sun, variation, dust))
+        cell["soil"] = {"albedo_variation": variation, "dust_patches": dust}
+        write("sun_albedo/%s.json" % name, cell)
+        sun_albedo.append("sun_albedo/%s.json" % name)
+
 # The study test's two cells: the tiny scene at two suns and spacings.
 with open(os.path.join(HERE, "tiny.json")) as f:
     TINY = json.load(f)
@@ -132,4 +148,5 @@ write("sets/default.json", {"_comment": "the embedded default scene", "scenes": 
 write("sets/train.json", {"_comment": "generalisation: the scenes parameters are chosen on", "scenes": gen_sets["train"]})
 write("sets/heldout.json", {"_comment": "generalisation: the scenes figures are reported on, never tuned on", "scenes": gen_sets["heldout"]})
 write("sets/tiny.json", {"_comment": "tiny test scene", "scenes": ["tiny.json"]})
+write("sets/sun_albedo.json", {"_comment": "sun elevation x soil albedo contrast on the flat 4 m Table 1 cell", "scenes": sun_albedo})
 write("sets/study_tiny.json", {"_comment": "the study test's two tiny cells", "scenes": study_tiny})
