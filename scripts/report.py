@@ -100,40 +100,73 @@ def noise_label(n):
     return ", ".join(parts)
 
 
+KNOB_LABELS = {"initial_offset_m": "initial position offset (m)", "initial_heading_deg": "initial heading error (deg)",
+               "step_error_m": "step error (m)", "step_heading_deg": "step heading error (deg)",
+               "scale_error_pct": "odometry scale error (%)", "heading_drift_deg_per_m": "heading drift (deg/m)",
+               "feature_noise_px": "visual feature error (px)", "orbital_noise_px": "orbital click error (px)"}
+
+
+def varying_knob(groups):
+    """The one noise knob that differs between the configurations, or None
+    (none or several: the configurations are then categories)."""
+    knobs = [k for k in KNOB_LABELS if len({g["noise"].get(k, 0) for g in groups}) > 1]
+    return knobs[0] if len(knobs) == 1 else None
+
+
 def figure_error_vs_noise(summary, out_dir):
-    """Figures 8 and 10: mean error with std bars per noise configuration."""
+    """Figures 8 and 10: mean error with std bars per noise configuration, on
+    the knob's own axis when one knob alone varies."""
     files = []
     for method, m in summary["methods"].items():
         groups = m["per_noise"]
         if not groups:
             continue
-        width = max(6, 1.1 * len(groups) + 2)
+        knob = varying_knob(groups)
+        width = max(6, 1.1 * len(groups) + 2) + 2.2  # the legend's column
         fig, ax = plt.subplots(figsize=(width, 4.2))
         xs = range(len(groups))
+        if knob:
+            values = [g["noise"].get(knob, 0) for g in groups]
+            if len(set(values)) == len(values):
+                xs = values
         means = [g["mean_error_m"] if g["mean_error_m"] is not None else float("nan") for g in groups]
         stds = [g["std_error_m"] if g["std_error_m"] is not None else 0 for g in groups]
         # An error is never negative: the bar below the mean stops at 0 m.
         below = [min(s, m) if not math.isnan(m) else 0 for s, m in zip(stds, means)]
-        ax.bar(xs, means, yerr=[below, stds], capsize=4, color="#c1440e", ecolor="black", label="mean error ± std")
-        ax.axhline(summary["success_threshold_m"], color="grey", ls="--", label="success threshold")
-        ax.set_ylim(bottom=0)
+        bar_width = 0.6 * (min(b - a for a, b in zip(sorted(xs), sorted(xs)[1:])) if len(xs) > 1 else 1)
+        ax.bar(xs, means, width=bar_width, yerr=[below, stds], capsize=4, color="#c1440e", ecolor="black",
+               label="mean error ± std")
+        # Under the bars and the rates: a dotted line, so that it hides no marker.
+        ax.axhline(summary["success_threshold_m"], color="grey", ls=":", lw=1, zorder=0,
+                   label=f"success threshold {summary['success_threshold_m']:g} m")
+        # The threshold at most 60 % up the error axis, where it cannot be taken
+        # for the rates' 100 % (which sit at the top of theirs).
+        tops = [m + s for m, s in zip(means, stds) if not math.isnan(m)]
+        ax.set_ylim(0, max([1.7 * summary["success_threshold_m"]] + [1.1 * t for t in tops]))
         ax.set_xticks(list(xs))
         # Two knobs a line: a campaign's five-knob labels, slanted, squeezed the plot.
         def wrapped(label):
             parts = label.split(", ")
             return "\n".join(", ".join(parts[i:i + 2]) for i in range(0, len(parts), 2))
-        ax.set_xticklabels([wrapped(noise_label(g["noise"])) for g in groups], fontsize=7)
+        if knob and not isinstance(xs, range):
+            ax.set_xticklabels([f"{x:g}" for x in xs], fontsize=8)
+            ax.set_xlabel(KNOB_LABELS[knob])
+        else:
+            ax.set_xticklabels([wrapped(noise_label(g["noise"])) for g in groups], fontsize=7)
         ax.set_ylabel("position error (m)")
         ax2 = ax.twinx()
-        ax2.plot(list(xs), [100 * g["success_rate"] for g in groups], "o-", color="#1f5fa8", label="success rate")
+        ax2.plot(list(xs), [100 * g["success_rate"] for g in groups], "o-", color="#1f5fa8",
+                 label="success, of the estimates")
+        ax2.plot(list(xs), [100 * g["success_rate_runs"] for g in groups], "^:", color="#7b2cbf",
+                 label="success, of the runs")
         ax2.plot(list(xs), [100 * g["estimation_rate"] for g in groups], "s--", color="#2a9d3a", label="estimation rate")
         ax2.set_ylim(0, 105)
         ax2.set_ylabel("rate (%)")
-        # One legend for both axes, above the plot: inside it hid the rates at 100 %.
+        # One legend for both axes, beside the plot: inside it hid the rates
+        # at 100 %, above it ran into the title.
         handles = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
-        ax.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4 if width >= 9 else 2,
-                  fontsize=8, frameon=False)
-        ax.set_title(f"{method.upper()}: pose estimation error vs input noise", pad=22 if width >= 9 else 36)
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.12, 1.0), fontsize=8, frameon=False)
+        ax.set_title(f"{method.upper()}: pose estimation error vs input noise")
         fig.tight_layout()
         name = f"error_vs_noise_{method}.png"
         fig.savefig(os.path.join(out_dir, name), dpi=110)
