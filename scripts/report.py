@@ -438,6 +438,64 @@ def figure_trajectory_end(runs, out_dir):
     return ["tpt_trajectory_end.png"], md
 
 
+def figure_tpt_drift(runs, thr, out_dir):
+    """Figure 7: TPT in tracking, against the same runs without it (dead
+    reckoning): success at the end of the sub-segment vs the input's drift
+    in % of the distance, and the end error vs the distance driven, with the
+    distance after which TPT's mean end error passes the threshold."""
+    rs = [r for r in runs if r["method"] == "tpt" and float(r["segment_length_m"]) > 0
+          and not math.isnan(r["final_dr_error_xy_m"])]
+    if len(rs) < 20:
+        return []
+    length = [float(r["segment_length_m"]) for r in rs]
+    drift = [100 * r["final_dr_error_xy_m"] / d for r, d in zip(rs, length)]
+    # A run without any TPT estimate ends on dead reckoning.
+    tpt_end = [r["final_dr_error_xy_m"] if math.isnan(r["final_error_xy_m"]) else r["final_error_xy_m"] for r in rs]
+
+    def bins(values, n):
+        lo, hi = min(values), max(values)
+        if hi <= lo:
+            return []
+        edges = [lo + (hi - lo) * k / n for k in range(n + 1)]
+        out = []
+        for a, b in zip(edges, edges[1:]):
+            idx = [i for i, v in enumerate(values) if a <= v < b or (b == hi and v == hi)]
+            if len(idx) >= 5:
+                out.append(((a + b) / 2, idx))
+        return out
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    by_drift = bins(drift, 8)
+    for label, errors, style, color in (("with TPT", tpt_end, "o-", "#c1440e"),
+                                        ("dead reckoning alone", [r["final_dr_error_xy_m"] for r in rs], "s--", "grey")):
+        ax1.plot([c for c, _ in by_drift], [100 * sum(errors[i] <= thr for i in idx) / len(idx) for _, idx in by_drift],
+                 style, color=color, label=label)
+    ax1.set_xlabel("input drift at the end (% of the distance)")
+    ax1.set_ylabel(f"success at the end (error ≤ {thr:g} m, %)")
+    ax1.set_ylim(0, 105)
+    ax1.legend(fontsize=8)
+    by_length = bins(length, 8)
+    mean = lambda v: sum(v) / len(v)
+    tpt_curve = [(c, mean([tpt_end[i] for i in idx])) for c, idx in by_length]
+    ax2.plot([c for c, _ in tpt_curve], [e for _, e in tpt_curve], "o-", color="#c1440e", label="with TPT")
+    ax2.plot([c for c, _ in by_length], [mean([rs[i]["final_dr_error_xy_m"] for i in idx]) for _, idx in by_length],
+             "s--", color="grey", label="dead reckoning alone")
+    ax2.axhline(thr, color="grey", ls=":", lw=1, zorder=0)
+    past = [c for c, e in tpt_curve if e > thr]
+    title = (f"TPT's mean end error passes {thr:g} m near {past[0]:.0f} m" if past
+             else f"TPT's mean end error stays ≤ {thr:g} m to {by_length[-1][0]:.0f} m" if by_length else "")
+    ax2.set_title(title, fontsize=9)
+    ax2.set_xlabel("distance driven (m)")
+    ax2.set_ylabel("mean error at the end (m)")
+    ax2.set_ylim(bottom=0)
+    ax2.legend(fontsize=8)
+    fig.suptitle(f"TPT in tracking: {len(rs)} runs", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, "tpt_drift.png"), dpi=110)
+    plt.close(fig)
+    return ["tpt_drift.png"]
+
+
 def main():
     if len(sys.argv) != 2:
         fail("usage: report.py CAMPAIGN_DIR")
@@ -466,7 +524,7 @@ def main():
     md += trajectory_md
     figures = (figure_error_vs_noise(summary, out_dir) + figure_repartition(summary, out_dir)
                + figure_terrain_deviation(runs, thr, out_dir) + figure_tpt_feature_noise(runs, out_dir)
-               + study_figures + trajectory_figures)
+               + study_figures + trajectory_figures + figure_tpt_drift(runs, thr, out_dir))
     md += ["## Figures", ""] + [f"![{f}]({f})" for f in figures]
     with open(os.path.join(out_dir, "summary.md"), "w") as f:
         f.write("\n".join(md) + "\n")
