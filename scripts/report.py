@@ -330,7 +330,7 @@ def figure_study_heatmaps(runs, thr, out_dir):
                 if row == len(metrics) - 1:
                     ax.set_xlabel("rock spacing (m)", fontsize=8)
                 if col == 0:
-                    ax.set_ylabel("sun elevation (deg)", fontsize=8)
+                    ax.set_ylabel("sun (deg)", fontsize=8)
                 ax.set_title(f"{relief}: {label}", fontsize=8)
         fig.colorbar(image, ax=axes, shrink=0.6, label="%")
         fig.suptitle(f"{method.upper()}: the study grid (success = error ≤ {thr:g} m)", fontsize=10)
@@ -355,6 +355,51 @@ def figure_study_heatmaps(runs, thr, out_dir):
                 md.append(f"| {sun:g} | " + " | ".join(line) + " |")
             md.append("")
     return files, md
+
+
+def figure_nominal_deviation(runs, thr, out_dir):
+    """Figure 11 on a study grid: per localiser, the success rate (over the
+    runs) of each cell that differs from the nominal cell in one factor,
+    minus the nominal cell's, against the initial offset. The nominal cell
+    is flat with the middle rock spacing and the middle sun of the grid."""
+    files = []
+    for method, cells in study_cells(runs).items():
+        spacings = sorted({c[1] for c in cells})
+        suns = sorted({c[2] for c in cells})
+        nominal = ("flat", spacings[len(spacings) // 2], suns[len(suns) // 2])
+        if nominal not in cells:
+            continue
+        offsets = sorted({r["initial_offset_m"] for r in cells[nominal]})
+        if len(offsets) < 2:
+            continue
+
+        def rate(rs, offset):
+            sel = [r for r in rs if r["initial_offset_m"] == offset]
+            return 100 * sum(r["estimated"] and r["error_xy_m"] <= thr for r in sel) / len(sel) if sel else float("nan")
+
+        variants = []
+        for axis, name, unit in ((0, "relief", ""), (1, "spacing", " m"), (2, "sun", "°")):
+            for cell in sorted(cells, key=str):
+                if cell[axis] != nominal[axis] and all(cell[k] == nominal[k] for k in range(3) if k != axis):
+                    value = cell[axis] if axis == 0 else f"{cell[axis]:g}"
+                    variants.append((f"{name} {value}{unit}", cell))
+        if not variants:
+            continue
+        fig, ax = plt.subplots(figsize=(6.5, 4))
+        for label, cell in variants:
+            ax.plot(offsets, [rate(cells[cell], o) - rate(cells[nominal], o) for o in offsets], "o-", label=label)
+        ax.axhline(0, color="grey")
+        ax.set_xlabel("initial position offset (m)")
+        ax.set_ylabel("success-rate deviation (points)")
+        ax.set_title(f"{method.upper()}: deviation from the nominal cell ({nominal[0]}, {nominal[1]:g} m, "
+                     f"sun {nominal[2]:g}°)", fontsize=9)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        name = f"nominal_deviation_{method}.png"
+        fig.savefig(os.path.join(out_dir, name), dpi=110)
+        plt.close(fig)
+        files.append(name)
+    return files
 
 
 def figure_tpt_feature_noise(runs, out_dir):
@@ -524,7 +569,7 @@ def main():
     md += trajectory_md
     figures = (figure_error_vs_noise(summary, out_dir) + figure_repartition(summary, out_dir)
                + figure_terrain_deviation(runs, thr, out_dir) + figure_tpt_feature_noise(runs, out_dir)
-               + study_figures + trajectory_figures + figure_tpt_drift(runs, thr, out_dir))
+               + study_figures + figure_nominal_deviation(runs, thr, out_dir) + trajectory_figures + figure_tpt_drift(runs, thr, out_dir))
     md += ["## Figures", ""] + [f"![{f}]({f})" for f in figures]
     with open(os.path.join(out_dir, "summary.md"), "w") as f:
         f.write("\n".join(md) + "\n")
