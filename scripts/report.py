@@ -263,17 +263,29 @@ def figure_terrain_deviation(runs, thr, out_dir):
     return files
 
 
-RELIEF, SPACING, SUN = "scene.terrain.relief", "scene.rocks.mean_distance_m", "scene.sun.rover.elevation_deg"
+# The study grid is the campaign's three characteristics: a panel per value
+# of the first, the second across, the third up (Table 1: relief; rock
+# spacing x sun).
+TABLE1_KEYS = ["scene.terrain.relief", "scene.rocks.mean_distance_m", "scene.sun.rover.elevation_deg"]
+KEY_NAMES = {"scene.terrain.relief": ("relief", ""), "scene.rocks.mean_distance_m": ("rock spacing", "m"),
+             "scene.sun.rover.elevation_deg": ("sun", "deg"), "scene.soil.albedo_variation": ("albedo variation", "")}
 
 
-def study_cells(runs):
-    """Per method, the runs of each (relief, rock spacing, sun) cell, when the
-    campaign covers more than one cell of the Table 1 grid."""
+def key_name(key):
+    name, unit = KEY_NAMES.get(key, (key.split(".")[-1], ""))
+    return name, (f"{name} ({unit})" if unit else name)
+
+
+def study_cells(runs, keys):
+    """Per method, the runs of each cell (panel value, x, y) of the study grid
+    of `keys`, when the campaign covers more than one cell."""
+    if len(keys) != 3:
+        return {}
     by_method = defaultdict(lambda: defaultdict(list))
     for r in runs:
         t = dict(kv.partition("=")[::2] for kv in r["terrain"].split("|") if kv)
         try:
-            cell = (t[RELIEF], float(t[SPACING]), float(t[SUN]))
+            cell = (t[keys[0]], float(t[keys[1]]), float(t[keys[2]]))
         except (KeyError, ValueError):  # a characteristic not in the campaign, or "?" (not in a manifest)
             return {}
         by_method[r["method"]][cell].append(r)
@@ -292,12 +304,18 @@ def relief_order(reliefs):
     return sorted(reliefs, key=lambda x: (known.index(x) if x in known else len(known), x))
 
 
-def figure_study_heatmaps(runs, thr, out_dir):
+def panel_title(keys, value):
+    return value if keys[0] == TABLE1_KEYS[0] else f"{key_name(keys[0])[0]} {value}"
+
+
+def figure_study_heatmaps(runs, thr, keys, out_dir):
     """Heatmaps of the study grid, per localiser: estimation rate, success over
-    the runs and success over the estimates on rock spacing x sun, one panel
-    per relief, with the counts in the cells."""
+    the runs and success over the estimates on the second x third
+    characteristic (Table 1: rock spacing x sun), one panel per value of the
+    first (relief), with the counts in the cells."""
     files, md = [], []
-    for method, cells in study_cells(runs).items():
+    x_label, y_label = key_name(keys[1])[1], key_name(keys[2])[1]
+    for method, cells in study_cells(runs, keys).items():
         reliefs = relief_order({c[0] for c in cells})
         spacings = sorted({c[1] for c in cells})
         suns = sorted({c[2] for c in cells})
@@ -328,10 +346,10 @@ def figure_study_heatmaps(runs, thr, out_dir):
                 ax.set_yticks(range(len(suns)))
                 ax.set_yticklabels([f"{x:g}" for x in suns], fontsize=7)
                 if row == len(metrics) - 1:
-                    ax.set_xlabel("rock spacing (m)", fontsize=8)
+                    ax.set_xlabel(x_label, fontsize=8)
                 if col == 0:
-                    ax.set_ylabel("sun (deg)", fontsize=8)
-                ax.set_title(f"{relief}: {label}", fontsize=8)
+                    ax.set_ylabel(y_label, fontsize=8)
+                ax.set_title(f"{panel_title(keys, relief)}: {label}", fontsize=8)
         fig.colorbar(image, ax=axes, shrink=0.6, label="%")
         fig.suptitle(f"{method.upper()}: the study grid (success = error ≤ {thr:g} m)", fontsize=10)
         name = f"study_heatmaps_{method}.png"
@@ -339,9 +357,10 @@ def figure_study_heatmaps(runs, thr, out_dir):
         plt.close(fig)
         files.append(name)
         md += [f"### {method}: estimation / success over the runs, per cell", "",
-               f"Rows: rover sun elevation (deg); columns: rock spacing (m); success = error ≤ {thr:g} m.", ""]
+               f"Rows: {y_label}; columns: {x_label}; success = error ≤ {thr:g} m.", ""]
         for relief in reliefs:
-            md += [f"{relief}:", "", "| sun \\ spacing | " + " | ".join(f"{x:g}" for x in spacings) + " |",
+            md += [f"{panel_title(keys, relief)}:", "",
+                   f"| {key_name(keys[2])[0]} \\ {key_name(keys[1])[0]} | " + " | ".join(f"{x:g}" for x in spacings) + " |",
                    "|---" * (len(spacings) + 1) + "|"]
             for sun in suns:
                 line = []
@@ -357,16 +376,17 @@ def figure_study_heatmaps(runs, thr, out_dir):
     return files, md
 
 
-def figure_nominal_deviation(runs, thr, out_dir):
+def figure_nominal_deviation(runs, thr, keys, out_dir):
     """Figure 11 on a study grid: per localiser, the success rate (over the
     runs) of each cell that differs from the nominal cell in one factor,
     minus the nominal cell's, against the initial offset. The nominal cell
-    is flat with the middle rock spacing and the middle sun of the grid."""
+    is the first panel (Table 1: flat) at the middle values of the other two
+    characteristics (4 m, sun 45 deg)."""
     files = []
-    for method, cells in study_cells(runs).items():
+    for method, cells in study_cells(runs, keys).items():
         spacings = sorted({c[1] for c in cells})
         suns = sorted({c[2] for c in cells})
-        nominal = ("flat", spacings[len(spacings) // 2], suns[len(suns) // 2])
+        nominal = (relief_order({c[0] for c in cells})[0], spacings[len(spacings) // 2], suns[len(suns) // 2])
         if nominal not in cells:
             continue
         offsets = sorted({r["initial_offset_m"] for r in cells[nominal]})
@@ -378,11 +398,12 @@ def figure_nominal_deviation(runs, thr, out_dir):
             return 100 * sum(r["estimated"] and r["error_xy_m"] <= thr for r in sel) / len(sel) if sel else float("nan")
 
         variants = []
-        for axis, name, unit in ((0, "relief", ""), (1, "spacing", " m"), (2, "sun", "°")):
+        for axis in range(3):
+            name, _ = key_name(keys[axis])
             for cell in sorted(cells, key=str):
                 if cell[axis] != nominal[axis] and all(cell[k] == nominal[k] for k in range(3) if k != axis):
                     value = cell[axis] if axis == 0 else f"{cell[axis]:g}"
-                    variants.append((f"{name} {value}{unit}", cell))
+                    variants.append((f"{name} {value}", cell))
         if not variants:
             continue
         fig, ax = plt.subplots(figsize=(6.5, 4))
@@ -391,8 +412,8 @@ def figure_nominal_deviation(runs, thr, out_dir):
         ax.axhline(0, color="grey")
         ax.set_xlabel("initial position offset (m)")
         ax.set_ylabel("success-rate deviation (points)")
-        ax.set_title(f"{method.upper()}: deviation from the nominal cell ({nominal[0]}, {nominal[1]:g} m, "
-                     f"sun {nominal[2]:g}°)", fontsize=9)
+        ax.set_title(f"{method.upper()}: deviation from the nominal cell ({panel_title(keys, nominal[0])}, "
+                     f"{key_name(keys[1])[0]} {nominal[1]:g}, {key_name(keys[2])[0]} {nominal[2]:g})", fontsize=9)
         ax.legend(fontsize=7)
         fig.tight_layout()
         name = f"nominal_deviation_{method}.png"
@@ -563,13 +584,18 @@ def main():
         if len(m.get("per_dataset", {})) > 1:
             md += metrics_table(f"{method}: per dataset",
                                 [(os.path.basename(d.rstrip("/")) or d, g) for d, g in m["per_dataset"].items()])
-    study_figures, study_md = figure_study_heatmaps(runs, thr, out_dir)
+    cpath = os.path.join(out_dir, "config.json")
+    keys = TABLE1_KEYS
+    if os.path.isfile(cpath):
+        with open(cpath) as f:
+            keys = json.load(f).get("characteristics", TABLE1_KEYS)
+    study_figures, study_md = figure_study_heatmaps(runs, thr, keys, out_dir)
     md += study_md
     trajectory_figures, trajectory_md = figure_trajectory_end(runs, out_dir)
     md += trajectory_md
     figures = (figure_error_vs_noise(summary, out_dir) + figure_repartition(summary, out_dir)
                + figure_terrain_deviation(runs, thr, out_dir) + figure_tpt_feature_noise(runs, out_dir)
-               + study_figures + figure_nominal_deviation(runs, thr, out_dir) + trajectory_figures + figure_tpt_drift(runs, thr, out_dir))
+               + study_figures + figure_nominal_deviation(runs, thr, keys, out_dir) + trajectory_figures + figure_tpt_drift(runs, thr, out_dir))
     md += ["## Figures", ""] + [f"![{f}]({f})" for f in figures]
     with open(os.path.join(out_dir, "summary.md"), "w") as f:
         f.write("\n".join(md) + "\n")
