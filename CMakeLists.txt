@@ -41,6 +41,17 @@ find_package(Threads REQUIRED)
 # time with ALPER_SOURCE_DIR).
 set(ALPER_SOURCE_DIR "${CMAKE_SOURCE_DIR}")
 
+# Headers are included as "alper/<module>/<file>.h": in the build tree through
+# a link named alper to the source root, installed under include/alper/.
+include(GNUInstallDirs)
+set(ALPER_BUILD_INCLUDE_DIR "${CMAKE_BINARY_DIR}/include")
+file(MAKE_DIRECTORY "${ALPER_BUILD_INCLUDE_DIR}")
+file(CREATE_LINK "${CMAKE_SOURCE_DIR}" "${ALPER_BUILD_INCLUDE_DIR}/alper" SYMBOLIC)
+function(alper_includes target scope)
+  target_include_directories(${target} ${scope} $<BUILD_INTERFACE:${ALPER_BUILD_INCLUDE_DIR}>
+                             $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+endfunction()
+
 include(cmake/AlperTest.cmake)
 if(ALPER_BUILD_TESTS)
   enable_testing()
@@ -53,3 +64,5 @@ endif()
 foreach(module core stereo localizers testing campaign apps)
   add_subdirectory(${module})
 endforeach()
+
+include(cmake/AlperInstall.cmake)

@@ -5,7 +5,7 @@ add_library(alper_bench STATIC
   bench/bench_stereo.cpp
   bench/bench_tpt.cpp
 )
-target_include_directories(alper_bench PRIVATE ${CMAKE_SOURCE_DIR})
+alper_includes(alper_bench PRIVATE)
 target_link_libraries(alper_bench PRIVATE alper_testing alper_tpt alper_campaign CLI11::CLI11)
 
 add_executable(alper
@@ -22,7 +22,7 @@ add_executable(alper
   cmd_study.cpp
   util.cpp
 )
-target_include_directories(alper PRIVATE ${CMAKE_SOURCE_DIR})
+alper_includes(alper PRIVATE)
 target_compile_definitions(alper PRIVATE ALPER_SOURCE_DIR="${ALPER_SOURCE_DIR}")
 target_link_libraries(alper PRIVATE alper_bench alper_core alper_stereo alper_cm alper_tpt alper_campaign
                       CLI11::CLI11)

@@ -3,8 +3,8 @@
 
 #include <CLI/CLI.hpp>
 
-#include "apps/commands.h"
-#include "core/error.h"
+#include "alper/apps/commands.h"
+#include "alper/core/error.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"ALPER: vision-based absolute localisation of planetary rovers"};

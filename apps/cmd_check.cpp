@@ -1,9 +1,9 @@
 #include <cstdio>
 #include <string>
 
-#include "apps/commands.h"
-#include "core/dataset.h"
-#include "core/decoy.h"
+#include "alper/apps/commands.h"
+#include "alper/core/dataset.h"
+#include "alper/core/decoy.h"
 
 namespace alper::apps {
 

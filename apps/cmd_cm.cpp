@@ -13,17 +13,17 @@
 #include <CLI/CLI.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "apps/commands.h"
-#include "core/csv.h"
-#include "core/dataset.h"
-#include "core/error.h"
-#include "core/image_io.h"
-#include "core/json_io.h"
-#include "core/rng.h"
-#include "localizers/cm/cm_localizer.h"
-#include "localizers/cm/cm_options_io.h"
-#include "localizers/cm/ground_segment.h"
-#include "localizers/common/landmarks.h"
+#include "alper/apps/commands.h"
+#include "alper/core/csv.h"
+#include "alper/core/dataset.h"
+#include "alper/core/error.h"
+#include "alper/core/image_io.h"
+#include "alper/core/json_io.h"
+#include "alper/core/rng.h"
+#include "alper/localizers/cm/cm_localizer.h"
+#include "alper/localizers/cm/cm_options_io.h"
+#include "alper/localizers/cm/ground_segment.h"
+#include "alper/localizers/common/landmarks.h"
 
 namespace alper::apps {
 namespace {

@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include "apps/commands.h"
-#include "core/error.h"
+#include "alper/apps/commands.h"
+#include "alper/core/error.h"
 
 namespace alper::apps {
 namespace {

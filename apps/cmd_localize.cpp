@@ -7,11 +7,11 @@
 #include <string>
 #include <vector>
 
-#include "apps/commands.h"
-#include "campaign/localize.h"
-#include "localizers/registry.h"
-#include "core/error.h"
-#include "core/json_io.h"
+#include "alper/apps/commands.h"
+#include "alper/campaign/localize.h"
+#include "alper/localizers/registry.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
 
 namespace alper::apps {
 namespace {

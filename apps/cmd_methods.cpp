@@ -5,8 +5,8 @@
 #include <memory>
 #include <string>
 
-#include "apps/commands.h"
-#include "localizers/registry.h"
+#include "alper/apps/commands.h"
+#include "alper/localizers/registry.h"
 
 namespace alper::apps {
 

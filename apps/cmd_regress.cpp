@@ -5,14 +5,14 @@
 #include <memory>
 #include <string>
 
-#include "apps/commands.h"
-#include "campaign/config.h"
-#include "campaign/regress.h"
-#include "campaign/runner.h"
-#include "core/error.h"
-#include "core/file_util.h"
-#include "core/parallel.h"
-#include "core/json_io.h"
+#include "alper/apps/commands.h"
+#include "alper/campaign/config.h"
+#include "alper/campaign/regress.h"
+#include "alper/campaign/runner.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
+#include "alper/core/parallel.h"
+#include "alper/core/json_io.h"
 
 namespace fs = std::filesystem;
 

@@ -19,15 +19,15 @@
 #include <thread>
 #include <vector>
 
-#include "apps/commands.h"
-#include "campaign/config.h"
-#include "localizers/registry.h"
-#include "campaign/runner.h"
-#include "campaign/study.h"
-#include "core/dataset.h"
-#include "core/error.h"
-#include "core/file_util.h"
-#include "core/json_io.h"
+#include "alper/apps/commands.h"
+#include "alper/campaign/config.h"
+#include "alper/localizers/registry.h"
+#include "alper/campaign/runner.h"
+#include "alper/campaign/study.h"
+#include "alper/core/dataset.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
+#include "alper/core/json_io.h"
 
 namespace alper::apps {
 namespace {

@@ -12,14 +12,14 @@
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "apps/commands.h"
-#include "core/dataset.h"
-#include "core/error.h"
-#include "core/json_io.h"
-#include "stereo/disparity.h"
-#include "stereo/evaluate.h"
-#include "stereo/pair.h"
-#include "stereo/products.h"
+#include "alper/apps/commands.h"
+#include "alper/core/dataset.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
+#include "alper/stereo/disparity.h"
+#include "alper/stereo/evaluate.h"
+#include "alper/stereo/pair.h"
+#include "alper/stereo/products.h"
 
 namespace alper::apps {
 namespace {

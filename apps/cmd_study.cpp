@@ -9,12 +9,12 @@
 #include <string>
 #include <vector>
 
-#include "apps/commands.h"
-#include "campaign/config.h"
-#include "campaign/runner.h"
-#include "campaign/study.h"
-#include "core/error.h"
-#include "core/json_io.h"
+#include "alper/apps/commands.h"
+#include "alper/campaign/config.h"
+#include "alper/campaign/runner.h"
+#include "alper/campaign/study.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
 
 namespace fs = std::filesystem;
 

@@ -38,8 +38,10 @@ inline double Since(Clock::time_point t0) { return std::chrono::duration<double>
 // Registers a benchmark under `alper bench <name>`.
 CLI::App* BenchSubcommand(CLI::App& app, const std::string& name, const std::string& description);
 
-// The repository root (source tree), for the Python generator: the
-// ALPER_SOURCE_DIR environment variable or the path compiled in.
+// The folder of the Python generator, the plot scripts and the scene sets:
+// the ALPER_SOURCE_DIR environment variable; else <prefix>/share/alper for
+// an installed alper (<prefix>/bin/alper); else the source tree it was
+// built from (the path compiled in).
 std::string SourceDir();
 
 // Adds an option taking one comma-separated list (`--methods cm,dicor`):

@@ -6,17 +6,20 @@
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <string>
 #include <vector>
 
-#include "apps/commands.h"
-#include "core/error.h"
+#include "alper/apps/commands.h"
+#include "alper/core/error.h"
 
 #ifndef ALPER_SOURCE_DIR
 #error "ALPER_SOURCE_DIR must be defined by the build"
 #endif
 
 namespace alper::apps {
+
+namespace fs = std::filesystem;
 
 nlohmann::json PlanSet(const std::string& set, const std::string& root) {
   std::string out;
@@ -28,7 +31,17 @@ nlohmann::json PlanSet(const std::string& set, const std::string& root) {
 
 std::string SourceDir() {
   const char* env = std::getenv("ALPER_SOURCE_DIR");
-  return env && *env ? env : ALPER_SOURCE_DIR;
+  if (env && *env) return env;
+  // An installed alper (<prefix>/bin/alper) runs the Python installed beside
+  // it in <prefix>/share/alper, whatever became of the tree it was built in.
+  static const std::string installed = [] {
+    std::error_code ec;
+    const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+    if (ec) return std::string();
+    const fs::path share = exe.parent_path().parent_path() / "share" / "alper";
+    return fs::is_regular_file(share / "generator" / "cli.py", ec) ? share.string() : std::string();
+  }();
+  return installed.empty() ? ALPER_SOURCE_DIR : installed;
 }
 
 int RunProgram(const std::vector<std::string>& args, std::string* output) {

@@ -7,5 +7,5 @@ add_library(alper_campaign STATIC
   runner.cpp
   study.cpp
 )
-target_include_directories(alper_campaign PUBLIC ${CMAKE_SOURCE_DIR})
+alper_includes(alper_campaign PUBLIC)
 target_link_libraries(alper_campaign PUBLIC alper_core alper_localizers Threads::Threads)

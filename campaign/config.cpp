@@ -1,9 +1,9 @@
-#include "campaign/config.h"
+#include "alper/campaign/config.h"
 
 #include <filesystem>
 
-#include "core/error.h"
-#include "core/json_io.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
 
 namespace alper::campaign {
 

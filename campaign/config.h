@@ -5,7 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "campaign/noise.h"
+#include "alper/campaign/noise.h"
 
 namespace alper::campaign {
 

@@ -1,10 +1,10 @@
-#include "campaign/localize.h"
+#include "alper/campaign/localize.h"
 
 #include <chrono>
 #include <cmath>
 
-#include "localizers/registry.h"
-#include "core/csv.h"
+#include "alper/localizers/registry.h"
+#include "alper/core/csv.h"
 
 namespace alper::campaign {
 

@@ -5,8 +5,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "campaign/noise.h"
-#include "core/dataset.h"
+#include "alper/campaign/noise.h"
+#include "alper/core/dataset.h"
 
 namespace alper::campaign {
 

@@ -1,4 +1,4 @@
-#include "campaign/metrics.h"
+#include "alper/campaign/metrics.h"
 
 #include <algorithm>
 #include <cmath>

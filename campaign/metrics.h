@@ -5,7 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "campaign/runner.h"
+#include "alper/campaign/runner.h"
 
 namespace alper::campaign {
 

@@ -1,4 +1,4 @@
-#include "campaign/noise.h"
+#include "alper/campaign/noise.h"
 
 #include <algorithm>
 #include <array>
@@ -7,8 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "core/error.h"
-#include "core/json_io.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
 
 namespace alper::campaign {
 

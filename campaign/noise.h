@@ -5,9 +5,9 @@
 
 #include <nlohmann/json_fwd.hpp>
 
-#include "core/dataset.h"
-#include "core/rng.h"
-#include "localizers/common/localizer.h"
+#include "alper/core/dataset.h"
+#include "alper/core/rng.h"
+#include "alper/localizers/common/localizer.h"
 
 namespace alper::campaign {
 

@@ -1,4 +1,4 @@
-#include "campaign/regress.h"
+#include "alper/campaign/regress.h"
 
 #include <algorithm>
 #include <chrono>
@@ -6,9 +6,9 @@
 #include <cstdint>
 #include <cstdio>
 
-#include "core/error.h"
-#include "core/json_io.h"
-#include "core/parallel.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
+#include "alper/core/parallel.h"
 
 namespace alper::campaign {
 namespace {

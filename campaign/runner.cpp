@@ -1,4 +1,4 @@
-#include "campaign/runner.h"
+#include "alper/campaign/runner.h"
 
 #include <algorithm>
 #include <chrono>
@@ -9,14 +9,14 @@
 #include <numeric>
 #include <set>
 
-#include "campaign/metrics.h"
-#include "core/csv.h"
-#include "core/error.h"
-#include "core/file_util.h"
-#include "core/parallel.h"
-#include "core/json_io.h"
-#include "core/progress.h"
-#include "localizers/common/uncertainty.h"
+#include "alper/campaign/metrics.h"
+#include "alper/core/csv.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
+#include "alper/core/parallel.h"
+#include "alper/core/json_io.h"
+#include "alper/core/progress.h"
+#include "alper/localizers/common/uncertainty.h"
 
 namespace fs = std::filesystem;
 

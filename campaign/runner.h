@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include "campaign/config.h"
-#include "localizers/registry.h"
+#include "alper/campaign/config.h"
+#include "alper/localizers/registry.h"
 
 namespace alper::campaign {
 

@@ -1,10 +1,10 @@
-#include "campaign/study.h"
+#include "alper/campaign/study.h"
 
 #include <filesystem>
 #include <set>
 
-#include "core/error.h"
-#include "core/json_io.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
 
 namespace fs = std::filesystem;
 

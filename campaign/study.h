@@ -5,7 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "campaign/config.h"
+#include "alper/campaign/config.h"
 
 namespace alper::campaign {
 

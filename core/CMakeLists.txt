@@ -13,7 +13,7 @@ add_library(alper_core STATIC
   rng.cpp
   sha256.cpp
 )
-target_include_directories(alper_core PUBLIC ${CMAKE_SOURCE_DIR})
+alper_includes(alper_core PUBLIC)
 target_link_libraries(alper_core PUBLIC
   Eigen3::Eigen ${OpenCV_LIBS} OpenEXR::OpenEXR nlohmann_json::nlohmann_json
   PRIVATE OpenSSL::Crypto Threads::Threads)

@@ -1,4 +1,4 @@
-#include "core/csv.h"
+#include "alper/core/csv.h"
 
 #include <cerrno>
 #include <charconv>
@@ -7,8 +7,8 @@
 #include <cstring>
 #include <filesystem>
 
-#include "core/error.h"
-#include "core/file_util.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
 
 namespace alper {
 namespace {

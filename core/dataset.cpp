@@ -1,4 +1,4 @@
-#include "core/dataset.h"
+#include "alper/core/dataset.h"
 
 #include <algorithm>
 #include <cmath>
@@ -8,13 +8,13 @@
 #include <set>
 #include <tuple>
 
-#include "core/csv.h"
-#include "core/error.h"
-#include "core/exr_io.h"
-#include "core/file_util.h"
-#include "core/image_io.h"
-#include "core/json_io.h"
-#include "core/sha256.h"
+#include "alper/core/csv.h"
+#include "alper/core/error.h"
+#include "alper/core/exr_io.h"
+#include "alper/core/file_util.h"
+#include "alper/core/image_io.h"
+#include "alper/core/json_io.h"
+#include "alper/core/sha256.h"
 
 namespace fs = std::filesystem;
 

@@ -7,8 +7,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 
-#include "core/pose.h"
-#include "core/raster.h"
+#include "alper/core/pose.h"
+#include "alper/core/raster.h"
 
 namespace alper {
 

@@ -1,4 +1,4 @@
-#include "core/decoy.h"
+#include "alper/core/decoy.h"
 
 #include <cmath>
 #include <filesystem>
@@ -6,9 +6,9 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/error.h"
-#include "core/exr_io.h"
-#include "core/image_io.h"
+#include "alper/core/error.h"
+#include "alper/core/exr_io.h"
+#include "alper/core/image_io.h"
 
 namespace alper {
 

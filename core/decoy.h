@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "core/dataset.h"
+#include "alper/core/dataset.h"
 
 namespace alper {
 

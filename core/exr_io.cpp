@@ -1,4 +1,4 @@
-#include "core/exr_io.h"
+#include "alper/core/exr_io.h"
 
 #include <unistd.h>
 
@@ -13,8 +13,8 @@
 #include <ImfThreading.h>
 #include <Iex.h>
 
-#include "core/error.h"
-#include "core/file_util.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
 
 namespace alper {
 namespace {

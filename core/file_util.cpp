@@ -1,4 +1,4 @@
-#include "core/file_util.h"
+#include "alper/core/file_util.h"
 
 #include <fcntl.h>
 #include <sys/file.h>
@@ -10,7 +10,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace fs = std::filesystem;
 

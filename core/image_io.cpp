@@ -1,12 +1,12 @@
-#include "core/image_io.h"
+#include "alper/core/image_io.h"
 
 #include <cstring>
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "core/error.h"
-#include "core/file_util.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
 
 namespace alper {
 namespace {

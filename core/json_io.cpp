@@ -1,10 +1,10 @@
-#include "core/json_io.h"
+#include "alper/core/json_io.h"
 
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 
-#include "core/file_util.h"
+#include "alper/core/file_util.h"
 
 namespace alper {
 

@@ -1,4 +1,4 @@
-#include "core/parallel.h"
+#include "alper/core/parallel.h"
 
 #include <algorithm>
 #include <atomic>

@@ -1,4 +1,4 @@
-#include "core/pose.h"
+#include "alper/core/pose.h"
 
 #include <cmath>
 

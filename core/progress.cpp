@@ -1,4 +1,4 @@
-#include "core/progress.h"
+#include "alper/core/progress.h"
 
 #include <unistd.h>
 

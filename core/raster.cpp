@@ -1,12 +1,12 @@
-#include "core/raster.h"
+#include "alper/core/raster.h"
 
 #include <cmath>
 #include <limits>
 
 #include <nlohmann/json.hpp>
 
-#include "core/error.h"
-#include "core/json_io.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
 
 namespace alper {
 

@@ -1,8 +1,8 @@
-#include "core/rng.h"
+#include "alper/core/rng.h"
 
 #include <cmath>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper {
 

@@ -1,4 +1,4 @@
-#include "core/sha256.h"
+#include "alper/core/sha256.h"
 
 #include <fstream>
 #include <memory>
@@ -6,8 +6,8 @@
 
 #include <openssl/evp.h>
 
-#include "core/error.h"
-#include "core/file_util.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
 
 namespace alper {
 namespace {

@@ -5,5 +5,5 @@ endforeach()
 
 # The registry of methods (registry.h): what campaigns and the command line run.
 add_library(alper_localizers STATIC registry.cpp)
-target_include_directories(alper_localizers PUBLIC ${CMAKE_SOURCE_DIR})
+alper_includes(alper_localizers PUBLIC)
 target_link_libraries(alper_localizers PUBLIC alper_cm alper_dicor alper_tpt alper_localizers_common)

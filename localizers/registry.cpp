@@ -1,9 +1,9 @@
-#include "localizers/registry.h"
+#include "alper/localizers/registry.h"
 
-#include "core/error.h"
-#include "localizers/cm/cm_localizer.h"
-#include "localizers/dicor/dicor.h"
-#include "localizers/tpt/tpt.h"
+#include "alper/core/error.h"
+#include "alper/localizers/cm/cm_localizer.h"
+#include "alper/localizers/dicor/dicor.h"
+#include "alper/localizers/tpt/tpt.h"
 
 namespace alper::loc {
 namespace {

@@ -6,8 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "core/dataset.h"
-#include "localizers/common/method.h"
+#include "alper/core/dataset.h"
+#include "alper/localizers/common/method.h"
 
 namespace alper::loc {
 

@@ -8,5 +8,5 @@ add_library(alper_stereo STATIC
   pair.cpp
   products.cpp
 )
-target_include_directories(alper_stereo PUBLIC ${CMAKE_SOURCE_DIR})
+alper_includes(alper_stereo PUBLIC)
 target_link_libraries(alper_stereo PUBLIC alper_core PRIVATE Threads::Threads)

@@ -1,9 +1,9 @@
-#include "stereo/cloud.h"
+#include "alper/stereo/cloud.h"
 
 #include <cmath>
 #include <limits>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::stereo {
 

@@ -5,9 +5,9 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "core/dataset.h"
-#include "core/pose.h"
-#include "stereo/options.h"
+#include "alper/core/dataset.h"
+#include "alper/core/pose.h"
+#include "alper/stereo/options.h"
 
 namespace alper::stereo {
 

@@ -1,4 +1,4 @@
-#include "stereo/dem.h"
+#include "alper/stereo/dem.h"
 
 #include <cmath>
 #include <limits>
@@ -7,9 +7,9 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
-#include "core/exr_io.h"
-#include "core/json_io.h"
+#include "alper/core/error.h"
+#include "alper/core/exr_io.h"
+#include "alper/core/json_io.h"
 
 namespace alper::stereo {
 namespace {

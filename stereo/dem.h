@@ -5,10 +5,10 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "core/pose.h"
-#include "core/raster.h"
-#include "stereo/cloud.h"
-#include "stereo/options.h"
+#include "alper/core/pose.h"
+#include "alper/core/raster.h"
+#include "alper/stereo/cloud.h"
+#include "alper/stereo/options.h"
 
 namespace alper::stereo {
 

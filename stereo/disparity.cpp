@@ -1,4 +1,4 @@
-#include "stereo/disparity.h"
+#include "alper/stereo/disparity.h"
 
 #include <algorithm>
 #include <cmath>
@@ -8,7 +8,7 @@
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::stereo {
 

@@ -5,7 +5,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
-#include "stereo/options.h"
+#include "alper/stereo/options.h"
 
 namespace alper::stereo {
 

@@ -1,12 +1,12 @@
-#include "stereo/evaluate.h"
+#include "alper/stereo/evaluate.h"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
-#include "core/error.h"
-#include "core/stats.h"
-#include "stereo/cloud.h"
+#include "alper/core/error.h"
+#include "alper/core/stats.h"
+#include "alper/stereo/cloud.h"
 
 namespace alper::stereo {
 DisparityScore ScoreDisparity(const cv::Mat1f& d, const cv::Mat1f& gt) {

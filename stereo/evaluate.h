@@ -5,9 +5,9 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/dataset.h"
-#include "stereo/dem.h"
-#include "stereo/options.h"
+#include "alper/core/dataset.h"
+#include "alper/stereo/dem.h"
+#include "alper/stereo/options.h"
 
 namespace alper::stereo {
 

@@ -1,12 +1,12 @@
-#include "stereo/options.h"
+#include "alper/stereo/options.h"
 
 #include <cmath>
 #include <set>
 #include <sstream>
 
-#include "core/error.h"
-#include "core/json_io.h"
-#include "core/sha256.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
+#include "alper/core/sha256.h"
 
 namespace alper::stereo {
 namespace {

@@ -1,13 +1,13 @@
-#include "stereo/ortho.h"
+#include "alper/stereo/ortho.h"
 
 #include <cmath>
 #include <limits>
 
 #include <nlohmann/json.hpp>
 
-#include "core/error.h"
-#include "core/exr_io.h"
-#include "core/json_io.h"
+#include "alper/core/error.h"
+#include "alper/core/exr_io.h"
+#include "alper/core/json_io.h"
 
 namespace alper::stereo {
 namespace {

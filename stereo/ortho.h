@@ -4,10 +4,10 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/dataset.h"
-#include "core/pose.h"
-#include "core/raster.h"
-#include "stereo/dem.h"
+#include "alper/core/dataset.h"
+#include "alper/core/pose.h"
+#include "alper/core/raster.h"
+#include "alper/stereo/dem.h"
 
 namespace alper::stereo {
 

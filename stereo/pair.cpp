@@ -1,4 +1,4 @@
-#include "stereo/pair.h"
+#include "alper/stereo/pair.h"
 
 #include <chrono>
 #include <cmath>
@@ -10,12 +10,12 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
-#include "core/exr_io.h"
-#include "core/file_util.h"
-#include "core/image_io.h"
-#include "core/json_io.h"
-#include "stereo/disparity.h"
+#include "alper/core/error.h"
+#include "alper/core/exr_io.h"
+#include "alper/core/file_util.h"
+#include "alper/core/image_io.h"
+#include "alper/core/json_io.h"
+#include "alper/stereo/disparity.h"
 
 namespace alper::stereo {
 namespace fs = std::filesystem;

@@ -5,10 +5,10 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/dataset.h"
-#include "core/pose.h"
-#include "stereo/options.h"
-#include "stereo/products.h"
+#include "alper/core/dataset.h"
+#include "alper/core/pose.h"
+#include "alper/stereo/options.h"
+#include "alper/stereo/products.h"
 
 namespace alper::stereo {
 

@@ -1,4 +1,4 @@
-#include "stereo/products.h"
+#include "alper/stereo/products.h"
 
 #include <unistd.h>
 
@@ -16,12 +16,12 @@
 
 #include <nlohmann/json.hpp>
 
-#include "core/error.h"
-#include "core/exr_io.h"
-#include "core/json_io.h"
-#include "core/parallel.h"
-#include "core/progress.h"
-#include "stereo/disparity.h"
+#include "alper/core/error.h"
+#include "alper/core/exr_io.h"
+#include "alper/core/json_io.h"
+#include "alper/core/parallel.h"
+#include "alper/core/progress.h"
+#include "alper/stereo/disparity.h"
 
 namespace alper::stereo {
 namespace fs = std::filesystem;

@@ -5,12 +5,12 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "core/dataset.h"
-#include "core/pose.h"
-#include "stereo/cloud.h"
-#include "stereo/dem.h"
-#include "stereo/options.h"
-#include "stereo/ortho.h"
+#include "alper/core/dataset.h"
+#include "alper/core/pose.h"
+#include "alper/stereo/cloud.h"
+#include "alper/stereo/dem.h"
+#include "alper/stereo/options.h"
+#include "alper/stereo/ortho.h"
 
 namespace alper::stereo {
 

@@ -9,5 +9,5 @@ add_library(alper_testing STATIC
   dicor/synthetic.cpp
   stereo/synthetic.cpp
 )
-target_include_directories(alper_testing PUBLIC ${CMAKE_SOURCE_DIR})
+alper_includes(alper_testing PUBLIC)
 target_link_libraries(alper_testing PUBLIC alper_cm alper_dicor alper_stereo alper_core)

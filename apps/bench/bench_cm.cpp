@@ -8,13 +8,13 @@
 
 #include <CLI/CLI.hpp>
 
-#include "apps/commands.h"
-#include "core/error.h"
-#include "core/json_io.h"
-#include "testing/cm/harness.h"
-#include "localizers/cm/cm_localizer.h"
-#include "localizers/cm/cm_options_io.h"
-#include "testing/cm/synthetic_scene.h"
+#include "alper/apps/commands.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
+#include "alper/testing/cm/harness.h"
+#include "alper/localizers/cm/cm_localizer.h"
+#include "alper/localizers/cm/cm_options_io.h"
+#include "alper/testing/cm/synthetic_scene.h"
 
 namespace alper::apps {
 namespace {

@@ -13,15 +13,15 @@
 #include <CLI/CLI.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "apps/commands.h"
-#include "campaign/noise.h"
-#include "core/csv.h"
-#include "core/error.h"
-#include "core/json_io.h"
-#include "localizers/dicor/dicor.h"
-#include "localizers/dicor/dicor_options_io.h"
-#include "testing/dicor/monte_carlo.h"
-#include "testing/dicor/synthetic.h"
+#include "alper/apps/commands.h"
+#include "alper/campaign/noise.h"
+#include "alper/core/csv.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
+#include "alper/localizers/dicor/dicor.h"
+#include "alper/localizers/dicor/dicor_options_io.h"
+#include "alper/testing/dicor/monte_carlo.h"
+#include "alper/testing/dicor/synthetic.h"
 
 namespace alper::apps {
 namespace {

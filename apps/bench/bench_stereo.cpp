@@ -9,12 +9,12 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/utility.hpp>
 
-#include "apps/commands.h"
-#include "core/json_io.h"
-#include "stereo/disparity.h"
-#include "stereo/options.h"
-#include "stereo/products.h"
-#include "testing/stereo/synthetic.h"
+#include "alper/apps/commands.h"
+#include "alper/core/json_io.h"
+#include "alper/stereo/disparity.h"
+#include "alper/stereo/options.h"
+#include "alper/stereo/products.h"
+#include "alper/testing/stereo/synthetic.h"
 
 namespace alper::apps {
 namespace {

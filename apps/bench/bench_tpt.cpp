@@ -13,10 +13,10 @@
 
 #include <opencv2/core.hpp>
 
-#include "apps/commands.h"
-#include "core/error.h"
-#include "localizers/common/rigid2d.h"
-#include "localizers/tpt/tpt.h"
+#include "alper/apps/commands.h"
+#include "alper/core/error.h"
+#include "alper/localizers/common/rigid2d.h"
+#include "alper/localizers/tpt/tpt.h"
 
 namespace alper::apps {
 namespace {

@@ -10,5 +10,5 @@ add_library(alper_cm STATIC
   orbital_network.cpp
   rock_extraction.cpp
 )
-target_include_directories(alper_cm PUBLIC ${CMAKE_SOURCE_DIR})
+alper_includes(alper_cm PUBLIC)
 target_link_libraries(alper_cm PUBLIC alper_localizers_common alper_stereo alper_core)

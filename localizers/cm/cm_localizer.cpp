@@ -1,4 +1,4 @@
-#include "localizers/cm/cm_localizer.h"
+#include "alper/localizers/cm/cm_localizer.h"
 
 #include <chrono>
 #include <cmath>
@@ -6,16 +6,16 @@
 #include <limits>
 #include <sstream>
 
-#include "core/csv.h"
-#include "core/error.h"
-#include "core/file_util.h"
-#include "core/json_io.h"
-#include "core/parallel.h"
-#include "core/progress.h"
-#include "core/sha256.h"
-#include "localizers/cm/cm_options_io.h"
-#include "stereo/dem.h"
-#include "stereo/products.h"
+#include "alper/core/csv.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
+#include "alper/core/json_io.h"
+#include "alper/core/parallel.h"
+#include "alper/core/progress.h"
+#include "alper/core/sha256.h"
+#include "alper/localizers/cm/cm_options_io.h"
+#include "alper/stereo/dem.h"
+#include "alper/stereo/products.h"
 
 namespace alper::cm {
 

@@ -5,16 +5,16 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.h"
-#include "core/raster.h"
-#include "localizers/cm/constellation_matching.h"
-#include "localizers/cm/ground_segment.h"
-#include "localizers/cm/local_network.h"
-#include "localizers/cm/orbital_network.h"
-#include "localizers/cm/rock_extraction.h"
-#include "localizers/common/localizer.h"
-#include "localizers/common/method.h"
-#include "stereo/options.h"
+#include "alper/core/dataset.h"
+#include "alper/core/raster.h"
+#include "alper/localizers/cm/constellation_matching.h"
+#include "alper/localizers/cm/ground_segment.h"
+#include "alper/localizers/cm/local_network.h"
+#include "alper/localizers/cm/orbital_network.h"
+#include "alper/localizers/cm/rock_extraction.h"
+#include "alper/localizers/common/localizer.h"
+#include "alper/localizers/common/method.h"
+#include "alper/stereo/options.h"
 
 namespace alper::cm {
 

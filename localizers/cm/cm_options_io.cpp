@@ -1,4 +1,4 @@
-#include "localizers/cm/cm_options_io.h"
+#include "alper/localizers/cm/cm_options_io.h"
 
 #include <functional>
 #include <map>
@@ -6,8 +6,8 @@
 #include <utility>
 #include <vector>
 
-#include "core/error.h"
-#include "core/json_io.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
 
 namespace alper::cm {
 namespace {

@@ -4,7 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "localizers/cm/cm_localizer.h"
+#include "alper/localizers/cm/cm_localizer.h"
 
 namespace alper::cm {
 

@@ -1,4 +1,4 @@
-#include "localizers/cm/constellation_matching.h"
+#include "alper/localizers/cm/constellation_matching.h"
 
 #include <algorithm>
 #include <array>
@@ -9,8 +9,8 @@
 
 #include <Eigen/LU>
 
-#include "core/error.h"
-#include "localizers/common/uncertainty.h"
+#include "alper/core/error.h"
+#include "alper/localizers/common/uncertainty.h"
 
 namespace alper::cm {
 namespace {

@@ -10,10 +10,10 @@
 
 #include <Eigen/Core>
 
-#include "core/pose.h"
-#include "localizers/cm/local_network.h"
-#include "localizers/cm/orbital_network.h"
-#include "localizers/common/rigid2d.h"
+#include "alper/core/pose.h"
+#include "alper/localizers/cm/local_network.h"
+#include "alper/localizers/cm/orbital_network.h"
+#include "alper/localizers/common/rigid2d.h"
 
 namespace alper::cm {
 

@@ -1,4 +1,4 @@
-#include "localizers/cm/ground_segment.h"
+#include "alper/localizers/cm/ground_segment.h"
 
 #include <algorithm>
 #include <chrono>
@@ -6,7 +6,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::cm {
 

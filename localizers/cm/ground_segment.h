@@ -5,10 +5,10 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/dataset.h"
-#include "core/raster.h"
-#include "core/rng.h"
-#include "localizers/common/landmarks.h"
+#include "alper/core/dataset.h"
+#include "alper/core/raster.h"
+#include "alper/core/rng.h"
+#include "alper/localizers/common/landmarks.h"
 
 namespace alper::cm {
 

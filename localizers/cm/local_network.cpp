@@ -1,10 +1,10 @@
-#include "localizers/cm/local_network.h"
+#include "alper/localizers/cm/local_network.h"
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::cm {
 

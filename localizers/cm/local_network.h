@@ -5,9 +5,9 @@
 
 #include <Eigen/Core>
 
-#include "core/pose.h"
-#include "localizers/cm/rock_extraction.h"
-#include "localizers/common/localizer.h"
+#include "alper/core/pose.h"
+#include "alper/localizers/cm/rock_extraction.h"
+#include "alper/localizers/common/localizer.h"
 
 namespace alper::cm {
 

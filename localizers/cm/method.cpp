@@ -1,5 +1,5 @@
-#include "localizers/cm/cm_localizer.h"
-#include "localizers/cm/cm_options_io.h"
+#include "alper/localizers/cm/cm_localizer.h"
+#include "alper/localizers/cm/cm_options_io.h"
 
 namespace alper::cm {
 

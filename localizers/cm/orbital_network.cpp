@@ -1,4 +1,4 @@
-#include "localizers/cm/orbital_network.h"
+#include "alper/localizers/cm/orbital_network.h"
 
 #include <algorithm>
 #include <atomic>
@@ -6,7 +6,7 @@
 #include <complex>
 #include <limits>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::cm {
 

@@ -9,7 +9,7 @@
 
 #include <Eigen/Core>
 
-#include "localizers/common/landmarks.h"
+#include "alper/localizers/common/landmarks.h"
 
 namespace alper::cm {
 

@@ -1,4 +1,4 @@
-#include "localizers/cm/rock_extraction.h"
+#include "alper/localizers/cm/rock_extraction.h"
 
 #include <algorithm>
 #include <chrono>
@@ -9,8 +9,8 @@
 #include <Eigen/Eigenvalues>
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
-#include "core/rng.h"
+#include "alper/core/error.h"
+#include "alper/core/rng.h"
 
 namespace alper::cm {
 namespace {

@@ -6,7 +6,7 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "core/raster.h"
+#include "alper/core/raster.h"
 
 namespace alper::cm {
 

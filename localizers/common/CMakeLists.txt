@@ -6,5 +6,5 @@ add_library(alper_localizers_common STATIC
   rigid2d.cpp
   uncertainty.cpp
 )
-target_include_directories(alper_localizers_common PUBLIC ${CMAKE_SOURCE_DIR})
+alper_includes(alper_localizers_common PUBLIC)
 target_link_libraries(alper_localizers_common PUBLIC alper_core nlohmann_json::nlohmann_json)

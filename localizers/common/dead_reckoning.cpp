@@ -1,5 +1,5 @@
-#include "core/error.h"
-#include "localizers/common/method.h"
+#include "alper/core/error.h"
+#include "alper/localizers/common/method.h"
 
 namespace alper::loc {
 namespace {

@@ -1,12 +1,12 @@
-#include "localizers/common/landmarks.h"
+#include "alper/localizers/common/landmarks.h"
 
 #include <cmath>
 #include <set>
 #include <sstream>
 
-#include "core/csv.h"
-#include "core/error.h"
-#include "core/file_util.h"
+#include "alper/core/csv.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
 
 namespace alper::loc {
 

@@ -5,8 +5,8 @@
 
 #include <Eigen/Core>
 
-#include "core/pose.h"
-#include "core/rng.h"
+#include "alper/core/pose.h"
+#include "alper/core/rng.h"
 
 namespace alper::loc {
 

@@ -6,8 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "core/dataset.h"
-#include "localizers/common/localizer.h"
+#include "alper/core/dataset.h"
+#include "alper/localizers/common/localizer.h"
 
 namespace alper::loc {
 

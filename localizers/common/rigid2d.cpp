@@ -1,11 +1,11 @@
-#include "localizers/common/rigid2d.h"
+#include "alper/localizers/common/rigid2d.h"
 
 #include <cmath>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::loc {
 namespace {

@@ -5,7 +5,7 @@
 
 #include <Eigen/Core>
 
-#include "core/pose.h"
+#include "alper/core/pose.h"
 
 namespace alper::loc {
 

@@ -1,11 +1,11 @@
-#include "localizers/common/uncertainty.h"
+#include "alper/localizers/common/uncertainty.h"
 
 #include <cmath>
 #include <string>
 
 #include <Eigen/Eigenvalues>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::loc {
 namespace {

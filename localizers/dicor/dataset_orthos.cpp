@@ -1,4 +1,4 @@
-#include "localizers/dicor/dataset_orthos.h"
+#include "alper/localizers/dicor/dataset_orthos.h"
 
 #include <chrono>
 #include <cmath>
@@ -8,13 +8,13 @@
 #include <Eigen/Dense>
 #include <nlohmann/json.hpp>
 
-#include "core/error.h"
-#include "core/json_io.h"
-#include "core/parallel.h"
-#include "core/progress.h"
-#include "core/sha256.h"
-#include "stereo/ortho.h"
-#include "stereo/products.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
+#include "alper/core/parallel.h"
+#include "alper/core/progress.h"
+#include "alper/core/sha256.h"
+#include "alper/stereo/ortho.h"
+#include "alper/stereo/products.h"
 
 namespace alper::dicor {
 namespace fs = std::filesystem;

@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.h"
-#include "localizers/dicor/local_ortho.h"
-#include "stereo/options.h"
+#include "alper/core/dataset.h"
+#include "alper/localizers/dicor/local_ortho.h"
+#include "alper/stereo/options.h"
 
 namespace alper::dicor {
 

@@ -1,4 +1,4 @@
-#include "localizers/dicor/dicor.h"
+#include "alper/localizers/dicor/dicor.h"
 
 #include <algorithm>
 #include <chrono>
@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <limits>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::dicor {
 

@@ -8,14 +8,14 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.h"
-#include "localizers/common/localizer.h"
-#include "localizers/common/method.h"
-#include "localizers/dicor/dataset_orthos.h"
-#include "localizers/dicor/local_ortho.h"
-#include "localizers/dicor/mosaic.h"
-#include "localizers/dicor/preprocess.h"
-#include "localizers/dicor/zncc_search.h"
+#include "alper/core/dataset.h"
+#include "alper/localizers/common/localizer.h"
+#include "alper/localizers/common/method.h"
+#include "alper/localizers/dicor/dataset_orthos.h"
+#include "alper/localizers/dicor/local_ortho.h"
+#include "alper/localizers/dicor/mosaic.h"
+#include "alper/localizers/dicor/preprocess.h"
+#include "alper/localizers/dicor/zncc_search.h"
 
 namespace alper::dicor {
 

@@ -1,10 +1,10 @@
-#include "localizers/dicor/dicor_options_io.h"
+#include "alper/localizers/dicor/dicor_options_io.h"
 
 #include <functional>
 #include <map>
 
-#include "core/error.h"
-#include "core/json_io.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
 
 namespace alper::dicor {
 namespace {

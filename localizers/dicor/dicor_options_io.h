@@ -4,7 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "localizers/dicor/dicor.h"
+#include "alper/localizers/dicor/dicor.h"
 
 namespace alper::dicor {
 

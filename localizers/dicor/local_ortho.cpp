@@ -1,8 +1,8 @@
-#include "localizers/dicor/local_ortho.h"
+#include "alper/localizers/dicor/local_ortho.h"
 
 #include <cmath>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::dicor {
 

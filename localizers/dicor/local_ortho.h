@@ -2,7 +2,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/raster.h"
+#include "alper/core/raster.h"
 
 namespace alper::dicor {
 

@@ -1,5 +1,5 @@
-#include "localizers/dicor/dicor.h"
-#include "localizers/dicor/dicor_options_io.h"
+#include "alper/localizers/dicor/dicor.h"
+#include "alper/localizers/dicor/dicor_options_io.h"
 
 namespace alper::dicor {
 

@@ -9,10 +9,10 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "core/pose.h"
-#include "core/raster.h"
-#include "localizers/dicor/local_ortho.h"
-#include "localizers/dicor/preprocess.h"
+#include "alper/core/pose.h"
+#include "alper/core/raster.h"
+#include "alper/localizers/dicor/local_ortho.h"
+#include "alper/localizers/dicor/preprocess.h"
 
 namespace alper::dicor {
 

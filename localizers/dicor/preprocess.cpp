@@ -1,11 +1,11 @@
-#include "localizers/dicor/preprocess.h"
+#include "alper/localizers/dicor/preprocess.h"
 
 #include <algorithm>
 #include <cmath>
 
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::dicor {
 

@@ -1,4 +1,4 @@
-#include "localizers/dicor/zncc_search.h"
+#include "alper/localizers/dicor/zncc_search.h"
 
 #include <algorithm>
 #include <chrono>
@@ -10,7 +10,7 @@
 #include <Eigen/Eigenvalues>
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::dicor {
 namespace {

@@ -6,8 +6,8 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "core/raster.h"
-#include "localizers/dicor/mosaic.h"
+#include "alper/core/raster.h"
+#include "alper/localizers/dicor/mosaic.h"
 
 namespace alper::dicor {
 

@@ -8,5 +8,5 @@ add_library(alper_tpt STATIC
   tpt.cpp
   tracker.cpp
 )
-target_include_directories(alper_tpt PUBLIC ${CMAKE_SOURCE_DIR})
+alper_includes(alper_tpt PUBLIC)
 target_link_libraries(alper_tpt PUBLIC alper_localizers_common alper_stereo alper_core)

@@ -1,4 +1,4 @@
-#include "localizers/tpt/frame.h"
+#include "alper/localizers/tpt/frame.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,10 +7,10 @@
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 
-#include "core/error.h"
-#include "core/exr_io.h"
-#include "core/stats.h"
-#include "stereo/products.h"
+#include "alper/core/error.h"
+#include "alper/core/exr_io.h"
+#include "alper/core/stats.h"
+#include "alper/stereo/products.h"
 
 namespace alper::tpt {
 

@@ -6,9 +6,9 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "core/dataset.h"
-#include "core/pose.h"
-#include "localizers/tpt/options.h"
+#include "alper/core/dataset.h"
+#include "alper/core/pose.h"
+#include "alper/localizers/tpt/options.h"
 
 namespace alper::tpt {
 

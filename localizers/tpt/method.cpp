@@ -1,6 +1,6 @@
-#include "core/error.h"
-#include "localizers/tpt/options.h"
-#include "localizers/tpt/tpt.h"
+#include "alper/core/error.h"
+#include "alper/localizers/tpt/options.h"
+#include "alper/localizers/tpt/tpt.h"
 
 namespace alper::tpt {
 

@@ -1,4 +1,4 @@
-#include "localizers/tpt/operator.h"
+#include "alper/localizers/tpt/operator.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::tpt {
 namespace {

@@ -4,10 +4,10 @@
 
 #include <Eigen/Core>
 
-#include "core/dataset.h"
-#include "core/rng.h"
-#include "localizers/tpt/options.h"
-#include "localizers/tpt/tie_points.h"
+#include "alper/core/dataset.h"
+#include "alper/core/rng.h"
+#include "alper/localizers/tpt/options.h"
+#include "alper/localizers/tpt/tie_points.h"
 
 namespace alper::tpt {
 

@@ -1,11 +1,11 @@
-#include "localizers/tpt/options.h"
+#include "alper/localizers/tpt/options.h"
 
 #include <cmath>
 #include <set>
 #include <sstream>
 
-#include "core/error.h"
-#include "core/json_io.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
 
 namespace alper::tpt {
 namespace {

@@ -4,7 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "stereo/options.h"
+#include "alper/stereo/options.h"
 
 namespace alper::tpt {
 

@@ -1,12 +1,12 @@
-#include "localizers/tpt/tie_points.h"
+#include "alper/localizers/tpt/tie_points.h"
 
 #include <cmath>
 #include <set>
 #include <sstream>
 
-#include "core/csv.h"
-#include "core/error.h"
-#include "core/file_util.h"
+#include "alper/core/csv.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
 
 namespace alper::tpt {
 

@@ -1,4 +1,4 @@
-#include "localizers/tpt/tpt.h"
+#include "alper/localizers/tpt/tpt.h"
 
 #include <algorithm>
 #include <cmath>
@@ -8,9 +8,9 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
-#include "localizers/common/rigid2d.h"
-#include "localizers/common/uncertainty.h"
+#include "alper/core/error.h"
+#include "alper/localizers/common/rigid2d.h"
+#include "alper/localizers/common/uncertainty.h"
 
 namespace alper::tpt {
 namespace {

@@ -8,17 +8,17 @@
 
 #include <Eigen/Core>
 
-#include "core/dataset.h"
-#include "core/raster.h"
-#include "core/rng.h"
-#include "localizers/common/localizer.h"
-#include "localizers/common/method.h"
-#include "localizers/common/rigid2d.h"
-#include "localizers/tpt/frame.h"
-#include "localizers/tpt/operator.h"
-#include "localizers/tpt/options.h"
-#include "localizers/tpt/tie_points.h"
-#include "localizers/tpt/tracker.h"
+#include "alper/core/dataset.h"
+#include "alper/core/raster.h"
+#include "alper/core/rng.h"
+#include "alper/localizers/common/localizer.h"
+#include "alper/localizers/common/method.h"
+#include "alper/localizers/common/rigid2d.h"
+#include "alper/localizers/tpt/frame.h"
+#include "alper/localizers/tpt/operator.h"
+#include "alper/localizers/tpt/options.h"
+#include "alper/localizers/tpt/tie_points.h"
+#include "alper/localizers/tpt/tracker.h"
 
 namespace alper::tpt {
 

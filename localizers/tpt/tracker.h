@@ -6,7 +6,7 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "localizers/tpt/options.h"
+#include "alper/localizers/tpt/options.h"
 
 namespace alper::tpt {
 

@@ -1,11 +1,11 @@
-#include "testing/cm/harness.h"
+#include "alper/testing/cm/harness.h"
 
 #include <cmath>
 #include <cstdio>
 #include <sstream>
 
-#include "core/error.h"
-#include "core/progress.h"
+#include "alper/core/error.h"
+#include "alper/core/progress.h"
 
 namespace alper::cm::harness {
 

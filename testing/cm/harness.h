@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "localizers/cm/cm_localizer.h"
-#include "testing/cm/synthetic_scene.h"
+#include "alper/localizers/cm/cm_localizer.h"
+#include "alper/testing/cm/synthetic_scene.h"
 
 namespace alper::cm::harness {
 

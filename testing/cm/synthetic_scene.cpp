@@ -1,4 +1,4 @@
-#include "testing/cm/synthetic_scene.h"
+#include "alper/testing/cm/synthetic_scene.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::cm::synthetic {
 namespace {

@@ -6,10 +6,10 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "core/dataset.h"
-#include "core/pose.h"
-#include "core/raster.h"
-#include "core/rng.h"
+#include "alper/core/dataset.h"
+#include "alper/core/pose.h"
+#include "alper/core/raster.h"
+#include "alper/core/rng.h"
 
 namespace alper::cm::synthetic {
 

@@ -1,11 +1,11 @@
-#include "testing/dicor/monte_carlo.h"
+#include "alper/testing/dicor/monte_carlo.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 
-#include "core/error.h"
-#include "core/stats.h"
+#include "alper/core/error.h"
+#include "alper/core/stats.h"
 
 namespace alper::dicor {
 

@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.h"
-#include "localizers/dicor/dicor.h"
+#include "alper/core/dataset.h"
+#include "alper/localizers/dicor/dicor.h"
 
 namespace alper::dicor {
 

@@ -1,4 +1,4 @@
-#include "testing/dicor/synthetic.h"
+#include "alper/testing/dicor/synthetic.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,8 +6,8 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
-#include "core/rng.h"
+#include "alper/core/error.h"
+#include "alper/core/rng.h"
 
 namespace alper::dicor::synth {
 namespace {

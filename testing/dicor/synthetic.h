@@ -15,10 +15,10 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/dataset.h"
-#include "core/pose.h"
-#include "core/raster.h"
-#include "localizers/dicor/local_ortho.h"
+#include "alper/core/dataset.h"
+#include "alper/core/pose.h"
+#include "alper/core/raster.h"
+#include "alper/localizers/dicor/local_ortho.h"
 
 namespace alper::dicor::synth {
 

@@ -1,4 +1,4 @@
-#include "testing/stereo/synthetic.h"
+#include "alper/testing/stereo/synthetic.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 
 #include <opencv2/core/utility.hpp>
 
-#include "core/rng.h"
+#include "alper/core/rng.h"
 
 namespace alper::stereo {
 namespace {

@@ -4,8 +4,8 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/dataset.h"
-#include "core/pose.h"
+#include "alper/core/dataset.h"
+#include "alper/core/pose.h"
 
 namespace alper::stereo {
 

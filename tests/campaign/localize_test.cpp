@@ -1,4 +1,4 @@
-#include "campaign/localize.h"
+#include "alper/campaign/localize.h"
 
 #include <cmath>
 #include <filesystem>
@@ -6,11 +6,11 @@
 
 #include <gtest/gtest.h>
 
-#include "core/csv.h"
-#include "core/error.h"
-#include "core/file_util.h"
-#include "localizers/registry.h"
-#include "tests/core/test_dataset.h"
+#include "alper/core/csv.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
+#include "alper/localizers/registry.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace alper::campaign {
 namespace {

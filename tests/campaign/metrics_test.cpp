@@ -1,8 +1,8 @@
-#include "campaign/metrics.h"
+#include "alper/campaign/metrics.h"
 
 #include <gtest/gtest.h>
 
-#include "campaign/runner.h"
+#include "alper/campaign/runner.h"
 
 namespace alper::campaign {
 namespace {

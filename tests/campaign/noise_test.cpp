@@ -1,11 +1,11 @@
-#include "campaign/noise.h"
+#include "alper/campaign/noise.h"
 
 #include <cmath>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::campaign {
 namespace {

@@ -1,4 +1,4 @@
-#include "campaign/regress.h"
+#include "alper/campaign/regress.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "campaign/runner.h"
+#include "alper/campaign/runner.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,12 +7,12 @@
 
 #include <gtest/gtest.h>
 
-#include "campaign/metrics.h"
-#include "core/csv.h"
-#include "core/error.h"
-#include "core/file_util.h"
-#include "core/json_io.h"
-#include "tests/core/test_dataset.h"
+#include "alper/campaign/metrics.h"
+#include "alper/core/csv.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
+#include "alper/core/json_io.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace fs = std::filesystem;
 

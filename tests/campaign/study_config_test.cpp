@@ -1,4 +1,4 @@
-#include "campaign/study.h"
+#include "alper/campaign/study.h"
 
 #include <filesystem>
 #include <fstream>
@@ -6,9 +6,9 @@
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "core/json_io.h"
-#include "tests/core/test_dataset.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace fs = std::filesystem;
 

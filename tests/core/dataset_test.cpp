@@ -1,4 +1,4 @@
-#include "core/dataset.h"
+#include "alper/core/dataset.h"
 
 #include <cmath>
 #include <cstdlib>
@@ -8,12 +8,12 @@
 
 #include <gtest/gtest.h>
 
-#include "core/decoy.h"
-#include "core/error.h"
-#include "core/file_util.h"
-#include "core/image_io.h"
-#include "core/json_io.h"
-#include "tests/core/test_dataset.h"
+#include "alper/core/decoy.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
+#include "alper/core/image_io.h"
+#include "alper/core/json_io.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace fs = std::filesystem;
 

@@ -6,13 +6,13 @@
 
 #include <gtest/gtest.h>
 
-#include "core/csv.h"
-#include "core/error.h"
-#include "core/exr_io.h"
-#include "core/file_util.h"
-#include "core/image_io.h"
-#include "core/json_io.h"
-#include "tests/core/test_dataset.h"
+#include "alper/core/csv.h"
+#include "alper/core/error.h"
+#include "alper/core/exr_io.h"
+#include "alper/core/file_util.h"
+#include "alper/core/image_io.h"
+#include "alper/core/json_io.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace alper {
 namespace {

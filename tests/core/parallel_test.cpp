@@ -1,4 +1,4 @@
-#include "core/parallel.h"
+#include "alper/core/parallel.h"
 
 #include <cmath>
 
@@ -9,7 +9,7 @@
 
 #include <gtest/gtest.h>
 
-#include "core/progress.h"
+#include "alper/core/progress.h"
 
 namespace alper {
 namespace {

@@ -1,10 +1,10 @@
-#include "core/pose.h"
+#include "alper/core/pose.h"
 
 #include <cmath>
 
 #include <gtest/gtest.h>
 
-#include "core/rng.h"
+#include "alper/core/rng.h"
 
 namespace alper {
 namespace {

@@ -1,12 +1,12 @@
-#include "core/raster.h"
+#include "alper/core/raster.h"
 
 #include <cmath>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "core/error.h"
-#include "core/rng.h"
+#include "alper/core/error.h"
+#include "alper/core/rng.h"
 
 namespace alper {
 namespace {

@@ -1,4 +1,4 @@
-#include "core/stats.h"
+#include "alper/core/stats.h"
 
 #include <cmath>
 

@@ -1,4 +1,4 @@
-#include "tests/core/test_dataset.h"
+#include "alper/tests/core/test_dataset.h"
 
 #include <sys/wait.h>
 #include <unistd.h>

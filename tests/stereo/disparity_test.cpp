@@ -8,10 +8,10 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
-#include "stereo/disparity.h"
-#include "stereo/evaluate.h"
-#include "stereo/pair.h"
+#include "alper/core/error.h"
+#include "alper/stereo/disparity.h"
+#include "alper/stereo/evaluate.h"
+#include "alper/stereo/pair.h"
 
 namespace alper::stereo {
 namespace {

@@ -8,11 +8,11 @@
 
 #include <gtest/gtest.h>
 
-#include "stereo/cloud.h"
-#include "stereo/disparity.h"
-#include "stereo/evaluate.h"
-#include "stereo/products.h"
-#include "testing/stereo/synthetic.h"
+#include "alper/stereo/cloud.h"
+#include "alper/stereo/disparity.h"
+#include "alper/stereo/evaluate.h"
+#include "alper/stereo/products.h"
+#include "alper/testing/stereo/synthetic.h"
 
 namespace alper::stereo {
 namespace {

@@ -4,8 +4,8 @@
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "stereo/options.h"
+#include "alper/core/error.h"
+#include "alper/stereo/options.h"
 
 namespace alper::stereo {
 namespace {

@@ -10,16 +10,16 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "core/error.h"
-#include "core/exr_io.h"
-#include "core/image_io.h"
-#include "core/json_io.h"
-#include "core/raster.h"
-#include "stereo/disparity.h"
-#include "stereo/evaluate.h"
-#include "stereo/pair.h"
-#include "testing/stereo/synthetic.h"
-#include "tests/core/test_dataset.h"
+#include "alper/core/error.h"
+#include "alper/core/exr_io.h"
+#include "alper/core/image_io.h"
+#include "alper/core/json_io.h"
+#include "alper/core/raster.h"
+#include "alper/stereo/disparity.h"
+#include "alper/stereo/evaluate.h"
+#include "alper/stereo/pair.h"
+#include "alper/testing/stereo/synthetic.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace alper::stereo {
 namespace {

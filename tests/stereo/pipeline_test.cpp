@@ -9,15 +9,15 @@
 
 #include <gtest/gtest.h>
 
-#include "core/dataset.h"
-#include "core/error.h"
-#include "core/exr_io.h"
-#include "core/image_io.h"
-#include "core/json_io.h"
-#include "stereo/evaluate.h"
-#include "stereo/products.h"
-#include "tests/core/test_dataset.h"
-#include "tests/stereo/synthetic_dataset.h"
+#include "alper/core/dataset.h"
+#include "alper/core/error.h"
+#include "alper/core/exr_io.h"
+#include "alper/core/image_io.h"
+#include "alper/core/json_io.h"
+#include "alper/stereo/evaluate.h"
+#include "alper/stereo/products.h"
+#include "alper/tests/core/test_dataset.h"
+#include "alper/tests/stereo/synthetic_dataset.h"
 
 namespace alper::stereo {
 namespace {

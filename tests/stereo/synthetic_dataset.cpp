@@ -1,4 +1,4 @@
-#include "tests/stereo/synthetic_dataset.h"
+#include "alper/tests/stereo/synthetic_dataset.h"
 
 #include <cmath>
 

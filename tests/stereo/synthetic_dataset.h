@@ -3,8 +3,8 @@
 #include <string>
 #include <vector>
 
-#include "core/dataset.h"
-#include "testing/stereo/synthetic.h"
+#include "alper/core/dataset.h"
+#include "alper/testing/stereo/synthetic.h"
 
 namespace alper::testing {
 

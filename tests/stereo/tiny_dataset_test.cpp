@@ -7,9 +7,9 @@
 
 #include <gtest/gtest.h>
 
-#include "core/dataset.h"
-#include "stereo/evaluate.h"
-#include "stereo/products.h"
+#include "alper/core/dataset.h"
+#include "alper/stereo/evaluate.h"
+#include "alper/stereo/products.h"
 
 namespace alper::stereo {
 namespace {

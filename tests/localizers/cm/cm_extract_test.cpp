@@ -10,8 +10,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "core/csv.h"
-#include "tests/core/test_dataset.h"
+#include "alper/core/csv.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace alper {
 namespace {

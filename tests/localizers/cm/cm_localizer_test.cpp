@@ -1,15 +1,15 @@
-#include "localizers/cm/cm_localizer.h"
+#include "alper/localizers/cm/cm_localizer.h"
 
 #include <cmath>
 #include <filesystem>
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "core/json_io.h"
-#include "testing/cm/harness.h"
-#include "localizers/cm/cm_options_io.h"
-#include "tests/core/test_dataset.h"
+#include "alper/core/error.h"
+#include "alper/core/json_io.h"
+#include "alper/testing/cm/harness.h"
+#include "alper/localizers/cm/cm_options_io.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace alper::cm {
 namespace {

@@ -1,12 +1,12 @@
-#include "localizers/cm/constellation_matching.h"
+#include "alper/localizers/cm/constellation_matching.h"
 
 #include <cmath>
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "core/rng.h"
-#include "localizers/cm/local_network.h"
+#include "alper/core/error.h"
+#include "alper/core/rng.h"
+#include "alper/localizers/cm/local_network.h"
 
 namespace alper::cm {
 namespace {

@@ -1,4 +1,4 @@
-#include "localizers/cm/ground_segment.h"
+#include "alper/localizers/cm/ground_segment.h"
 
 #include <cmath>
 #include <cstdio>
@@ -9,8 +9,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "core/error.h"
-#include "testing/cm/synthetic_scene.h"
+#include "alper/core/error.h"
+#include "alper/testing/cm/synthetic_scene.h"
 
 namespace alper::cm {
 namespace {

@@ -1,11 +1,11 @@
-#include "localizers/cm/local_network.h"
+#include "alper/localizers/cm/local_network.h"
 
 #include <cmath>
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "core/rng.h"
+#include "alper/core/error.h"
+#include "alper/core/rng.h"
 
 namespace alper::cm {
 namespace {

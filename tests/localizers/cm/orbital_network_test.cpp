@@ -1,4 +1,4 @@
-#include "localizers/cm/orbital_network.h"
+#include "alper/localizers/cm/orbital_network.h"
 
 #include <algorithm>
 #include <array>
@@ -8,8 +8,8 @@
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "core/rng.h"
+#include "alper/core/error.h"
+#include "alper/core/rng.h"
 
 namespace alper::cm {
 namespace {

@@ -1,4 +1,4 @@
-#include "localizers/cm/rock_extraction.h"
+#include "alper/localizers/cm/rock_extraction.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 
 #include <gtest/gtest.h>
 
-#include "testing/cm/synthetic_scene.h"
+#include "alper/testing/cm/synthetic_scene.h"
 
 namespace alper::cm {
 namespace {

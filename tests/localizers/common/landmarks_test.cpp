@@ -1,11 +1,11 @@
-#include "localizers/common/landmarks.h"
+#include "alper/localizers/common/landmarks.h"
 
 #include <fstream>
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "tests/core/test_dataset.h"
+#include "alper/core/error.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace alper::loc {
 namespace {

@@ -1,12 +1,12 @@
-#include "localizers/common/rigid2d.h"
+#include "alper/localizers/common/rigid2d.h"
 
 #include <cmath>
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "core/rng.h"
-#include "localizers/common/uncertainty.h"
+#include "alper/core/error.h"
+#include "alper/core/rng.h"
+#include "alper/localizers/common/uncertainty.h"
 
 namespace alper::loc {
 namespace {

@@ -11,9 +11,9 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
-#include "campaign/noise.h"
-#include "testing/dicor/monte_carlo.h"
-#include "testing/dicor/synthetic.h"
+#include "alper/campaign/noise.h"
+#include "alper/testing/dicor/monte_carlo.h"
+#include "alper/testing/dicor/synthetic.h"
 
 namespace alper::dicor {
 namespace {

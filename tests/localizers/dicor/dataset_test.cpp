@@ -7,9 +7,9 @@
 
 #include <gtest/gtest.h>
 
-#include "core/dataset.h"
-#include "localizers/dicor/dicor.h"
-#include "tests/core/test_dataset.h"
+#include "alper/core/dataset.h"
+#include "alper/localizers/dicor/dicor.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace alper::dicor {
 namespace {

@@ -10,9 +10,9 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
-#include "core/rng.h"
-#include "localizers/dicor/dicor.h"
-#include "testing/dicor/synthetic.h"
+#include "alper/core/rng.h"
+#include "alper/localizers/dicor/dicor.h"
+#include "alper/testing/dicor/synthetic.h"
 
 namespace alper::dicor {
 namespace {

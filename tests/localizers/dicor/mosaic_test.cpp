@@ -4,9 +4,9 @@
 
 #include <gtest/gtest.h>
 
-#include "localizers/dicor/local_ortho.h"
-#include "localizers/dicor/mosaic.h"
-#include "localizers/dicor/preprocess.h"
+#include "alper/localizers/dicor/local_ortho.h"
+#include "alper/localizers/dicor/mosaic.h"
+#include "alper/localizers/dicor/preprocess.h"
 
 namespace alper::dicor {
 namespace {

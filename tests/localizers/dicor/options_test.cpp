@@ -1,8 +1,8 @@
 // DICOR options: defaults valid, JSON round trip, errors that name the key.
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "localizers/dicor/dicor_options_io.h"
+#include "alper/core/error.h"
+#include "alper/localizers/dicor/dicor_options_io.h"
 
 namespace alper::dicor {
 namespace {

@@ -6,9 +6,9 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
-#include "core/rng.h"
-#include "localizers/dicor/preprocess.h"
-#include "localizers/dicor/zncc_search.h"
+#include "alper/core/rng.h"
+#include "alper/localizers/dicor/preprocess.h"
+#include "alper/localizers/dicor/zncc_search.h"
 
 namespace alper::dicor {
 namespace {

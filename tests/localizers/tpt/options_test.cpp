@@ -1,8 +1,8 @@
-#include "localizers/tpt/options.h"
+#include "alper/localizers/tpt/options.h"
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
+#include "alper/core/error.h"
 
 namespace alper::tpt {
 namespace {

@@ -1,10 +1,10 @@
-#include "localizers/tpt/tie_points.h"
+#include "alper/localizers/tpt/tie_points.h"
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "core/file_util.h"
-#include "tests/core/test_dataset.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
+#include "alper/tests/core/test_dataset.h"
 
 namespace alper::tpt {
 namespace {

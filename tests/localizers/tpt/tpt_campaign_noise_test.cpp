@@ -10,12 +10,12 @@
 
 #include <gtest/gtest.h>
 
-#include "localizers/registry.h"
-#include "campaign/runner.h"
-#include "core/error.h"
-#include "core/file_util.h"
-#include "tests/core/test_dataset.h"
-#include "tests/localizers/tpt/tpt_test_data.h"
+#include "alper/localizers/registry.h"
+#include "alper/campaign/runner.h"
+#include "alper/core/error.h"
+#include "alper/core/file_util.h"
+#include "alper/tests/core/test_dataset.h"
+#include "alper/tests/localizers/tpt/tpt_test_data.h"
 
 namespace alper::tpt {
 namespace {

@@ -18,9 +18,9 @@
 
 #include <gtest/gtest.h>
 
-#include "campaign/noise.h"
-#include "localizers/tpt/tpt.h"
-#include "tests/localizers/tpt/tpt_test_data.h"
+#include "alper/campaign/noise.h"
+#include "alper/localizers/tpt/tpt.h"
+#include "alper/tests/localizers/tpt/tpt_test_data.h"
 
 namespace alper::tpt {
 namespace {

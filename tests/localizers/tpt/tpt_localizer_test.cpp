@@ -1,7 +1,7 @@
 // The TPT board segment on the rendered fixture (7 frames, 3 m drive):
 // initial pose from the operator's tie-points, tracking along the drive,
 // degraded and refused estimates, tie-point files, determinism.
-#include "localizers/tpt/tpt.h"
+#include "alper/localizers/tpt/tpt.h"
 
 #include <cmath>
 #include <cstdio>
@@ -9,10 +9,10 @@
 
 #include <gtest/gtest.h>
 
-#include "core/error.h"
-#include "localizers/tpt/operator.h"
-#include "tests/core/test_dataset.h"
-#include "tests/localizers/tpt/tpt_test_data.h"
+#include "alper/core/error.h"
+#include "alper/localizers/tpt/operator.h"
+#include "alper/tests/core/test_dataset.h"
+#include "alper/tests/localizers/tpt/tpt_test_data.h"
 
 namespace alper::tpt {
 namespace {

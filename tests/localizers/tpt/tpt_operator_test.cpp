@@ -1,5 +1,5 @@
 // The simulated operator of the ground segment, on the rendered fixture.
-#include "localizers/tpt/operator.h"
+#include "alper/localizers/tpt/operator.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,8 +7,8 @@
 
 #include <gtest/gtest.h>
 
-#include "tests/core/test_dataset.h"
-#include "tests/localizers/tpt/tpt_test_data.h"
+#include "alper/tests/core/test_dataset.h"
+#include "alper/tests/localizers/tpt/tpt_test_data.h"
 
 namespace alper::tpt {
 namespace {

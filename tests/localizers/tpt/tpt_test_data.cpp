@@ -1,4 +1,4 @@
-#include "tests/localizers/tpt/tpt_test_data.h"
+#include "alper/tests/localizers/tpt/tpt_test_data.h"
 
 #include <cstdlib>
 

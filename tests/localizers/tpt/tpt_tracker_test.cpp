@@ -1,7 +1,7 @@
 // The ZNCC tracker on rendered images (fixture tpt_small: 640x512 pairs every
 // 0.5 m): accuracy between acquisitions, magnification, illumination
 // invariance, ambiguity and loss.
-#include "localizers/tpt/tracker.h"
+#include "alper/localizers/tpt/tracker.h"
 
 #include <algorithm>
 #include <cmath>
@@ -9,9 +9,9 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
-#include "localizers/tpt/frame.h"
-#include "localizers/tpt/operator.h"
-#include "tests/localizers/tpt/tpt_test_data.h"
+#include "alper/localizers/tpt/frame.h"
+#include "alper/localizers/tpt/operator.h"
+#include "alper/tests/localizers/tpt/tpt_test_data.h"
 
 namespace alper::tpt {
 namespace {
