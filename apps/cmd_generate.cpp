@@ -13,6 +13,8 @@ namespace {
 void AddPassThrough(CLI::App* cmd, const std::vector<std::string>& prefix) {
   cmd->allow_extras();
   cmd->prefix_command();
+  // -h and --help go to the generator too: its options are listed there.
+  cmd->set_help_flag();
   cmd->callback([cmd, prefix] {
     std::vector<std::string> argv = {kPython, SourceDir() + "/generator/cli.py"};
     argv.insert(argv.end(), prefix.begin(), prefix.end());
