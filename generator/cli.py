@@ -303,7 +303,7 @@ def main(argv=None) -> int:
     g.add_argument("--out", required=True,
                    help="dataset folder: new, empty, or an earlier render of the same scene (resumed, or skipped if complete)")
     g.add_argument("--seed", type=int, help="overrides the scene's seed")
-    g.add_argument("--frames", help="A:B, render frames A to B-1 only")
+    g.add_argument("--frames", help="A:B, keep acquisitions A to B-1 only, renumbered from 0")
     g.add_argument("--samples", type=int, help="overrides render.samples (Cycles samples per pixel)")
     d = sub.add_parser("datasets", help="generate a study set")
     d.add_argument("action", choices=["build", "list", "plan"],
