@@ -11,6 +11,6 @@ add_test(NAME fixture/tiny_dataset_check
 set_tests_properties(fixture/tiny_dataset_check PROPERTIES FIXTURES_REQUIRED tiny_dataset)
 
 # Test suites mirror the modules.
-foreach(module core generator stereo localizers campaign regress slurm fuzz package)
+foreach(module core generator stereo localizers campaign regress slurm fuzz package python)
   add_subdirectory(${module})
 endforeach()
