@@ -31,8 +31,8 @@ void RunStudy(const StudyArgs& a) {
   const auto t0 = Clock::now();
   const auto study = campaign::StudyConfig::Load(a.study_path);
   const std::string root = fs::absolute(a.root.empty() ? SourceDir() + "/datasets" : a.root).string();
-  // The campaign is validated before the first render: a typo in a method
-  // option must not cost two hours of Blender first.
+  // The campaign and its methods' options are validated before the first
+  // render: a typo must not cost two hours of Blender first.
   const nlohmann::json plan = PlanSet(study.scene_set, root);
   std::vector<std::string> names;
   for (const auto& d : plan.at("datasets")) names.push_back(d.at("name"));

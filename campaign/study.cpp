@@ -5,6 +5,7 @@
 
 #include "alper/core/error.h"
 #include "alper/core/json_io.h"
+#include "alper/localizers/registry.h"
 
 namespace fs = std::filesystem;
 
@@ -37,7 +38,9 @@ CampaignConfig StudyConfig::Campaign(const std::vector<std::string>& datasets, c
   nlohmann::json j = campaign;
   j["datasets"] = datasets;
   j["datasets_root"] = root;
-  return CampaignConfig::FromJson(j, source);
+  CampaignConfig c = CampaignConfig::FromJson(j, source);
+  for (const auto& m : c.methods) loc::CheckOptions(m.method, m.options);
+  return c;
 }
 
 void ClaimStudyFolder(const std::string& out, const StudyConfig& study, const std::string& study_path) {

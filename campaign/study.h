@@ -19,7 +19,8 @@ struct StudyConfig {
   // Refuses unknown keys, a missing set or campaign, and campaign keys the
   // set supplies (datasets, datasets_root), naming the file and the key.
   static StudyConfig Load(const std::string& path);
-  // The campaign on the set's datasets (their names) under `root`, validated.
+  // The campaign on the set's datasets (their names) under `root`, validated
+  // with its methods' options (no dataset needed).
   CampaignConfig Campaign(const std::vector<std::string>& datasets, const std::string& root,
                           const std::string& source) const;
 };

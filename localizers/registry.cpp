@@ -44,4 +44,9 @@ std::unique_ptr<LocalizerFactory> MakeFactory(const std::string& method, const D
   return FindMethod(method).make_factory(dataset, options, "method '" + method + "' options");
 }
 
+void CheckOptions(const std::string& method, const nlohmann::json& options) {
+  const Method& m = FindMethod(method);
+  if (m.check_options) m.check_options(options, "method '" + method + "' options");
+}
+
 }  // namespace alper::loc

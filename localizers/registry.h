@@ -24,5 +24,8 @@ const Method& FindMethod(const std::string& name);  // throws listing the known 
 void RegisterMethod(Method method);
 std::unique_ptr<LocalizerFactory> MakeFactory(const std::string& method, const Dataset& dataset,
                                               const nlohmann::json& options);
+// Throws, naming the method and the option, unless `method` exists and takes
+// `options`; needs no dataset.
+void CheckOptions(const std::string& method, const nlohmann::json& options);
 
 }  // namespace alper::loc

@@ -11,6 +11,7 @@ loc::Method CmMethod() {
   m.make_factory = [](const Dataset& dataset, const nlohmann::json& options, const std::string& where) {
     return MakeCmFactory(dataset, CmOptionsFromJson(options, where));
   };
+  m.check_options = [](const nlohmann::json& options, const std::string& where) { CmOptionsFromJson(options, where); };
   m.default_options = [] { return ToJson(CmOptions()); };
   return m;
 }

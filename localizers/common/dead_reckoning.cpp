@@ -29,10 +29,13 @@ Method DeadReckoningMethod() {
   m.name = "dr";
   m.description = "dead reckoning: the noisy input pose itself (baseline)";
   m.stop_at_first_estimate = false;
-  m.make_factory = [](const Dataset&, const nlohmann::json& options, const std::string&) {
+  m.check_options = [](const nlohmann::json& options, const std::string&) {
     if (!options.is_object()) throw Error("method 'dr': options must be an object");
     for (const auto& [key, value] : options.items())
       throw Error("method 'dr': unknown option '" + key + "' (it takes none)");
+  };
+  m.make_factory = [check = m.check_options](const Dataset&, const nlohmann::json& options, const std::string& where) {
+    check(options, where);
     return std::unique_ptr<LocalizerFactory>(std::make_unique<DeadReckoningFactory>());
   };
   m.default_options = [] { return nlohmann::json::object(); };

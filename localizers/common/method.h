@@ -25,6 +25,10 @@ struct Method {
   std::function<std::unique_ptr<LocalizerFactory>(const Dataset& dataset, const nlohmann::json& options,
                                                   const std::string& where)>
       make_factory;
+  // Validates an options object without a dataset, as make_factory would
+  // (errors name `where`): a campaign's options are checked before anything
+  // is rendered or run. Empty: any object is accepted here.
+  std::function<void(const nlohmann::json& options, const std::string& where)> check_options;
   // The default options, as the options object spells them.
   std::function<nlohmann::json()> default_options;
 };

@@ -11,6 +11,9 @@ loc::Method DicorMethod() {
   m.make_factory = [](const Dataset& dataset, const nlohmann::json& options, const std::string& where) {
     return std::unique_ptr<loc::LocalizerFactory>(MakeDicorFactory(dataset, DicorOptionsFromJson(options, where)));
   };
+  m.check_options = [](const nlohmann::json& options, const std::string& where) {
+    DicorOptionsFromJson(options, where);
+  };
   m.default_options = [] { return DicorOptionsToJson(DicorOptions()); };
   return m;
 }

@@ -3,6 +3,8 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -55,6 +57,34 @@ TEST(StudyConfig, TheCampaignRunsOnTheSetsDatasets) {
   EXPECT_EQ(c.datasets, (std::vector<std::string>{"a", "b"}));
   EXPECT_EQ(c.DatasetPath(1), "/data/b");
   EXPECT_EQ(c.seed, 3u);
+}
+
+// A method's options are checked before any dataset exists: a study refuses
+// a typo before its render starts.
+TEST(StudyConfig, RefusesABadMethodOptionWithoutADataset) {
+  const std::string dir = FreshDir("study_config_options");
+  for (const auto& [methods, expected] : std::vector<std::pair<std::string, std::string>>{
+           {R"([{"method": "cm", "options": {"no_such_key": 1}}])", "method 'cm' options"},
+           {R"([{"method": "dicor", "options": {"no_such_key": 1}}])", "method 'dicor' options"},
+           {R"([{"method": "tpt", "options": {"no_such_key": 1}}])", "method 'tpt' options"},
+           {R"([{"method": "dr", "options": {"no_such_key": 1}}])", "unknown option 'no_such_key'"},
+           {R"(["cmm"])", "unknown localiser 'cmm'"}}) {
+    const std::string path =
+        Write(dir, "s.json", std::string(R"({"scene_set": "t", "campaign": {"methods": )") + methods + "}}");
+    const StudyConfig s = StudyConfig::Load(path);
+    try {
+      s.Campaign({"a"}, "/data", path);
+      ADD_FAILURE() << methods << " was accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+      if (expected.rfind("method", 0) == 0) {
+        EXPECT_NE(std::string(e.what()).find("no_such_key"), std::string::npos) << e.what();
+      }
+    }
+  }
+  // Valid options pass.
+  const std::string ok = Write(dir, "ok.json", R"({"scene_set": "t", "campaign": {"methods": ["dr", "cm", "dicor", "tpt"]}})");
+  EXPECT_NO_THROW(StudyConfig::Load(ok).Campaign({"a"}, "/data", ok));
 }
 
 // A study folder holds its study; another study, or a plain campaign's
