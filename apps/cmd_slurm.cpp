@@ -461,7 +461,7 @@ long SlurmDatasets(const SlurmDatasetsArgs& a, const std::vector<std::string>& s
   if (a.max_parallel < 0) throw Error("slurm datasets: --max-parallel: expected an integer >= 0");
   CheckSbatchArgs(sbatch_args);
   if (!a.dry_run) RequireSlurm();
-  const std::string root = Absolute(a.root.empty() ? SourceDir() + "/datasets" : a.root);
+  const std::string root = DatasetsRoot(a.root);
   const std::string work = root + "/.slurm/" + a.set;
   const std::string record_path = work + "/submit.json";
   nlohmann::json record = {{"kind", "datasets"}, {"set", a.set}, {"root", root},
@@ -543,12 +543,8 @@ struct SlurmStudyArgs {
 // campaign's shard array after it, the merge, then the report.
 void SlurmStudy(const SlurmStudyArgs& a, const std::vector<std::string>& sbatch_args) {
   CheckCampaignArgs(a.campaign, sbatch_args, "slurm study");
-  const auto study = campaign::StudyConfig::Load(a.study);
-  const std::string root = Absolute(a.root.empty() ? SourceDir() + "/datasets" : a.root);
-  const nlohmann::json plan = PlanSet(study.scene_set, root);
-  std::vector<std::string> names;
-  for (const auto& d : plan.at("datasets")) names.push_back(d.at("name"));
-  const auto config = study.Campaign(names, root, a.study);
+  const PlannedStudy planned = PlanStudy(a.study, a.root);
+  const auto& [study, root, plan, config] = planned;
   const CampaignPaths p(a.campaign.out);
   if (fs::exists(p.record))
     throw Error(p.record + ": this study was submitted already; `alper slurm status " + p.out +

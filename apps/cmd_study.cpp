@@ -4,19 +4,12 @@
 // folder), and writes the report. Every stage resumes where a kill left it,
 // so a second run with everything complete only re-reports.
 #include <cstdio>
-#include <filesystem>
 #include <memory>
 #include <string>
-#include <vector>
 
 #include "alper/apps/commands.h"
-#include "alper/campaign/config.h"
 #include "alper/campaign/runner.h"
-#include "alper/campaign/study.h"
 #include "alper/core/error.h"
-#include "alper/core/json_io.h"
-
-namespace fs = std::filesystem;
 
 namespace alper::apps {
 namespace {
@@ -29,14 +22,10 @@ struct StudyArgs {
 
 void RunStudy(const StudyArgs& a) {
   const auto t0 = Clock::now();
-  const auto study = campaign::StudyConfig::Load(a.study_path);
-  const std::string root = fs::absolute(a.root.empty() ? SourceDir() + "/datasets" : a.root).string();
   // The campaign and its methods' options are validated before the first
   // render: a typo must not cost two hours of Blender first.
-  const nlohmann::json plan = PlanSet(study.scene_set, root);
-  std::vector<std::string> names;
-  for (const auto& d : plan.at("datasets")) names.push_back(d.at("name"));
-  const campaign::CampaignConfig config = study.Campaign(names, root, a.study_path);
+  const PlannedStudy planned = PlanStudy(a.study_path, a.root);
+  const auto& [study, root, plan, config] = planned;
   campaign::ClaimStudyFolder(a.out, study, a.study_path);
 
   size_t missing = 0;

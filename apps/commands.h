@@ -9,6 +9,9 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "alper/campaign/config.h"
+#include "alper/campaign/study.h"
+
 namespace alper::apps {
 
 // Each command file adds its subcommand(s) to the program and sets their
@@ -71,6 +74,21 @@ inline constexpr const char* kPython = "/usr/bin/python3";
 // The generator's plan of a scene set (`cli.py datasets plan`): {set, root,
 // datasets: [{scene, out, name, complete}]}.
 nlohmann::json PlanSet(const std::string& set, const std::string& root);
+
+// The datasets folder of a set: `root`, or datasets/ of SourceDir() when
+// empty, absolute and normalised (campaigns compare it as written).
+std::string DatasetsRoot(const std::string& root);
+
+// A study file resolved against its scene set under DatasetsRoot(root): the
+// generator's plan of the set and the study's campaign on its datasets,
+// validated with its methods' options (`alper study run`, `alper slurm study`).
+struct PlannedStudy {
+  campaign::StudyConfig study;
+  std::string root;
+  nlohmann::json plan;
+  campaign::CampaignConfig config;
+};
+PlannedStudy PlanStudy(const std::string& study_path, const std::string& root);
 
 // Runs a program with arguments (no shell); returns its exit status. With
 // `output`, the program's standard output is captured there instead of shown.

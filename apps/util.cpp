@@ -29,6 +29,21 @@ nlohmann::json PlanSet(const std::string& set, const std::string& root) {
   return nlohmann::json::parse(out);
 }
 
+std::string DatasetsRoot(const std::string& root) {
+  return fs::absolute(root.empty() ? SourceDir() + "/datasets" : root).lexically_normal().string();
+}
+
+PlannedStudy PlanStudy(const std::string& study_path, const std::string& root) {
+  PlannedStudy p;
+  p.study = campaign::StudyConfig::Load(study_path);
+  p.root = DatasetsRoot(root);
+  p.plan = PlanSet(p.study.scene_set, p.root);
+  std::vector<std::string> names;
+  for (const auto& d : p.plan.at("datasets")) names.push_back(d.at("name"));
+  p.config = p.study.Campaign(names, p.root, study_path);
+  return p;
+}
+
 std::string SourceDir() {
   const char* env = std::getenv("ALPER_SOURCE_DIR");
   if (env && *env) return env;

@@ -217,6 +217,24 @@ def figure_repartition(summary, out_dir):
     return ["error_repartition.png"]
 
 
+def save_deviation_figure(offsets, lines, title, name, out_dir, figsize=(6, 4), title_size=None):
+    """Success-rate deviation (points) against the initial offset, one line
+    per (label, deviations): Figure 11's axes, for terrain_deviation and
+    nominal_deviation."""
+    fig, ax = plt.subplots(figsize=figsize)
+    for label, dev in lines:
+        ax.plot(offsets, dev, "o-", label=label)
+    ax.axhline(0, color="grey")
+    ax.set_xlabel("initial position offset (m)")
+    ax.set_ylabel("success-rate deviation (points)")
+    ax.set_title(title, fontsize=title_size)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, name), dpi=110)
+    plt.close(fig)
+    return name
+
+
 def figure_terrain_deviation(runs, thr, out_dir):
     """Figure 11: success-rate deviation from the overall rate vs initial offset, per terrain value."""
     files = []
@@ -239,7 +257,7 @@ def figure_terrain_deviation(runs, thr, out_dir):
             est = [r for r in sel if r["estimated"]]
             return sum(r["error_xy_m"] <= thr for r in est) / len(est) if est else float("nan")
 
-        fig, ax = plt.subplots(figsize=(6, 4))
+        lines = []
         for tv in terrain_values:
             dev = []
             for o in offsets:
@@ -249,17 +267,9 @@ def figure_terrain_deviation(runs, thr, out_dir):
             # "scene.rocks.mean_distance_m=2.0" -> "mean_distance_m=2.0" (a split on
             # every "." would keep only the value's decimals).
             key, _, value = tv.partition("=")
-            ax.plot(offsets, dev, "o-", label=key.split(".")[-1] + "=" + value)
-        ax.axhline(0, color="grey")
-        ax.set_xlabel("initial position offset (m)")
-        ax.set_ylabel("success-rate deviation (points)")
-        ax.set_title(f"{method.upper()}: deviation from all terrains")
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        name = f"terrain_deviation_{method}.png"
-        fig.savefig(os.path.join(out_dir, name), dpi=110)
-        plt.close(fig)
-        files.append(name)
+            lines.append((key.split(".")[-1] + "=" + value, dev))
+        files.append(save_deviation_figure(offsets, lines, f"{method.upper()}: deviation from all terrains",
+                                           f"terrain_deviation_{method}.png", out_dir))
     return files
 
 
@@ -406,20 +416,12 @@ def figure_nominal_deviation(runs, thr, keys, out_dir):
                     variants.append((f"{name} {value}", cell))
         if not variants:
             continue
-        fig, ax = plt.subplots(figsize=(6.5, 4))
-        for label, cell in variants:
-            ax.plot(offsets, [rate(cells[cell], o) - rate(cells[nominal], o) for o in offsets], "o-", label=label)
-        ax.axhline(0, color="grey")
-        ax.set_xlabel("initial position offset (m)")
-        ax.set_ylabel("success-rate deviation (points)")
-        ax.set_title(f"{method.upper()}: deviation from the nominal cell ({panel_title(keys, nominal[0])}, "
-                     f"{key_name(keys[1])[0]} {nominal[1]:g}, {key_name(keys[2])[0]} {nominal[2]:g})", fontsize=9)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        name = f"nominal_deviation_{method}.png"
-        fig.savefig(os.path.join(out_dir, name), dpi=110)
-        plt.close(fig)
-        files.append(name)
+        lines = [(label, [rate(cells[cell], o) - rate(cells[nominal], o) for o in offsets])
+                 for label, cell in variants]
+        title = (f"{method.upper()}: deviation from the nominal cell ({panel_title(keys, nominal[0])}, "
+                 f"{key_name(keys[1])[0]} {nominal[1]:g}, {key_name(keys[2])[0]} {nominal[2]:g})")
+        files.append(save_deviation_figure(offsets, lines, title, f"nominal_deviation_{method}.png", out_dir,
+                                           figsize=(6.5, 4), title_size=9))
     return files
 
 

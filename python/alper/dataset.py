@@ -175,6 +175,15 @@ def _require_coordinate(v, table, row, column):
         raise Error("%s: column '%s' = %r, expected within +-1e7 m" % (table.where(row), column, v))
 
 
+def _finite_floats(table, row, columns, count):
+    """Columns 1..count of a row as floats, each refused unless finite."""
+    v = [table.get_float(row, c) for c in range(1, count + 1)]
+    for c, x in enumerate(v, start=1):
+        if not math.isfinite(x):
+            raise Error("%s: column '%s' must be finite" % (table.where(row), columns[c]))
+    return v
+
+
 def read_poses(path):
     """poses.csv or odometry.csv as a structured array of POSE_DTYPE."""
     t = CsvTable.read(path)
@@ -184,10 +193,7 @@ def read_poses(path):
         frame = t.get_int(r, 0)
         if frame != r:
             raise Error("%s: frame %d, expected %d (frames 0..N-1 in order)" % (t.where(r), frame, r))
-        v = [t.get_float(r, c) for c in range(1, 11)]
-        for c, x in enumerate(v, start=1):
-            if not math.isfinite(x):
-                raise Error("%s: column '%s' must be finite" % (t.where(r), POSE_COLUMNS[c]))
+        v = _finite_floats(t, r, POSE_COLUMNS, 10)
         for c in (2, 3, 4):
             _require_coordinate(v[c - 1], t, r, POSE_COLUMNS[c])
         norm = math.sqrt(sum(q * q for q in v[4:8]))
@@ -208,10 +214,7 @@ def read_rocks(path):
         if rid in ids:
             raise Error("%s: duplicate rock id %d" % (t.where(r), rid))
         ids.add(rid)
-        v = [t.get_float(r, c) for c in range(1, 6)]
-        for c, x in enumerate(v, start=1):
-            if not math.isfinite(x):
-                raise Error("%s: column '%s' must be finite" % (t.where(r), ROCK_COLUMNS[c]))
+        v = _finite_floats(t, r, ROCK_COLUMNS, 5)
         for c in (1, 2, 3):
             _require_coordinate(v[c - 1], t, r, ROCK_COLUMNS[c])
         if not v[3] > 0:

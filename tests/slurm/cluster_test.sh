@@ -76,7 +76,9 @@ ca, cb = (json.load(open(d + "/config.json")) for d in (a, b))
 assert ca == cb, "config.json differs"
 est = sum(r["estimated"] == "1" for r in ra)
 searched = sum(r["method"] == "dicor" and ("optimum" in r["reason"] or r["estimated"] == "1") for r in ra)
-assert searched >= 8, "only %d DICOR runs reached the ZNCC search: the test would not exercise it" % searched
+# A campaign with DICOR must exercise its search.
+assert "dicor" not in sa["methods"] or searched >= 8, \
+    "only %d DICOR runs reached the ZNCC search: the test would not exercise it" % searched
 print("%d runs identical (%d estimates, %d DICOR searches, methods %s)" % (len(ra), est, searched, sorted(sa["methods"])))
 EOF
 }
@@ -214,20 +216,11 @@ grep -q "array job .*: 2 dataset(s)" study.txt && grep -q "report job" study.txt
   { cat study_local.txt; exit 1; }
 grep -q "(0 to render)" study_local.txt && ok "the local study found the Slurm-rendered datasets complete" ||
   bad "local study: $(head -n 3 study_local.txt)"
-if msg=$($PY - study_local study_array <<'EOF'
-import csv, sys
-def rows(d):
-    with open(d + "/runs.csv") as f:
-        r = list(csv.DictReader(f))
-    for x in r:
-        x.pop("runtime_ms")
-    return r
-a, b = (rows(d) for d in sys.argv[1:3])
-assert len(a) == len(b) == 24, "%d rows vs %d" % (len(a), len(b))
-assert a == b, "rows differ"
-print("%d rows identical" % len(a))
-EOF
-); then ok "Slurm study == local study: $msg"; else bad "Slurm study != local study: $msg"; fi
+if msg=$(same_result study_local study_array 2>&1) && grep -q "^24 runs identical" <<<"$msg"; then
+  ok "Slurm study == local study: $msg"
+else
+  bad "Slurm study != local study: $msg"
+fi
 
 echo "figures: array of 3 tasks + merge $array_s s on $(nproc) CPUs (cold cache); local campaign $local_s s (1 thread, warm cache); tiny scene through Slurm $render_s s; two-cell study through Slurm $study_s s"
 finish slurm/cluster
